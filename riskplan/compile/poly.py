@@ -1,0 +1,205 @@
+"""Sparse multivariate polynomials with numpy: the compiler's workhorse.
+
+Exponents of up to seven variables are packed into one int64 word (8 bits each), so a
+product of two polynomials is an outer sum of integer keys and an outer product of
+coefficients, and collecting like terms is one ``numpy.unique``. A polynomial also keeps,
+for every coefficient, the sum of the absolute values that went into it: a coefficient
+that is tiny next to that sum is a cancellation (round-off of an exact zero, for example
+from cos^2 + sin^2 = 1), and is dropped so that it cannot add spurious monomials to the
+moment basis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+BITS = 8
+PER_WORD = 7
+MAX_DEGREE = (1 << BITS) - 1
+CANCELLATION = 1e-11
+
+
+@dataclass(frozen=True)
+class Space:
+    """The variables of the polynomials of one compilation, in a fixed order."""
+
+    names: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    @property
+    def words(self) -> int:
+        return max(1, -(-self.size // PER_WORD))
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def pack(self, exponents: np.ndarray) -> np.ndarray:
+        """Rows of exponents (n, size) -> keys (n, words)."""
+        exponents = np.asarray(exponents, dtype=np.int64).reshape(-1, self.size)
+        keys = np.zeros((exponents.shape[0], self.words), dtype=np.int64)
+        for i in range(self.size):
+            keys[:, i // PER_WORD] += exponents[:, i] << (BITS * (i % PER_WORD))
+        return keys
+
+    def unpack(self, keys: np.ndarray) -> np.ndarray:
+        out = np.empty((keys.shape[0], self.size), dtype=np.int64)
+        for i in range(self.size):
+            out[:, i] = (keys[:, i // PER_WORD] >> (BITS * (i % PER_WORD))) & MAX_DEGREE
+        return out
+
+    def unit(self, i: int, power: int = 1) -> np.ndarray:
+        row = np.zeros(self.size, dtype=np.int64)
+        row[i] = power
+        return self.pack(row)[0]
+
+
+class Poly:
+    """sum_k coefs[k] * prod_i x_i^{e_ki}, with keys packed by a :class:`Space`."""
+
+    __slots__ = ("space", "keys", "coefs", "mags", "degree")
+
+    def __init__(self, space: Space, keys: np.ndarray, coefs: np.ndarray,
+                 mags: np.ndarray | None = None, degree: int = 0, canonical: bool = False):
+        self.space = space
+        self.keys = keys
+        self.coefs = coefs
+        self.mags = np.abs(coefs) if mags is None else mags
+        self.degree = degree
+        if not canonical:
+            self._canonicalize()
+
+    # -- construction --------------------------------------------------------------
+    @classmethod
+    def constant(cls, space: Space, value: float) -> Poly:
+        keys = np.zeros((1, space.words), dtype=np.int64)
+        return cls(space, keys, np.array([float(value)]))
+
+    @classmethod
+    def variable(cls, space: Space, name_or_index: str | int, power: int = 1) -> Poly:
+        i = space.index(name_or_index) if isinstance(name_or_index, str) else name_or_index
+        keys = space.unit(i, power)[None, :]
+        return cls(space, keys, np.array([1.0]), degree=power)
+
+    @classmethod
+    def from_terms(cls, space: Space, exponents: np.ndarray, coefs: Sequence[float]) -> Poly:
+        exponents = np.asarray(exponents, dtype=np.int64).reshape(-1, space.size)
+        degree = int(exponents.sum(axis=1).max()) if len(exponents) else 0
+        return cls(space, space.pack(exponents), np.asarray(coefs, dtype=float), degree=degree)
+
+    def _canonicalize(self) -> None:
+        if self.keys.shape[0] == 0:
+            self.keys = np.zeros((0, self.space.words), dtype=np.int64)
+            self.coefs = np.zeros(0)
+            self.mags = np.zeros(0)
+            return
+        unique, inverse = _unique_rows(self.keys)
+        coefs = np.bincount(inverse, weights=self.coefs, minlength=len(unique))
+        mags = np.bincount(inverse, weights=self.mags, minlength=len(unique))
+        keep = np.abs(coefs) > CANCELLATION * mags
+        self.keys = unique[keep]
+        self.coefs = coefs[keep]
+        self.mags = mags[keep]
+
+    # -- arithmetic ----------------------------------------------------------------
+    def __len__(self) -> int:
+        return self.keys.shape[0]
+
+    def __add__(self, other: Poly | float) -> Poly:
+        if not isinstance(other, Poly):
+            other = Poly.constant(self.space, float(other))
+        return Poly(self.space, np.vstack([self.keys, other.keys]),
+                    np.concatenate([self.coefs, other.coefs]),
+                    np.concatenate([self.mags, other.mags]), max(self.degree, other.degree))
+
+    __radd__ = __add__
+
+    def __neg__(self) -> Poly:
+        return Poly(self.space, self.keys, -self.coefs, self.mags, self.degree, canonical=True)
+
+    def __sub__(self, other: Poly | float) -> Poly:
+        return self + (-other if isinstance(other, Poly) else -float(other))
+
+    def scale(self, factor: float) -> Poly:
+        if factor == 0:
+            return Poly(self.space, self.keys[:0], self.coefs[:0], self.mags[:0], 0, canonical=True)
+        return Poly(self.space, self.keys, self.coefs * factor, self.mags * abs(factor),
+                    self.degree, canonical=True)
+
+    def __mul__(self, other: Poly | float) -> Poly:
+        if not isinstance(other, Poly):
+            return self.scale(float(other))
+        degree = self.degree + other.degree
+        if degree > MAX_DEGREE:
+            raise OverflowError(f"polynomial degree {degree} exceeds {MAX_DEGREE}")
+        keys = (self.keys[:, None, :] + other.keys[None, :, :]).reshape(-1, self.space.words)
+        coefs = np.multiply.outer(self.coefs, other.coefs).ravel()
+        mags = np.multiply.outer(self.mags, other.mags).ravel()
+        return Poly(self.space, keys, coefs, mags, degree)
+
+    __rmul__ = __mul__
+
+    def __pow__(self, n: int) -> Poly:
+        result = Poly.constant(self.space, 1.0)
+        base = self
+        while n:
+            if n & 1:
+                result = result * base
+            n >>= 1
+            if n:
+                base = base * base
+        return result
+
+    # -- inspection ------------------------------------------------------------------
+    def exponents(self) -> np.ndarray:
+        return self.space.unpack(self.keys)
+
+    def terms(self) -> list[tuple[tuple[int, ...], float]]:
+        return [(tuple(int(e) for e in row), float(c)) for row, c in zip(self.exponents(), self.coefs)]
+
+    def substitute_constants(self, values: dict[int, float]) -> Poly:
+        """Replace variables (by index) with numbers."""
+        exps = self.exponents()
+        coefs = self.coefs.copy()
+        mags = self.mags.copy()
+        for i, value in values.items():
+            factor = value ** exps[:, i]
+            coefs *= factor
+            mags *= np.abs(factor)
+            exps[:, i] = 0
+        return Poly(self.space, self.space.pack(exps), coefs, mags, self.degree)
+
+
+def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if keys.shape[1] == 1:
+        unique, inverse = np.unique(keys[:, 0], return_inverse=True)
+        return unique[:, None], inverse.ravel()
+    contiguous = np.ascontiguousarray(keys)
+    view = contiguous.view(np.dtype((np.void, contiguous.dtype.itemsize * keys.shape[1]))).ravel()
+    _, index, inverse = np.unique(view, return_index=True, return_inverse=True)
+    return contiguous[index], inverse.ravel()
+
+
+def reduce_pythagorean(poly: Poly, pairs: Sequence[tuple[int, int]]) -> Poly:
+    """Rewrite s^2 as 1 - c^2 for every (c, s) pair, so that s appears to power 0 or 1."""
+    space = poly.space
+    for ci, si in pairs:
+        two_s = space.unit(si, 2)
+        two_c = space.unit(ci, 2)
+        while True:
+            exps = space.unpack(poly.keys)
+            mask = exps[:, si] >= 2
+            if not mask.any():
+                break
+            keep = ~mask
+            rows = poly.keys[mask] - two_s
+            keys = np.vstack([poly.keys[keep], rows, rows + two_c])
+            coefs = np.concatenate([poly.coefs[keep], poly.coefs[mask], -poly.coefs[mask]])
+            mags = np.concatenate([poly.mags[keep], poly.mags[mask], poly.mags[mask]])
+            poly = Poly(space, keys, coefs, mags, poly.degree)
+    return poly

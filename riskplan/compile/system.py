@@ -1,0 +1,423 @@
+"""The compiled moment system (DESIGN sections 3-6): plain data, testable without IPOPT.
+
+For a basis B of monomials of the augmented state, the moments m(k) = E[B(x_aug(k))] obey
+
+    m(k+1)[i] = sum over entries (i, j, f, c) of  c * F_f(u_k, t_k) * m(k)[j]
+
+where F_f are monomials of the known atoms (controls, t, cos/sin of control expressions).
+Noise expectations are already numbers in c. Each chance constraint gives, at each of its
+steps, two vectors a, b with E[q] = a . m and E[q^2] = b . m.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from riskplan.compile.augment import Augmenter, augment_dynamics, build_updates
+from riskplan.compile.poly import Poly, reduce_pythagorean
+from riskplan.distributions import trig_moment
+from riskplan.errors import InputError, Location
+from riskplan.spec.problem import Problem
+
+DEFAULT_MAX_BASIS = 4000
+
+Monomial = tuple[int, ...]
+
+
+@dataclass
+class ConstraintRows:
+    """A chance constraint as linear maps of the moments: q is p for an obstacle (unsafe
+    where q <= 0) and -p for the goal (missed where q < 0)."""
+
+    name: str
+    kind: str
+    bound: str
+    risk: float
+    steps: list[int]
+    mean: np.ndarray     # (len(steps), n): E[q] = mean[r] . m(steps[r])
+    second: np.ndarray   # (len(steps), n): E[q^2] = second[r] . m(steps[r])
+    text: str = ""
+
+
+@dataclass
+class CompiledSystem:
+    name: str
+    sha256: str
+    steps: int
+    dt: float
+    states: list[str]
+    angle_states: list[str]
+    aug_vars: list[str]
+    basis: list[Monomial]
+    controls: list[dict[str, Any]]          # name, low, high, guess
+    atoms: list[Any]                        # expression trees over controls and t
+    atom_names: list[str]
+    features: list[Monomial]                # exponents over atoms; features[0] = ()^0 = 1
+    transition: dict[str, np.ndarray]       # rows, cols, feats, coefs
+    m0: np.ndarray
+    constraints: list[ConstraintRows]
+    stage_cost: dict[str, np.ndarray]       # cols, feats, coefs
+    terminal_cost: np.ndarray
+    report: dict[str, tuple[int, int]]      # state -> (index of E[s], index of E[s^2])
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def size(self) -> int:
+        return len(self.basis)
+
+    def index(self, monomial: Monomial) -> int:
+        return self.basis.index(tuple(monomial))
+
+    def monomial_name(self, i: int) -> str:
+        parts = []
+        for name, e in zip(self.aug_vars, self.basis[i]):
+            if e:
+                parts.append(name if e == 1 else f"{name}^{e}")
+        return "*".join(parts) or "1"
+
+    # -- numeric evaluation (tests, warm starts, reports) ---------------------------------
+    def feature_values(self, u: np.ndarray, t: float) -> np.ndarray:
+        from riskplan.spec.expressions import evaluate
+
+        env = {c["name"]: float(v) for c, v in zip(self.controls, u)}
+        env["t"] = t
+        atoms = np.array([float(evaluate(a, env, np.sin, np.cos)) for a in self.atoms])
+        exps = np.array(self.features, dtype=float).reshape(len(self.features), len(self.atoms))
+        if len(self.atoms) == 0:
+            return np.ones(len(self.features))
+        return np.prod(np.where(exps > 0, atoms[None, :] ** exps, 1.0), axis=1)
+
+    def transition_matrix(self, u: np.ndarray, t: float) -> np.ndarray:
+        F = self.feature_values(u, t)
+        A = np.zeros((self.size, self.size))
+        tr = self.transition
+        np.add.at(A, (tr["rows"], tr["cols"]), tr["coefs"] * F[tr["feats"]])
+        return A
+
+    def propagate(self, controls: np.ndarray) -> np.ndarray:
+        """Moments m(k), k = 0..T, for a control array of shape (T, n_controls)."""
+        controls = np.asarray(controls, dtype=float).reshape(self.steps, -1)
+        m = np.empty((self.steps + 1, self.size))
+        m[0] = self.m0
+        for k in range(self.steps):
+            m[k + 1] = self.transition_matrix(controls[k], k * self.dt) @ m[k]
+        return m
+
+
+# --- compilation -------------------------------------------------------------------------
+
+
+class _Closure:
+    """Finds the basis by substituting the dynamics into monomials until nothing new appears."""
+
+    def __init__(self, aug: Augmenter, updates: dict[str, Poly], max_basis: int):
+        self.aug = aug
+        self.space = aug.space
+        self.n_aug = len(aug.aug_names)
+        self.n_known = len(aug.known_names)
+        self.updates = [updates[name] for name in aug.aug_names]
+        self.memo: dict[Monomial, Poly] = {(0,) * self.n_aug: Poly.constant(self.space, 1.0)}
+        self.max_basis = max_basis
+        self.noise_cols = list(range(self.n_aug + self.n_known, self.n_aug + self.n_known + len(aug.noise_names)))
+        self.noise_groups = self._noise_groups()
+        self.noise_cache: dict[Monomial, float] = {}
+
+    def _noise_groups(self):
+        groups = []
+        names = self.aug.noise_names
+        offset = self.n_aug + self.n_known
+        for w, dist in self.aug.problem.noise.items():
+            cols = {"power": offset + names.index(w), "trig": []}
+            for f in self.aug.atoms.noise_freqs[w]:
+                from riskplan.compile.augment import _noise_atom
+
+                cols["trig"].append((f, offset + names.index(_noise_atom("cos", w, f)),
+                                     offset + names.index(_noise_atom("sin", w, f))))
+            groups.append((dist, cols))
+        return groups
+
+    def product(self, alpha: Monomial) -> Poly:
+        if alpha in self.memo:
+            return self.memo[alpha]
+        i = max(j for j, e in enumerate(alpha) if e)
+        prev = list(alpha)
+        prev[i] -= 1
+        poly = reduce_pythagorean(self.product(tuple(prev)) * self.updates[i], self.aug.pairs)
+        self.memo[alpha] = poly
+        return poly
+
+    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray]:
+        exps = poly.exponents()
+        coefs = poly.coefs.copy()
+        if self.noise_cols:
+            patterns, inverse = np.unique(exps[:, self.noise_cols], axis=0, return_inverse=True)
+            values = np.array([self._noise_value(tuple(int(v) for v in row), row) for row in patterns])
+            coefs = coefs * values[inverse.ravel()]
+        return exps[:, : self.n_aug + self.n_known], coefs
+
+    def _noise_value(self, key: Monomial, row: np.ndarray) -> float:
+        if key in self.noise_cache:
+            return self.noise_cache[key]
+        value = 1.0
+        base = self.n_aug + self.n_known
+        for dist, cols in self.noise_groups:
+            power = int(row[cols["power"] - base])
+            trig = [(f, int(row[c - base]), int(row[s - base])) for f, c, s in cols["trig"]]
+            if power == 0 and not any(a or b for _, a, b in trig):
+                continue
+            value *= trig_moment(dist, power, trig)
+        self.noise_cache[key] = value
+        return value
+
+    def run(self, seeds: list[Monomial]):
+        basis: list[Monomial] = []
+        index: dict[Monomial, int] = {}
+        queue: list[Monomial] = []
+
+        def add(m: Monomial):
+            if m not in index:
+                index[m] = len(basis)
+                basis.append(m)
+                queue.append(m)
+
+        for m in sorted(set(seeds), key=grevlex):
+            add(m)
+        features: dict[Monomial, int] = {(0,) * self.n_known: 0}
+        rows: list[np.ndarray] = []
+        cols: list[np.ndarray] = []
+        feats: list[np.ndarray] = []
+        coefs: list[np.ndarray] = []
+        position = 0
+        while position < len(queue):
+            alpha = queue[position]
+            position += 1
+            try:
+                poly = self.product(alpha)
+            except OverflowError:
+                raise self._no_closure(basis) from None
+            exps, values = self.expect_noise(poly)
+            keep = np.abs(values) > 0
+            exps, values = exps[keep], values[keep]
+            state_part = [tuple(int(e) for e in row) for row in exps[:, : self.n_aug]]
+            known_part = [tuple(int(e) for e in row) for row in exps[:, self.n_aug:]]
+            j_idx = np.empty(len(values), dtype=np.int64)
+            f_idx = np.empty(len(values), dtype=np.int64)
+            for r, (sm, km) in enumerate(zip(state_part, known_part)):
+                add(sm)
+                if len(basis) > self.max_basis:
+                    raise self._no_closure(basis)
+                j_idx[r] = index[sm]
+                f_idx[r] = features.setdefault(km, len(features))
+            rows.append(np.full(len(values), index[alpha], dtype=np.int64))
+            cols.append(j_idx)
+            feats.append(f_idx)
+            coefs.append(values)
+        return basis, features, {
+            "rows": np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64),
+            "cols": np.concatenate(cols) if cols else np.zeros(0, dtype=np.int64),
+            "feats": np.concatenate(feats) if feats else np.zeros(0, dtype=np.int64),
+            "coefs": np.concatenate(coefs) if coefs else np.zeros(0),
+        }
+
+    def _no_closure(self, basis: list[Monomial]) -> InputError:
+        arr = np.array(basis)
+        growth = arr.max(axis=0)
+        worst = int(np.argmax(growth))
+        name = self.aug.aug_names[worst]
+        state = name[4:-1] if name.startswith(("cos(", "sin(")) else name
+        source = self.aug.problem.dynamics.get(state)
+        return InputError(
+            f"the moment basis does not close (more than {self.max_basis} moments, powers of "
+            f"'{name}' up to {int(growth[worst])}): substituting the dynamics of '{state}' keeps adding "
+            "monomials",
+            source.location if source else Location(self.aug.problem.file),
+            "the dynamics must not raise the degree: give the states weights so that no update "
+            "raises the weighted degree (for example x+ = x + dt*v*cos(theta)); x+ = x*cos(theta) "
+            "or x+ = x + dt*x**2 never close",
+        )
+
+
+def grevlex(m: Monomial) -> tuple:
+    return (sum(m), tuple(-e for e in m))
+
+
+def _initial_moment(problem: Problem, aug: Augmenter, m: Monomial) -> float:
+    value = 1.0
+    names = aug.aug_names
+    for state in problem.states:
+        dist = problem.initial[state]
+        p = m[names.index(state)]
+        if state in aug.atoms.angle_states:
+            a = m[names.index(f"cos({state})")]
+            b = m[names.index(f"sin({state})")]
+            if p or a or b:
+                value *= trig_moment(dist, p, [(1.0, a, b)])
+        elif p:
+            value *= dist.raw_moment(p)
+    return value
+
+
+def _expect_parameters(problem: Problem, aug: Augmenter, poly: Poly) -> Poly:
+    """E over the parameters (drawn once, independent of the state)."""
+    space = aug.space
+    exps = poly.exponents()
+    coefs = poly.coefs.copy()
+    for name, dist in problem.parameters.items():
+        col = space.index(name)
+        powers = exps[:, col]
+        if powers.any():
+            moments = np.array([dist.raw_moment(int(p)) for p in range(int(powers.max()) + 1)])
+            coefs = coefs * moments[powers]
+            exps[:, col] = 0
+    return Poly(space, space.pack(exps), coefs, degree=poly.degree)
+
+
+def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS) -> CompiledSystem:
+    """Compile a planning problem into its exact moment system."""
+    problem.require_planning()
+    started = time.perf_counter()
+    aug = Augmenter(problem)
+    rewritten = augment_dynamics(aug)
+    constraint_exprs = []
+    for c in problem.constraints:
+        expr = aug.rewrite(aug.sympify(c.p), "constraint", c.p)
+        if c.kind == "goal":
+            expr = -expr
+        constraint_exprs.append((c, expr))
+    stage = (aug.rewrite(aug.sympify(problem.cost_stage), "cost", problem.cost_stage)
+             if problem.cost_stage else None)
+    terminal = (aug.rewrite(aug.sympify(problem.cost_terminal), "cost", problem.cost_terminal)
+                if problem.cost_terminal else None)
+    aug.build_space()
+    updates = build_updates(aug, rewritten)
+    n_aug = len(aug.aug_names)
+    n_known = len(aug.known_names)
+
+    def state_known_split(poly: Poly):
+        exps = poly.exponents()
+        return exps[:, :n_aug], exps[:, n_aug:n_aug + n_known], poly.coefs
+
+    seeds: list[Monomial] = [(0,) * n_aug]
+    for state in problem.states:
+        i = aug.aug_names.index(state)
+        for p in (1, 2):
+            mono = [0] * n_aug
+            mono[i] = p
+            seeds.append(tuple(mono))
+    constraint_polys = []
+    for c, expr in constraint_exprs:
+        q = aug.to_poly(expr, c.p)
+        mean = _expect_parameters(problem, aug, q)
+        second = _expect_parameters(problem, aug, q * q)
+        constraint_polys.append((c, mean, second))
+        for poly in (mean, second):
+            seeds += [tuple(int(e) for e in row) for row in poly.exponents()[:, :n_aug]]
+    cost_polys = {}
+    for key, expr, source in (("stage", stage, problem.cost_stage), ("terminal", terminal, problem.cost_terminal)):
+        if expr is not None:
+            poly = aug.to_poly(expr, source)
+            cost_polys[key] = poly
+            seeds += [tuple(int(e) for e in row) for row in poly.exponents()[:, :n_aug]]
+    t_parsed = time.perf_counter()
+
+    closure = _Closure(aug, updates, max_basis)
+    basis, features, transition = closure.run(seeds)
+
+    # sort the basis in graded reverse lexicographic order for readable output
+    order = sorted(range(len(basis)), key=lambda i: grevlex(basis[i]))
+    remap = np.empty(len(basis), dtype=np.int64)
+    remap[order] = np.arange(len(basis))
+    basis = [basis[i] for i in order]
+    transition["rows"] = remap[transition["rows"]]
+    transition["cols"] = remap[transition["cols"]]
+    index = {m: i for i, m in enumerate(basis)}
+
+    times = [k * problem.dt for k in range(problem.steps + 1)]
+
+    def known_values(t: float) -> np.ndarray:
+        from riskplan.spec.expressions import evaluate
+
+        env = {"t": t}
+        out = []
+        for tree in aug.known_trees:
+            try:
+                out.append(float(evaluate(tree, env, np.sin, np.cos)))
+            except KeyError:
+                out.append(np.nan)  # a control: may not appear where this is used
+        return np.array(out)
+
+    def vector_at(poly: Poly, t: float) -> np.ndarray:
+        smon, kmon, coefs = state_known_split(poly)
+        values = known_values(t)
+        vec = np.zeros(len(basis))
+        if kmon.shape[1]:
+            factors = np.prod(np.where(kmon > 0, values[None, :] ** kmon, 1.0), axis=1)
+        else:
+            factors = np.ones(len(coefs))
+        for row, c, f in zip(smon, coefs, factors):
+            vec[index[tuple(int(e) for e in row)]] += c * f
+        return vec
+
+    constraints: list[ConstraintRows] = []
+    for c, mean, second in constraint_polys:
+        steps = list(range(1, problem.steps + 1)) if c.kind == "obstacle" else [problem.steps]
+        constraints.append(ConstraintRows(
+            name=c.name, kind=c.kind, bound=c.bound, risk=c.risk, steps=steps,
+            mean=np.array([vector_at(mean, times[k]) for k in steps]),
+            second=np.array([vector_at(second, times[k]) for k in steps]),
+            text=c.p.text,
+        ))
+
+    feature_index = dict(features)
+    stage_cost = {"cols": np.zeros(0, dtype=np.int64), "feats": np.zeros(0, dtype=np.int64),
+                  "coefs": np.zeros(0)}
+    if "stage" in cost_polys:
+        smon, kmon, coefs = state_known_split(cost_polys["stage"])
+        cols_, feats_ = [], []
+        for row, krow in zip(smon, kmon):
+            cols_.append(index[tuple(int(e) for e in row)])
+            feats_.append(feature_index.setdefault(tuple(int(e) for e in krow), len(feature_index)))
+        stage_cost = {"cols": np.array(cols_, dtype=np.int64), "feats": np.array(feats_, dtype=np.int64),
+                      "coefs": np.array(coefs, dtype=float)}
+    terminal_cost = (vector_at(cost_polys["terminal"], times[-1]) if "terminal" in cost_polys
+                     else np.zeros(len(basis)))
+    feature_list = [None] * len(feature_index)
+    for mono, i in feature_index.items():
+        feature_list[i] = mono
+
+    report = {}
+    for state in problem.states:
+        i = aug.aug_names.index(state)
+        one = [0] * n_aug
+        one[i] = 1
+        two = [0] * n_aug
+        two[i] = 2
+        report[state] = (index[tuple(one)], index[tuple(two)])
+
+    m0 = np.array([_initial_moment(problem, aug, m) for m in basis])
+    done = time.perf_counter()
+    return CompiledSystem(
+        name=problem.name,
+        sha256=problem.sha256,
+        steps=problem.steps,
+        dt=problem.dt,
+        states=list(problem.states),
+        angle_states=list(aug.atoms.angle_states),
+        aug_vars=list(aug.aug_names),
+        basis=basis,
+        controls=[{"name": c.name, "low": c.low, "high": c.high, "guess": c.guess} for c in problem.controls],
+        atoms=list(aug.known_trees),
+        atom_names=list(aug.known_names),
+        features=feature_list,
+        transition=transition,
+        m0=m0,
+        constraints=constraints,
+        stage_cost=stage_cost,
+        terminal_cost=terminal_cost,
+        report=report,
+        timings={"augment": t_parsed - started, "closure": done - t_parsed},
+    )

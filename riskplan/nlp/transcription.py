@@ -1,0 +1,322 @@
+"""CasADi transcriptions of a compiled moment system (DESIGN section 7).
+
+Both transcriptions share one CasADi step function m(k+1) = A(u_k, t_k) m(k), built from
+the compiled sparse data as ``M @ kron(F(u, t), m)``:
+
+- :class:`SingleShooting`: the controls are the only variables; the moments are
+  expressions of them (few variables, nests T deep);
+- :class:`MultipleShooting`: the moments of every step are variables too, scaled by their
+  magnitude along the initial guess, tied by the step function (sparse, grows linearly
+  with T).
+
+A chance constraint at a step is the row ``E[q]/s - kappa*sqrt(E[q^2]/s^2 + delta) >= 0``
+(see :mod:`riskplan.nlp.bounds`), with s the root mean square of q along the initial
+guess: the probability is unchanged by a positive scale, but IPOPT's tolerances are absolute.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from riskplan.compile.system import CompiledSystem
+from riskplan.nlp.bounds import kappa
+from riskplan.spec.expressions import evaluate
+
+DELTA = 1e-10
+TRANSCRIPTIONS = ("single", "multiple")
+
+
+@dataclass
+class RiskRow:
+    """One chance constraint at one step, as it sits in the NLP's g vector."""
+
+    constraint: int
+    step: int
+    row: int
+    kappa: float
+    scale: float
+
+
+@dataclass
+class Program:
+    """An NLP ready for ``casadi.nlpsol``, and how to read its solution."""
+
+    transcription: str
+    x: Any
+    f: Any
+    g: Any
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    x0: np.ndarray
+    risk_rows: list[RiskRow]
+    n_controls: int
+    steps: int
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return int(self.x.numel()), int(self.g.numel())
+
+    def start(self, system: CompiledSystem, controls: np.ndarray) -> np.ndarray:
+        """The NLP's initial point for a control sequence (moments propagated exactly)."""
+        controls = np.asarray(controls, dtype=float).reshape(self.steps, self.n_controls)
+        if self.transcription == "single":
+            return controls.ravel()
+        moments = system.propagate(controls)
+        return np.concatenate([controls.ravel(), (moments[1:, 1:] / self.extras["moment_scale"]).ravel()])
+
+    def controls_of(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x, dtype=float).ravel()[: self.steps * self.n_controls].reshape(
+            self.steps, self.n_controls)
+
+
+def ccs_sparsity(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> ca.Sparsity:
+    """Sparsity of distinct (row, col) pairs given in column-major order."""
+    colind = np.searchsorted(np.asarray(cols), np.arange(shape[1] + 1))
+    return ca.Sparsity(shape[0], shape[1], colind.tolist(), np.asarray(rows).tolist())
+
+
+def sparse_dm(rows: np.ndarray, cols: np.ndarray, values: np.ndarray, shape: tuple[int, int]) -> ca.DM:
+    """A CasADi sparse matrix from triplets (duplicates are summed)."""
+    nrow, ncol = shape
+    key = np.asarray(cols, dtype=np.int64) * nrow + np.asarray(rows, dtype=np.int64)
+    unique, inverse = np.unique(key, return_inverse=True)
+    data = np.bincount(inverse.ravel(), weights=values, minlength=len(unique))
+    c, r = np.divmod(unique, nrow)
+    return ca.DM(ccs_sparsity(r, c, shape), data)
+
+
+@dataclass
+class SharedPolynomials:
+    """A(u)[i, j] = entry_scale * P_g(u) with g = entry_group: entries whose polynomials in the
+    features agree up to a factor share one P_g (for additive dynamics, P_g are the moments of
+    the increment, and there are far fewer of them than entries)."""
+
+    count: int
+    poly_rows: np.ndarray
+    poly_feats: np.ndarray
+    poly_coefs: np.ndarray
+    entry_rows: np.ndarray
+    entry_cols: np.ndarray
+    entry_group: np.ndarray
+    entry_scale: np.ndarray
+
+
+def shared_polynomials(transition: dict[str, np.ndarray], n: int) -> SharedPolynomials:
+    rows, cols = transition["rows"], transition["cols"]
+    feats, coefs = transition["feats"], transition["coefs"]
+    order = np.lexsort((feats, cols, rows))
+    rows, cols, feats, coefs = rows[order], cols[order], feats[order], coefs[order]
+    pair = rows * n + cols
+    starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
+    ends = np.r_[starts[1:], len(pair)]
+    index: dict[tuple, int] = {}
+    poly_rows, poly_feats, poly_coefs = [], [], []
+    e_rows, e_cols, e_group, e_scale = [], [], [], []
+    for a, b in zip(starts, ends):
+        f = feats[a:b]
+        c = coefs[a:b]
+        lead = c[np.argmax(np.abs(c))]
+        key = (tuple(f.tolist()), tuple(np.round(c / lead, 12).tolist()))
+        g = index.get(key)
+        if g is None:
+            g = index[key] = len(index)
+            poly_rows.append(np.full(len(f), g))
+            poly_feats.append(f)
+            poly_coefs.append(c / lead)
+        e_rows.append(rows[a])
+        e_cols.append(cols[a])
+        e_group.append(g)
+        e_scale.append(lead)
+    cat = np.concatenate
+    e_rows, e_cols = np.array(e_rows, dtype=np.int64), np.array(e_cols, dtype=np.int64)
+    ccs = np.lexsort((e_rows, e_cols))  # column-major, as CasADi stores sparse matrices
+    return SharedPolynomials(
+        len(index), cat(poly_rows) if poly_rows else np.zeros(0, int),
+        cat(poly_feats) if poly_feats else np.zeros(0, int),
+        cat(poly_coefs) if poly_coefs else np.zeros(0),
+        e_rows[ccs], e_cols[ccs], np.array(e_group, dtype=np.int64)[ccs],
+        np.array(e_scale, dtype=float)[ccs],
+    )
+
+
+class StepFunctions:
+    """The CasADi functions of one compiled system, built once and shared."""
+
+    def __init__(self, system: CompiledSystem):
+        self.system = system
+        n, nu = system.size, len(system.controls)
+        m = ca.SX.sym("m", n)
+        u = ca.SX.sym("u", nu)
+        t = ca.SX.sym("t")
+        env = {c["name"]: u[i] for i, c in enumerate(system.controls)}
+        env["t"] = t
+        atoms = [evaluate(a, env, ca.sin, ca.cos) for a in system.atoms]
+        feats = []
+        for mono in system.features:
+            value = ca.SX(1)
+            for a, e in zip(atoms, mono):
+                if e:
+                    value = value * a**e
+            feats.append(value)
+        F = ca.vertcat(*feats) if feats else ca.SX(1, 1)
+        nf = len(feats)
+        groups = shared_polynomials(system.transition, n)
+        P = ca.mtimes(sparse_dm(groups.poly_rows, groups.poly_feats, groups.poly_coefs,
+                                (groups.count, nf)), F)
+        A_values = ca.DM(groups.entry_scale) * P[groups.entry_group.tolist()]
+        A = ca.SX(ccs_sparsity(groups.entry_rows, groups.entry_cols, (n, n)), A_values)
+        m_next = ca.mtimes(A, m)
+        self.n_shared = groups.count
+        self.step = ca.Function("step", [m, u, t], [m_next], ["m", "u", "t"], ["m_next"])
+        sc = system.stage_cost
+        if len(sc["coefs"]):
+            C = sparse_dm(sc["feats"], sc["cols"], sc["coefs"], (nf, n))
+            stage = ca.dot(F, ca.mtimes(C, m))
+        else:
+            stage = ca.SX(0)
+        self.stage = ca.Function("stage", [m, u, t], [stage])
+
+
+_FUNCTIONS: dict[int, StepFunctions] = {}
+
+
+def step_functions(system: CompiledSystem) -> StepFunctions:
+    key = id(system)
+    if key not in _FUNCTIONS:
+        _FUNCTIONS.clear()
+        _FUNCTIONS[key] = StepFunctions(system)
+    return _FUNCTIONS[key]
+
+
+def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.array([-np.inf if c["low"] is None else c["low"] for c in system.controls])
+    hi = np.array([np.inf if c["high"] is None else c["high"] for c in system.controls])
+    return np.tile(lo, system.steps), np.tile(hi, system.steps)
+
+
+@dataclass
+class Objective:
+    """What to minimise: the problem's cost, or (phase 1) minus the ratio E[q]/sqrt(E[q^2])
+    of one constraint row."""
+
+    kind: str = "cost"
+    constraint: int = -1
+    row: int = 0
+    regularization: float = 0.0
+
+
+def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
+                selected: list[int] | None, risks: dict[int, float] | None):
+    rows: list[RiskRow] = []
+    exprs = []
+    for ci, c in enumerate(system.constraints):
+        if selected is not None and ci not in selected:
+            continue
+        risk = risks.get(ci, c.risk) if risks else c.risk
+        kap = kappa(risk, c.bound)
+        for r, k in enumerate(c.steps):
+            second_guess = float(c.second[r] @ guess_moments[k])
+            scale = float(np.sqrt(max(second_guess, 1e-12)))
+            m = moments_at(k)
+            mean = ca.dot(ca.DM(c.mean[r]), m) / scale
+            second = ca.dot(ca.DM(c.second[r]), m) / scale**2
+            exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA))
+            rows.append(RiskRow(ci, k, r, kap, scale))
+    return rows, exprs
+
+
+def _objective(system: CompiledSystem, fns: StepFunctions, objective: Objective, moments_at, U):
+    if objective.kind == "cost":
+        total = 0
+        if len(system.stage_cost["coefs"]):
+            for k in range(system.steps):
+                total = total + fns.stage(moments_at(k), U[:, k], k * system.dt)
+        if np.any(system.terminal_cost):
+            total = total + ca.dot(ca.DM(system.terminal_cost), moments_at(system.steps))
+        f = total
+    else:
+        c = system.constraints[objective.constraint]
+        k = c.steps[objective.row]
+        m = moments_at(k)
+        mean = ca.dot(ca.DM(c.mean[objective.row]), m)
+        second = ca.dot(ca.DM(c.second[objective.row]), m)
+        f = -mean / ca.sqrt(ca.fmax(second, 1e-300))
+    if objective.regularization:
+        f = f + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
+    return f
+
+
+def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
+          objective: Objective | None = None, constraints: list[int] | None = None,
+          risks: dict[int, float] | None = None) -> Program:
+    """The NLP of ``system``: ``guess`` has shape (T, n_controls); ``constraints`` selects
+    chance constraints by index (default all); ``risks`` overrides their risk levels."""
+    if transcription not in TRANSCRIPTIONS:
+        raise ValueError(transcription)
+    objective = objective or Objective()
+    fns = step_functions(system)
+    T, nu, n = system.steps, len(system.controls), system.size
+    guess = np.asarray(guess, dtype=float).reshape(T, nu)
+    guess_moments = system.propagate(guess)
+    lbu, ubu = control_bounds(system)
+    Uflat = ca.MX.sym("u", T * nu)
+    U = ca.reshape(Uflat, nu, T)
+
+    if transcription == "single":
+        moments = [ca.DM(system.m0)]
+        for k in range(T):
+            moments.append(fns.step(moments[-1], U[:, k], k * system.dt))
+
+        def moments_at(k):
+            return moments[k]
+
+        x = Uflat
+        g_dyn: list[Any] = []
+        lbx, ubx = lbu, ubu
+        x0 = guess.ravel()
+        extras: dict[str, Any] = {}
+    else:
+        # constant monomial (index 0) is not a variable
+        scale = np.maximum(np.abs(guess_moments[1:, 1:]), 1e-6)  # (T, n-1)
+        Z = ca.MX.sym("z", (n - 1) * T)
+        Zm = ca.reshape(Z, n - 1, T)
+        scaled = [ca.DM(system.m0)] + [
+            ca.vertcat(1, ca.DM(scale[k - 1]) * Zm[:, k - 1]) for k in range(1, T + 1)
+        ]
+
+        def moments_at(k):
+            return scaled[k]
+
+        prev = ca.horzcat(*scaled[:T])
+        times = ca.DM(np.arange(T) * system.dt).T
+        nxt = fns.step.map(T)(prev, U, times)
+        target = ca.horzcat(*[Zm[:, k] for k in range(T)])
+        defect = nxt[1:, :] / ca.DM(scale.T) - target
+        g_dyn = [ca.reshape(defect, -1, 1)]
+        x = ca.vertcat(Uflat, Z)
+        lbx = np.concatenate([lbu, np.full((n - 1) * T, -np.inf)])
+        ubx = np.concatenate([ubu, np.full((n - 1) * T, np.inf)])
+        x0 = np.concatenate([guess.ravel(), (guess_moments[1:, 1:] / scale).ravel()])
+        extras = {"moment_scale": scale}
+
+    rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks)
+    f = _objective(system, fns, objective, moments_at, U)
+    parts = g_dyn + ([ca.vertcat(*risk_exprs)] if risk_exprs else [])
+    g = ca.vertcat(*parts) if parts else ca.MX(0, 1)
+    n_dyn = int(sum(p.numel() for p in g_dyn))
+    lbg = np.concatenate([np.zeros(n_dyn), np.zeros(len(rows))])
+    ubg = np.concatenate([np.zeros(n_dyn), np.full(len(rows), np.inf)])
+    extras["n_dynamics"] = n_dyn
+    return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, extras)
+
+
+def auto_transcription(system: CompiledSystem) -> str:
+    """Single shooting while the nesting is shallow; multiple shooting for long horizons."""
+    return "single" if system.steps <= 20 else "multiple"

@@ -1,0 +1,332 @@
+"""From a loaded file to a validated :class:`Problem`: names, symbol classes, expressions.
+
+Every mistake becomes an :class:`~riskplan.errors.InputError` naming the file, line, YAML
+path and what to do; all independent mistakes of a file are reported together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from riskplan.distributions import Distribution
+from riskplan.errors import InputError, InputErrors, Location
+from riskplan.spec import expressions as ex
+from riskplan.spec.loader import Document, PathKey, load_file, load_text
+from riskplan.spec.schema import (
+    NO_MOMENTS,
+    SUPPORTED_DISTRIBUTIONS,
+    ProblemFile,
+    field_vocabulary,
+    make_distribution,
+)
+
+KNOWN = ("t", "k", "dt")
+
+
+@dataclass(frozen=True)
+class Expression:
+    """A parsed expression and where it came from."""
+
+    tree: ex.Tree
+    text: str
+    location: Location
+
+    @property
+    def symbols(self) -> set[str]:
+        return ex.symbols(self.tree)
+
+    def error(self, message: str, hint: str | None = None) -> InputError:
+        return InputError(message, self.location, hint)
+
+
+@dataclass(frozen=True)
+class Control:
+    name: str
+    low: float | None
+    high: float | None
+    guess: float | list[float] | None
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """An obstacle (unsafe where p <= 0, at k = 1..T) or the goal (p <= 0 at k = T)."""
+
+    name: str
+    kind: str  # "obstacle" | "goal"
+    p: Expression
+    risk: float
+    bound: str
+
+
+@dataclass
+class Problem:
+    """A validated problem: what the compiler and the Monte Carlo verifier read."""
+
+    name: str
+    file: str
+    sha256: str
+    steps: int | None
+    dt: float | None
+    states: list[str]
+    controls: list[Control]
+    noise: dict[str, Distribution]
+    initial: dict[str, Distribution]
+    parameters: dict[str, Distribution]
+    dynamics: dict[str, Expression]
+    obstacles: list[Constraint]
+    goal: Constraint | None
+    cost_stage: Expression | None
+    cost_terminal: Expression | None
+    bound: str
+    document: Document = field(repr=False)
+
+    @property
+    def control_names(self) -> list[str]:
+        return [c.name for c in self.controls]
+
+    @property
+    def constraints(self) -> list[Constraint]:
+        return self.obstacles + ([self.goal] if self.goal is not None else [])
+
+    @property
+    def times(self) -> list[float]:
+        assert self.steps is not None and self.dt is not None
+        return [k * self.dt for k in range(self.steps + 1)]
+
+    def require_planning(self) -> None:
+        """Planning needs a horizon, dynamics and initial states; a contour file does not."""
+        missing = [key for key, ok in (
+            ("horizon", self.steps is not None),
+            ("dynamics", bool(self.dynamics)),
+            ("initial", bool(self.initial)),
+        ) if not ok]
+        if missing:
+            raise InputError(
+                f"this file describes no planning problem: missing {', '.join(missing)}",
+                Location(self.file, None, 1),
+                "solve, verify and plot need horizon, dynamics and initial; contour does not",
+            )
+
+
+# --- pydantic errors -----------------------------------------------------------------------
+
+
+def _clean_loc(loc: tuple[Any, ...], data: Any) -> PathKey:
+    """Drop pydantic's union tags (``uniform``, ``float``...) that are not keys of the file."""
+    out: list[str | int] = []
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, dict) and isinstance(part, str) and (
+            part in SUPPORTED_DISTRIBUTIONS or "[" in part or part in ("float", "str", "int", "function-after")
+            or part.endswith("Spec")
+        ):
+            continue
+        else:
+            out.append(part)
+            node = None
+    return tuple(out)
+
+
+def _pydantic_errors(exc: ValidationError, doc: Document) -> list[InputError]:
+    vocabulary = field_vocabulary()
+    errors: list[InputError] = []
+    seen: set[tuple[PathKey, str]] = set()
+    for err in exc.errors():
+        path = _clean_loc(tuple(err["loc"]), doc.data)
+        kind = err["type"]
+        msg = str(err["msg"]).removeprefix("Value error, ")
+        hint = None
+        if kind == "extra_forbidden":
+            key = str(path[-1]) if path else "?"
+            guess = ex.did_you_mean(key, vocabulary)
+            msg = f"unknown key '{key}'"
+            hint = f"did you mean '{guess}'?" if guess else "remove it; see the README for the keys"
+        elif kind == "missing":
+            msg = f"missing required key '{path[-1]}'" if path else "missing required key"
+        elif kind == "union_tag_invalid":
+            tag = str(err.get("ctx", {}).get("tag", "?"))
+            if tag.lower() in NO_MOMENTS:
+                msg = f"distribution '{tag}' is not supported: {NO_MOMENTS[tag.lower()]}, so moment bounds do not exist"
+            else:
+                msg = f"unknown distribution '{tag}'"
+            hint = "supported: " + ", ".join(SUPPORTED_DISTRIBUTIONS)
+        elif kind == "union_tag_not_found":
+            msg = "missing 'dist': name the distribution"
+            hint = "supported: " + ", ".join(SUPPORTED_DISTRIBUTIONS)
+        elif kind in ("greater_than", "less_than", "greater_than_equal", "less_than_equal"):
+            got = err.get("input")
+            msg = f"{msg} (got {got})"
+        key = (path, msg)
+        if key in seen:
+            continue
+        seen.add(key)
+        errors.append(InputError(msg, doc.locate(path), hint))
+    return errors
+
+
+# --- building the problem ----------------------------------------------------------------------
+
+
+class _Builder:
+    def __init__(self, doc: Document, spec: ProblemFile):
+        self.doc = doc
+        self.spec = spec
+        self.errors: list[InputError] = []
+
+    def fail(self, message: str, path: PathKey, hint: str | None = None) -> None:
+        self.errors.append(InputError(message, self.doc.locate(path), hint))
+
+    def expression(self, text: str, path: PathKey, names: set[str], random: set[str]) -> Expression | None:
+        try:
+            tree = ex.parse(text, names)
+        except ex.ExpressionError as exc:
+            self.fail(str(exc), path)
+            return None
+        for node in ex.walk(tree):
+            if node[0] == "div" and ex.symbols(node[2]) & random:
+                self.fail(
+                    f"division by '{ex.to_text(node[2])}': divide only by known numbers",
+                    path,
+                    "states, controls, noise and parameters may not appear in a denominator",
+                )
+                return None
+        return Expression(tree, text, self.doc.locate(path))
+
+    def build(self) -> Problem:
+        spec = self.spec
+        states = list(spec.states)
+        controls = list(spec.controls)
+        groups = {"states": states, "controls": controls, "noise": list(spec.noise),
+                  "parameters": list(spec.parameters)}
+        seen: dict[str, str] = {}
+        for group, names in groups.items():
+            for index, name in enumerate(names):
+                path: PathKey = (group, index) if group == "states" else (group, name)
+                if name in seen:
+                    self.fail(f"name '{name}' is declared twice (in {seen[name]} and {group})", path,
+                              "names must be unique across states, controls, noise and parameters")
+                seen[name] = group
+        state_set = set(states)
+        for key in spec.dynamics:
+            if key not in state_set:
+                hint = ex.did_you_mean(key, states)
+                self.fail(f"dynamics for unknown state '{key}'", ("dynamics", key),
+                          f"did you mean '{hint}'?" if hint else f"declared states: {', '.join(states)}")
+        for key in spec.initial:
+            if key not in state_set:
+                self.fail(f"initial distribution for unknown state '{key}'", ("initial", key),
+                          f"declared states: {', '.join(states)}")
+        planning = bool(spec.dynamics) or spec.horizon is not None
+        if planning:
+            for index, name in enumerate(states):
+                if name not in spec.dynamics:
+                    self.fail(f"state '{name}' has no dynamics", ("dynamics",),
+                              f"add 'dynamics: {{{name}: ...}}'")
+                if name not in spec.initial:
+                    self.fail(f"state '{name}' has no initial distribution", ("initial",),
+                              f"add 'initial: {{{name}: {{dist: ...}}}}'")
+            if spec.horizon is None:
+                self.fail("missing required key 'horizon'", (), "add 'horizon: {steps: 10, dt: 0.1}'")
+
+        noise, params = set(spec.noise), set(spec.parameters)
+        random = state_set | set(controls) | noise | params
+        dynamics: dict[str, Expression] = {}
+        for key, text in spec.dynamics.items():
+            if key in state_set:
+                e = self.expression(text, ("dynamics", key), state_set | set(controls) | noise | set(KNOWN), random)
+                if e is not None:
+                    dynamics[key] = e
+
+        default_risk = spec.risk
+        constraints_names = state_set | params | set(KNOWN)
+        obstacles: list[Constraint] = []
+        names_used: set[str] = set()
+        for index, ob in enumerate(spec.obstacles):
+            name = ob.name or f"obstacle{index + 1}"
+            if name in names_used:
+                self.fail(f"obstacle name '{name}' is used twice", ("obstacles", index, "name"))
+            names_used.add(name)
+            risk = ob.risk if ob.risk is not None else default_risk
+            if risk is None:
+                self.fail(f"no risk for obstacle '{name}'", ("obstacles", index),
+                          "set 'risk:' on the obstacle or at the top level")
+            e = self.expression(ob.p, ("obstacles", index, "p"), constraints_names, random)
+            if e is not None and risk is not None:
+                obstacles.append(Constraint(name, "obstacle", e, float(risk), ob.bound or spec.bound))
+        goal = None
+        if spec.goal is not None:
+            risk = spec.goal.risk if spec.goal.risk is not None else default_risk
+            if risk is None:
+                self.fail("no risk for the goal", ("goal",), "set 'risk:' on the goal or at the top level")
+            e = self.expression(spec.goal.p, ("goal", "p"), constraints_names, random)
+            if e is not None and risk is not None:
+                goal = Constraint("goal", "goal", e, float(risk), spec.goal.bound or spec.bound)
+
+        cost_names = state_set | set(controls) | set(KNOWN)
+        stage = terminal = None
+        if spec.cost is not None:
+            if spec.cost.stage is not None:
+                stage = self.expression(spec.cost.stage, ("cost", "stage"), cost_names, random)
+            if spec.cost.terminal is not None:
+                terminal = self.expression(spec.cost.terminal, ("cost", "terminal"),
+                                           state_set | set(KNOWN), random)
+
+        control_list: list[Control] = []
+        steps = spec.horizon.steps if spec.horizon else None
+        for name, cs in spec.controls.items():
+            low = cs.low if cs else None
+            high = cs.high if cs else None
+            guess = cs.guess if cs else None
+            if isinstance(guess, list) and steps is not None and len(guess) != steps:
+                self.fail(f"guess for '{name}' has {len(guess)} numbers, the horizon has {steps} steps",
+                          ("controls", name, "guess"), "give one number, or one per step")
+            control_list.append(Control(name, low, high, guess))
+
+        if self.errors:
+            raise InputErrors(self.errors) if len(self.errors) > 1 else self.errors[0]
+        return Problem(
+            name=spec.name,
+            file=self.doc.file,
+            sha256=self.doc.sha256,
+            steps=steps,
+            dt=float(spec.horizon.dt) if spec.horizon else None,
+            states=states,
+            controls=control_list,
+            noise={k: make_distribution(v) for k, v in spec.noise.items()},
+            initial={k: make_distribution(v) for k, v in spec.initial.items()},
+            parameters={k: make_distribution(v) for k, v in spec.parameters.items()},
+            dynamics=dynamics,
+            obstacles=obstacles,
+            goal=goal,
+            cost_stage=stage,
+            cost_terminal=terminal,
+            bound=spec.bound,
+            document=self.doc,
+        )
+
+
+def from_document(doc: Document) -> Problem:
+    try:
+        spec = ProblemFile.model_validate(doc.data)
+    except ValidationError as exc:
+        errors = _pydantic_errors(exc, doc)
+        raise (InputErrors(errors) if len(errors) > 1 else errors[0]) from None
+    return _Builder(doc, spec).build()
+
+
+def load_problem(path: str | Path) -> Problem:
+    return from_document(load_file(path))
+
+
+def problem_from_text(text: str, file: str = "<problem>") -> Problem:
+    return from_document(load_text(text, file))

@@ -1,0 +1,300 @@
+"""The problem file's schema (pydantic v2): structure, types and values.
+
+Names and expressions are checked afterwards, in :mod:`riskplan.spec.problem`, where the
+symbol table is known. ``schemas/problem.schema.json`` is exported from these models.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+import re
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    WithJsonSchema,
+    model_validator,
+)
+
+from riskplan.spec.expressions import RESERVED, ExpressionError, parse_number
+
+
+def _number(value: Any) -> Any:
+    if isinstance(value, bool):
+        raise ValueError("expected a number, got a boolean")
+    if isinstance(value, str):
+        try:
+            return parse_number(value)
+        except ExpressionError as exc:
+            raise ValueError(f"expected a number or a constant expression such as pi/3 - 0.1: {exc}") from None
+    if isinstance(value, (int, float)) and not math.isfinite(float(value)):
+        raise ValueError("expected a finite number")
+    return value
+
+
+Number = Annotated[
+    float,
+    BeforeValidator(_number),
+    WithJsonSchema({
+        "anyOf": [
+            {"type": "number"},
+            {"type": "string", "description": "constant expression of numbers and pi, e.g. pi/3 - 0.1"},
+        ]
+    }),
+]
+
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _identifier(value: Any) -> Any:
+    if not isinstance(value, str):
+        raise ValueError(f"a name must be a string, got {type(value).__name__}")
+    if not _IDENT.match(value):
+        raise ValueError(f"'{value}' is not a valid name: use letters, digits and _, not starting with a digit")
+    if value in RESERVED:
+        raise ValueError(f"'{value}' is reserved ({', '.join(RESERVED)}): choose another name")
+    if keyword.iskeyword(value):
+        raise ValueError(f"'{value}' is a Python keyword: choose another name")
+    return value
+
+
+Identifier = Annotated[str, BeforeValidator(_identifier)]
+
+
+def _expression_text(value: Any) -> Any:
+    if isinstance(value, bool):
+        raise ValueError("expected an expression, got a boolean")
+    if isinstance(value, (int, float)):
+        return repr(value)
+    return value
+
+
+Expr = Annotated[
+    str,
+    BeforeValidator(_expression_text),
+    WithJsonSchema({
+        "anyOf": [{"type": "string", "description": "expression (see README: expressions)"}, {"type": "number"}]
+    }),
+]
+
+Risk = Annotated[float, Field(gt=0.0, lt=1.0, description="acceptable probability, in (0, 1)")]
+BoundName = Literal["vp", "cantelli"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# --- distributions -----------------------------------------------------------------------
+
+
+class UniformSpec(_Strict):
+    dist: Literal["uniform"]
+    low: Number
+    high: Number
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.low < self.high:
+            raise ValueError(f"uniform needs low < high (got low={self.low:g}, high={self.high:g})")
+        return self
+
+
+class NormalSpec(_Strict):
+    dist: Literal["normal"]
+    mean: Number = 0.0
+    std: Annotated[Number, Field(gt=0, description="standard deviation (not variance)")]
+
+
+class BetaSpec(_Strict):
+    dist: Literal["beta"]
+    a: Annotated[Number, Field(gt=0)]
+    b: Annotated[Number, Field(gt=0)]
+    low: Number = 0.0
+    high: Number = 1.0
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.low < self.high:
+            raise ValueError(f"beta needs low < high (got low={self.low:g}, high={self.high:g})")
+        return self
+
+
+class GammaSpec(_Strict):
+    dist: Literal["gamma"]
+    shape: Annotated[Number, Field(gt=0)]
+    scale: Annotated[Number, Field(gt=0)]
+    loc: Number = 0.0
+
+
+class LaplaceSpec(_Strict):
+    dist: Literal["laplace"]
+    loc: Number = 0.0
+    scale: Annotated[Number, Field(gt=0)]
+
+
+class ExponentialSpec(_Strict):
+    dist: Literal["exponential"]
+    rate: Annotated[Number, Field(gt=0)] | None = None
+    scale: Annotated[Number, Field(gt=0)] | None = None
+    loc: Number = 0.0
+
+    @model_validator(mode="after")
+    def _one_of(self):
+        if (self.rate is None) == (self.scale is None):
+            raise ValueError("exponential needs exactly one of rate and scale")
+        return self
+
+
+class TruncNormalSpec(_Strict):
+    dist: Literal["truncnormal"]
+    mean: Number = 0.0
+    std: Annotated[Number, Field(gt=0, description="of the parent normal, before truncation")]
+    low: Number = -math.inf
+    high: Number = math.inf
+
+    @model_validator(mode="after")
+    def _mass(self):
+        if not self.low < self.high:
+            raise ValueError(f"truncnormal needs low < high (got low={self.low:g}, high={self.high:g})")
+        from riskplan.distributions import TruncNormal
+
+        if not TruncNormal(self.mean, self.std, self.low, self.high).mass() > 1e-12:
+            raise ValueError(
+                "truncnormal bounds exclude (numerically) all of the parent normal's mass: "
+                "move low/high toward the mean or widen std"
+            )
+        return self
+
+
+class LogNormalSpec(_Strict):
+    dist: Literal["lognormal"]
+    mu: Number = 0.0
+    sigma: Annotated[Number, Field(gt=0, description="std of log w")]
+
+
+class ConstantSpec(_Strict):
+    dist: Literal["constant"]
+    value: Number
+
+
+DistSpec = Annotated[
+    Union[
+        UniformSpec, NormalSpec, BetaSpec, GammaSpec, LaplaceSpec, ExponentialSpec,
+        TruncNormalSpec, LogNormalSpec, ConstantSpec,
+    ],
+    Field(discriminator="dist"),
+]
+
+SUPPORTED_DISTRIBUTIONS = (
+    "uniform", "normal", "beta", "gamma", "laplace", "exponential", "truncnormal", "lognormal",
+    "constant",
+)
+NO_MOMENTS = {
+    "cauchy": "it has no mean or variance",
+    "levy": "it has no mean or variance",
+    "pareto": "its higher moments may not exist",
+    "student": "its higher moments may not exist",
+    "t": "its higher moments may not exist",
+}
+
+
+def make_distribution(spec: Any):
+    """The :mod:`riskplan.distributions` object of a validated spec."""
+    from riskplan import distributions as d
+
+    kind = spec.dist
+    if kind == "uniform":
+        return d.Uniform(spec.low, spec.high)
+    if kind == "normal":
+        return d.Normal(spec.mean, spec.std)
+    if kind == "beta":
+        return d.Beta(spec.a, spec.b, spec.low, spec.high)
+    if kind == "gamma":
+        return d.Gamma(spec.shape, spec.scale, spec.loc)
+    if kind == "laplace":
+        return d.Laplace(spec.loc, spec.scale)
+    if kind == "exponential":
+        scale = spec.scale if spec.scale is not None else 1.0 / spec.rate
+        return d.Exponential(scale, spec.loc)
+    if kind == "truncnormal":
+        return d.TruncNormal(spec.mean, spec.std, spec.low, spec.high)
+    if kind == "lognormal":
+        return d.LogNormal(spec.mu, spec.sigma)
+    return d.Constant(spec.value)
+
+
+# --- the rest of the file ------------------------------------------------------------------
+
+
+class Horizon(_Strict):
+    steps: Annotated[int, Field(ge=1, le=10_000, description="number of steps T")]
+    dt: Annotated[Number, Field(gt=0, description="time step; t = k*dt")]
+
+
+class ControlSpec(_Strict):
+    low: Number | None = None
+    high: Number | None = None
+    guess: Number | list[Number] | None = Field(
+        None, description="initial guess: one number for all steps, or one per step"
+    )
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.low is not None and self.high is not None and not self.low <= self.high:
+            raise ValueError(f"control needs low <= high (got low={self.low:g}, high={self.high:g})")
+        return self
+
+
+class ObstacleSpec(_Strict):
+    name: Identifier | None = None
+    p: Expr = Field(description="unsafe set {p <= 0}; polynomial in states and parameters")
+    risk: Risk | None = None
+    bound: BoundName | None = None
+
+
+class GoalSpec(_Strict):
+    p: Expr = Field(description="goal set {p <= 0} at k = T; polynomial in states and parameters")
+    risk: Risk | None = None
+    bound: BoundName | None = None
+
+
+class CostSpec(_Strict):
+    stage: Expr | None = Field(None, description="E[stage] summed over k = 0..T-1")
+    terminal: Expr | None = Field(None, description="E[terminal] at k = T")
+
+
+class ProblemFile(_Strict):
+    """A riskplan problem file."""
+
+    model_config = ConfigDict(extra="forbid", title="riskplan problem file")
+
+    name: str = "problem"
+    horizon: Horizon | None = None
+    states: Annotated[list[Identifier], Field(min_length=1)]
+    controls: dict[Identifier, ControlSpec | None] = Field(default_factory=dict)
+    noise: dict[Identifier, DistSpec] = Field(default_factory=dict)
+    dynamics: dict[str, Expr] = Field(default_factory=dict)
+    initial: dict[str, DistSpec] = Field(default_factory=dict)
+    parameters: dict[Identifier, DistSpec] = Field(default_factory=dict)
+    risk: Risk | None = Field(None, description="default risk for obstacles and goal")
+    bound: BoundName = "vp"
+    obstacles: list[ObstacleSpec] = Field(default_factory=list)
+    goal: GoalSpec | None = None
+    cost: CostSpec | None = None
+
+
+def field_vocabulary() -> set[str]:
+    """Every key the schema knows, for did-you-mean suggestions."""
+    words: set[str] = set()
+    models = [ProblemFile, Horizon, ControlSpec, ObstacleSpec, GoalSpec, CostSpec, UniformSpec,
+              NormalSpec, BetaSpec, GammaSpec, LaplaceSpec, ExponentialSpec, TruncNormalSpec,
+              LogNormalSpec, ConstantSpec]
+    for model in models:
+        words |= set(model.model_fields)
+    return words
+
