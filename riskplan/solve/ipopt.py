@@ -201,20 +201,28 @@ def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, v
     goal = next(i for i, c in enumerate(system.constraints) if c.kind == "goal")
     rng = np.random.default_rng(12345)
     started = time.perf_counter()
-    best_ratio, best_controls = -np.inf, guess
-    candidates = [guess] + [clip_to_bounds(system, guess + rng.normal(0.0, 1.0, guess.shape))
-                            for _ in range(starts - 1)]
-    objective = Objective(kind="ratio", constraint=goal, row=0, regularization=1e-6)
-    program = build(system, transcription, guess, objective=objective, constraints=[])
+    pull = Objective(kind="mean", constraint=goal, row=0, regularization=1e-6)
+    program = build(system, transcription, guess, objective=pull, constraints=[])
+    solver, _ = make_solver(program, verbose, max_iter=100)
+    centre = run_solver(solver, program, program.start(system, guess)).controls
+    if not np.all(np.isfinite(centre)):
+        centre = guess
+    centre = clip_to_bounds(system, centre)
+    best_ratio, best_controls = -np.inf, centre
+    spread = 0.1 * (1.0 + np.abs(centre))
+    candidates = [centre] + [clip_to_bounds(system, centre + spread * rng.normal(0.0, 1.0, centre.shape))
+                             for _ in range(starts - 1)]
+    ratio = Objective(kind="ratio", constraint=goal, row=0, regularization=1e-6)
+    program = build(system, transcription, centre, objective=ratio, constraints=[])
     solver, _ = make_solver(program, verbose, max_iter=150)
     for start in candidates:
         attempt = run_solver(solver, program, program.start(system, start))
         controls = clip_to_bounds(system, attempt.controls)
         if not np.all(np.isfinite(controls)):
             continue
-        ratio = _ratio(system, goal, controls)
-        if ratio > best_ratio:
-            best_ratio, best_controls = ratio, controls
+        value = _ratio(system, goal, controls)
+        if value > best_ratio:
+            best_ratio, best_controls = value, controls
         if best_ratio >= enough:
             break
     return float(best_ratio), best_controls, time.perf_counter() - started

@@ -1,0 +1,234 @@
+"""The ``riskplan`` command: thin over :mod:`riskplan.pipeline`.
+
+Exit codes (CONTRACT section 3) are guaranteed by :func:`main`, the only entry point: 0
+success, 1 verification failed, 2 invalid input or usage, 3 nothing certifiable, 4 solver
+failure, 5 internal error, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+try:  # typer >= 0.26 vendors click
+    from typer._click import exceptions as click_exceptions
+except ImportError:  # pragma: no cover - older typer depends on click
+    from click import exceptions as click_exceptions
+from rich.console import Console
+
+from riskplan import __version__
+from riskplan.errors import InputError, RiskplanError, VerificationFailed
+
+app = typer.Typer(
+    name="riskplan",
+    help="Risk-bounded trajectory optimization for stochastic nonlinear systems "
+    "(exact moment propagation + concentration bounds, CasADi/IPOPT, Monte Carlo verification).",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
+
+
+class Settings:
+    quiet = False
+    verbose = False
+    debug = False
+
+
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print only errors.")]
+Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="Solver log to stderr.")]
+Debug = Annotated[bool, typer.Option("--debug", help="Show tracebacks of errors.")]
+
+
+def _globals(quiet: bool, verbose: bool, debug: bool) -> None:
+    Settings.quiet = Settings.quiet or quiet
+    Settings.verbose = Settings.verbose or verbose
+    Settings.debug = Settings.debug or debug
+
+
+def _version(value: bool) -> None:
+    if value:
+        print(f"riskplan {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    quiet: Quiet = False,
+    verbose: Verbose = False,
+    debug: Debug = False,
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version.")] = False,
+) -> None:
+    _globals(quiet, verbose, debug)
+
+
+def _say(message: str) -> None:
+    if not Settings.quiet:
+        err.print(message)
+
+
+ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)]
+
+
+@app.command()
+def solve(
+    problem: ProblemArg,
+    output: Annotated[Optional[str], typer.Option("-o", "--output", help="Solution JSON; '-' for stdout. "
+                      "Default: <problem stem>.solution.json here.")] = None,
+    csv: Annotated[Optional[str], typer.Option("--csv", help="Also write the trajectory CSV.")] = None,
+    transcription: Annotated[str, typer.Option(help="auto | single | multiple")] = "auto",
+    min_risk: Annotated[bool, typer.Option("--min-risk", help="Find the smallest certifiable risk levels "
+                        "instead of failing.")] = False,
+    no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompile, ignoring the compile cache.")] = False,
+    quiet: Quiet = False,
+    verbose: Verbose = False,
+    debug: Debug = False,
+) -> None:
+    """Plan: validate, compile the moment NLP, solve it with IPOPT, write the solution."""
+    import time
+
+    started = time.perf_counter()
+    _globals(quiet, verbose, debug)
+    if transcription not in ("auto", "single", "multiple"):
+        raise InputError(f"--transcription must be auto, single or multiple (got '{transcription}')")
+    if min_risk:
+        raise InputError("--min-risk is not available in this version")
+    from riskplan import pipeline
+    from riskplan.report.files import dumps
+    from riskplan.report.tables import solve_table
+
+    status = err.status("compiling", spinner="dots") if not Settings.quiet else None
+    if status is not None:
+        status.start()
+    try:
+        run = pipeline.solve_file(problem, transcription, verbose=Settings.verbose,
+                                  progress=(lambda m: status.update(m)) if status else None,
+                                  use_cache=not no_cache, started=started)
+    finally:
+        if status is not None:
+            status.stop()
+    pipeline.write_solve_outputs(run, output, csv)
+    if output == "-":
+        sys.stdout.write(dumps(run.document))
+        sys.stdout.flush()
+    if not Settings.quiet:
+        console = err if output == "-" else out
+        console.print(solve_table(run.document, run.problem))
+        for path in run.written:
+            console.print(f"wrote {path}")
+    for note in run.notes:
+        _say(note)
+    if run.document["status"] == "solved" and not Settings.quiet:
+        (err if output == "-" else out).print(run.result.message)
+    pipeline.raise_for_status(run)
+
+
+@app.command()
+def verify(
+    problem: ProblemArg,
+    solution: Annotated[Path, typer.Argument(help="Solution JSON (only 'controls' is needed).")],
+    samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples.")] = 1_000_000,
+    seed: Annotated[int, typer.Option(min=0, help="Random seed.")] = 0,
+    strict: Annotated[bool, typer.Option("--strict", help="Judge by the upper confidence limit.")] = False,
+    output: Annotated[Optional[str], typer.Option("-o", "--output", help="Write the report JSON.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the report JSON to stdout.")] = False,
+    quiet: Quiet = False,
+    verbose: Verbose = False,
+    debug: Debug = False,
+) -> None:
+    """Simulate the true stochastic system and compare measured risks with their bounds."""
+    _globals(quiet, verbose, debug)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from riskplan import pipeline
+    from riskplan.report.files import dumps, write_json
+    from riskplan.report.tables import verify_table
+
+    progress = Progress(TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                        console=err, transient=True, disable=Settings.quiet)
+    with progress:
+        task = progress.add_task("samples", total=samples)
+        report = pipeline.verify_file(problem, solution, samples, seed, strict,
+                                      progress=lambda n: progress.advance(task, n))
+    if output:
+        write_json(output, report)
+    if as_json:
+        sys.stdout.write(dumps(report))
+        sys.stdout.flush()
+    if not Settings.quiet:
+        console = err if as_json else out
+        console.print(verify_table(report))
+        for warning in report.get("warnings", []):
+            console.print(f"[yellow]warning:[/] {warning}")
+        if output:
+            console.print(f"wrote {output}")
+        if report["passed"]:
+            console.print("[green]passed:[/] every measured risk is within its bound")
+    if not report["passed"]:
+        raise VerificationFailed("verification failed: " + "; ".join(report["failures"]))
+
+
+@app.command()
+def check(
+    problem: ProblemArg,
+    quiet: Quiet = False,
+    verbose: Verbose = False,
+    debug: Debug = False,
+) -> None:
+    """Validate and compile without solving; print the moment basis and NLP sizes."""
+    _globals(quiet, verbose, debug)
+    from riskplan import pipeline
+    from riskplan.report.tables import check_table
+
+    info = pipeline.check_file(problem)
+    if not Settings.quiet:
+        out.print(check_table(info))
+        out.print("valid: compiles to an exact moment system")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the CLI and exit with a code of the contract, whatever happens."""
+    args = sys.argv[1:] if argv is None else argv
+    Settings.quiet = Settings.verbose = False
+    Settings.debug = "--debug" in args
+    command = typer.main.get_command(app)
+    code = 0
+    try:
+        command.main(args=args, prog_name="riskplan", standalone_mode=False)
+    except typer.Exit as exc:
+        code = exc.exit_code
+    except click_exceptions.UsageError as exc:
+        if Settings.debug:
+            raise
+        hint = f"\nTry '{exc.ctx.command_path} --help'." if exc.ctx is not None else ""
+        err.print(f"error: {exc.format_message()}{hint}", markup=False)
+        code = 2
+    except click_exceptions.ClickException as exc:
+        err.print(f"error: {exc.format_message()}", markup=False)
+        code = 2
+    except typer.Abort:
+        err.print("interrupted", markup=False)
+        code = 130
+    except KeyboardInterrupt:
+        err.print("interrupted", markup=False)
+        code = 130
+    except RiskplanError as exc:
+        if Settings.debug:
+            err.print_exception()
+        err.print(f"error: {exc}" if exc.exit_code == 2 else str(exc), markup=False)
+        code = exc.exit_code
+    except Exception as exc:  # a bug: one line, traceback only with --debug
+        if Settings.debug:
+            err.print_exception()
+        err.print(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug)", markup=False)
+        code = 5
+    sys.stdout.flush()
+    raise SystemExit(code)

@@ -1,0 +1,153 @@
+"""The stages chained for each command; the CLI only parses arguments and prints."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from riskplan.errors import InfeasibleError, SolverFailure
+from riskplan.spec import Problem, load_problem
+
+
+@dataclass
+class SolveRun:
+    problem: Problem
+    system: Any
+    result: Any
+    document: dict[str, Any]
+    written: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def compile_file(path: str | Path, use_cache: bool = True):
+    """Load, validate and compile; returns (problem, system, timings)."""
+    started = time.perf_counter()
+    problem = load_problem(path)
+    parsed = time.perf_counter()
+    problem.require_planning()
+    from riskplan.compile import compile_problem
+
+    system = compile_problem(problem)
+    compiled = time.perf_counter()
+    return problem, system, {"parse": parsed - started, "compile": compiled - parsed}
+
+
+def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = False,
+               progress: Callable[[str], None] | None = None, use_cache: bool = True,
+               started: float | None = None) -> SolveRun:
+    started = time.perf_counter() if started is None else started
+    problem, system, timings = compile_file(path, use_cache)
+    from riskplan.report.solution import solution_document
+    from riskplan.solve.ipopt import solve
+
+    result = solve(system, transcription, verbose=verbose, progress=progress)
+    timings["nlp_build"] = result.timings.get("nlp_build", 0.0)
+    timings["solve"] = result.timings.get("solve", 0.0) + result.timings.get("phase1", 0.0)
+    if "phase1" in result.timings:
+        timings["phase1"] = result.timings["phase1"]
+    timings["total"] = time.perf_counter() - started
+    document = solution_document(problem, system, result, timings)
+    return SolveRun(problem, system, result, document)
+
+
+def failed_path(path: Path) -> Path:
+    name = path.name
+    for suffix in (".solution.json", ".json"):
+        if name.endswith(suffix):
+            return path.with_name(name[: -len(suffix)] + ".failed.json")
+    return path.with_name(name + ".failed.json")
+
+
+def _is_solved_file(path: Path) -> bool:
+    import json
+
+    try:
+        return json.loads(path.read_text(encoding="utf-8")).get("status") == "solved"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def write_solve_outputs(run: SolveRun, output: str | None, csv_path: str | None) -> SolveRun:
+    """Write the solution JSON (and CSV), never replacing a solved file with a failed one.
+    ``output`` '-' means stdout (the caller prints ``run.document``)."""
+    from riskplan.report.files import write_atomic, write_json
+    from riskplan.report.trajectory import trajectory_csv
+
+    solved = run.document["status"] == "solved"
+    if output != "-":
+        target = Path(output) if output else Path(f"{Path(run.problem.file).stem}.solution.json")
+        if not solved and target.exists() and _is_solved_file(target):
+            target = failed_path(target)
+            run.notes.append(f"kept the solved result in place; wrote this run to {target}")
+        write_json(target, run.document)
+        run.written.append(str(target))
+    if csv_path:
+        if solved:
+            write_atomic(csv_path, trajectory_csv(run.problem, run.system, run.result.controls,
+                                                  run.document["risk_bounds"]))
+            run.written.append(str(csv_path))
+        else:
+            run.notes.append("trajectory CSV not written: the plan is not solved")
+    return run
+
+
+def raise_for_status(run: SolveRun) -> None:
+    status = run.document["status"]
+    if status == "infeasible":
+        raise InfeasibleError(run.result.message)
+    if status == "solver_failed":
+        raise SolverFailure(run.result.message)
+
+
+def verify_file(problem_path: str | Path, solution_path: str | Path, samples: int, seed: int,
+                strict: bool, progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+    from riskplan.report.solution import controls_array, read_solution
+    from riskplan.verify.judge import judge
+    from riskplan.verify.montecarlo import simulate
+
+    problem = load_problem(problem_path)
+    problem.require_planning()
+    solution = read_solution(solution_path, problem)
+    controls = controls_array(solution, problem)
+    counts, _ = simulate(problem, controls, samples, seed, progress=progress)
+    report = judge(problem, counts, solution, seed, strict)
+    if solution.get("_sha_mismatch"):
+        report["warnings"] = ["the solution was computed for a different version of this problem file"]
+    return report
+
+
+def check_file(path: str | Path) -> dict[str, Any]:
+    from riskplan.nlp.transcription import auto_transcription, build, step_functions
+    from riskplan.solve.ipopt import initial_guess
+
+    problem, system, timings = compile_file(path)
+    guess = initial_guess(system)
+    info: dict[str, Any] = {
+        "problem": problem.name,
+        "states": ", ".join(problem.states),
+        "augmented_state": ", ".join(system.aug_vars),
+        "angle_states": ", ".join(system.angle_states) or "none",
+        "moments_carried": system.size,
+        "max_moment_order": int(max(sum(m) for m in system.basis)),
+        "control_features": len(system.features),
+        "transition_entries": int(len(system.transition["coefs"])),
+        "shared_polynomials": step_functions(system).n_shared,
+        "chance_constraint_rows": int(sum(len(c.steps) for c in system.constraints)),
+    }
+    for transcription in ("single", "multiple"):
+        program = build(system, transcription, guess)
+        v, g = program.size
+        info[f"nlp_{transcription}"] = f"{v} variables, {g} constraints"
+    info["transcription_auto"] = auto_transcription(system)
+    info["parse_s"] = round(timings["parse"], 3)
+    info["compile_s"] = round(timings["compile"], 3)
+    return info
+
+
+def as_array(values: Any) -> np.ndarray:
+    return np.asarray(values, dtype=float)

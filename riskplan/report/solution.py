@@ -1,0 +1,152 @@
+"""The solution JSON (CONTRACT section 4): its schema and how it is assembled."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from riskplan import __version__
+from riskplan.errors import InputError, Location
+
+
+class RiskBounds(BaseModel):
+    obstacles: dict[str, list[float]] = Field(description="bound per obstacle at k = 1..T")
+    goal: float | None = Field(None, description="bound on missing the goal at k = T")
+
+
+class NlpSize(BaseModel):
+    variables: int
+    constraints: int
+    transcription: Literal["single", "multiple"]
+
+
+class Timings(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    parse: float
+    compile: float
+    nlp_build: float
+    solve: float
+    total: float
+
+
+class MinRisk(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    goal: float | None = None
+    obstacles: float | None = None
+
+
+class Solution(BaseModel):
+    """A riskplan solution file."""
+
+    model_config = ConfigDict(extra="allow", title="riskplan solution")
+
+    status: Literal["solved", "infeasible", "solver_failed"]
+    solver_status: str
+    controls: dict[str, list[float | None]] = Field(description="per control, T numbers for k = 0..T-1")
+    objective: float | None
+    bound: str = Field(description="the problem's default bound: vp or cantelli")
+    risk_bounds: RiskBounds
+    nlp: NlpSize
+    iterations: int
+    timings_s: Timings
+    problem_sha256: str
+    riskplan_version: str
+    min_risk: MinRisk | None = None
+    problem: str | None = None
+    message: str | None = None
+    certification: dict[str, str] | None = None
+
+
+def _finite(value: float | None) -> float | None:
+    if value is None or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def certification(constraints: list[Any], solved: bool) -> dict[str, str]:
+    out = {}
+    for c in constraints:
+        if not solved:
+            out[c.name] = "not certified"
+        elif c.bound == "vp":
+            out[c.name] = "certified under the unimodality assumption (VP)"
+        else:
+            out[c.name] = "certified (Cantelli, distribution-free)"
+    return out
+
+
+def solution_document(problem: Any, system: Any, result: Any, timings: dict[str, float]) -> dict[str, Any]:
+    controls = {c["name"]: [_finite(v) for v in result.controls[:, i]]
+                for i, c in enumerate(system.controls)}
+    bounds = result.risk_bounds
+    doc = Solution(
+        status=result.status,
+        solver_status=result.solver_status,
+        controls=controls,
+        objective=_finite(result.objective),
+        bound=problem.bound,
+        risk_bounds=RiskBounds(
+            obstacles={k: [float(min(max(x, 0.0), 1.0)) for x in v] for k, v in bounds["obstacles"].items()},
+            goal=_finite(bounds.get("goal")),
+        ),
+        nlp=NlpSize(variables=result.variables, constraints=result.constraints,
+                    transcription=result.transcription),
+        iterations=result.iterations,
+        timings_s=Timings(**timings),
+        problem_sha256=problem.sha256,
+        riskplan_version=__version__,
+        problem=problem.name,
+        message=result.message,
+        certification=certification(problem.constraints, result.status == "solved"),
+    ).model_dump(exclude_none=True)
+    doc["nlp"]["moments"] = system.size
+    if result.phase1:
+        doc["phase1"] = result.phase1
+    return doc
+
+
+def read_solution(path: str | Path, problem: Any) -> dict[str, Any]:
+    """Read a solution (or any file with ``controls``) for ``problem``; only the controls are
+    required, so plans from elsewhere can be checked."""
+    path = Path(path)
+    loc = Location(str(path))
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("solution file not found", loc) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"not a JSON file: {exc}", loc) from None
+    if not isinstance(data, dict) or not isinstance(data.get("controls"), dict):
+        raise InputError("a solution needs 'controls': {name: [T numbers]}", loc)
+    controls = data["controls"]
+    T = problem.steps
+    for c in problem.controls:
+        values = controls.get(c.name)
+        if not isinstance(values, list) or len(values) != T:
+            raise InputError(f"controls.{c.name} must be a list of {T} numbers (one per step)",
+                             Location(str(path), f"controls.{c.name}"))
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+            raise InputError(f"controls.{c.name} has a value that is not a finite number",
+                             Location(str(path), f"controls.{c.name}"))
+    extra = set(controls) - set(problem.control_names)
+    if extra:
+        raise InputError(f"controls for unknown names: {', '.join(sorted(extra))}", Location(str(path), "controls"))
+    if "status" in data:
+        try:
+            Solution.model_validate(data)
+        except ValidationError:
+            pass  # a partial or foreign file: only the controls are needed
+    if data.get("problem_sha256") not in (None, problem.sha256):
+        data["_sha_mismatch"] = True
+    return data
+
+
+def controls_array(data: dict[str, Any], problem: Any):
+    import numpy as np
+
+    return np.column_stack([np.asarray(data["controls"][c.name], dtype=float) for c in problem.controls]) \
+        if problem.controls else np.zeros((problem.steps, 0))

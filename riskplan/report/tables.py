@@ -1,0 +1,77 @@
+"""Human-readable summaries (rich tables) of a solve, a verification and a check."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.table import Table
+
+
+def _fmt(value: float | None, digits: int = 4) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+def solve_table(doc: dict[str, Any], problem: Any) -> Table:
+    status = doc["status"]
+    colour = {"solved": "green", "infeasible": "yellow"}.get(status, "red")
+    table = Table(title=f"riskplan solve: {problem.name}", title_justify="left", show_header=True)
+    table.add_column("item")
+    table.add_column("value", justify="right")
+    table.add_column("needed", justify="right")
+    table.add_row("status", f"[{colour}]{status}[/]", "")
+    table.add_row("solver status", doc["solver_status"], "")
+    table.add_row("objective", _fmt(doc.get("objective")), "")
+    rb = doc["risk_bounds"]
+    for o in problem.obstacles:
+        values = rb["obstacles"].get(o.name)
+        if values:
+            worst = max(values)
+            k = values.index(worst) + 1
+            table.add_row(f"{o.name} bound ({o.bound}, max over k)", f"{worst:.4f} (k={k})", f"<= {o.risk:g}")
+    if problem.goal is not None:
+        table.add_row(f"goal miss bound ({problem.goal.bound})", _fmt(rb.get("goal")), f"<= {problem.goal.risk:g}")
+    nlp = doc["nlp"]
+    table.add_row("NLP", f"{nlp['variables']} variables, {nlp['constraints']} constraints, "
+                  f"{nlp['transcription']} shooting, {nlp.get('moments', '?')} moments", "")
+    table.add_row("IPOPT iterations", str(doc["iterations"]), "")
+    t = doc["timings_s"]
+    table.add_row("time (s)", f"parse {t['parse']:.2f}, compile {t['compile']:.2f}, build {t['nlp_build']:.2f}, "
+                  f"solve {t['solve']:.2f}, total {t['total']:.2f}", "")
+    return table
+
+
+def verify_table(report: dict[str, Any]) -> Table:
+    table = Table(title=f"riskplan verify: {report['problem']} ({report['samples']:,} samples, seed "
+                  f"{report['seed']}, 99.9% Clopper-Pearson)", title_justify="left")
+    for col in ("constraint", "worst step", "measured", "99.9% interval", "moment bound", "bound", "ok"):
+        table.add_column(col, justify="right" if col != "constraint" else "left")
+    strict = report["strict"]
+    for name, ob in report["obstacles"].items():
+        row = next(r for r in ob["steps"] if r["k"] == ob["max_step"])
+        judged = row["ci"][1] if strict else row["measured"]
+        ok = judged <= ob["risk"]
+        table.add_row(name, str(row["k"]), f"{row['measured']:.5f}",
+                      f"[{row['ci'][0]:.5f}, {row['ci'][1]:.5f}]", _fmt(row["moment_bound"]),
+                      f"<= {ob['risk']:g}", "[green]yes[/]" if ok else "[red]no[/]")
+    g = report.get("goal")
+    if g is not None:
+        judged = g["miss_ci"][1] if strict else g["miss"]
+        ok = judged <= g["risk"]
+        table.add_row("goal (miss)", "T", f"{g['miss']:.5f}", f"[{g['miss_ci'][0]:.5f}, {g['miss_ci'][1]:.5f}]",
+                      _fmt(g["moment_bound"]), f"<= {g['risk']:g}", "[green]yes[/]" if ok else "[red]no[/]")
+    tr = report["trajectory_risk"]
+    table.add_row("[dim]any obstacle, any step[/]", "", f"{tr['measured']:.5f}",
+                  f"[{tr['ci'][0]:.5f}, {tr['ci'][1]:.5f}]", "", "[dim]info[/]", "")
+    return table
+
+
+def check_table(info: dict[str, Any]) -> Table:
+    table = Table(title=f"riskplan check: {info['problem']}", title_justify="left")
+    table.add_column("item")
+    table.add_column("value", justify="right")
+    for key, value in info.items():
+        if key != "problem":
+            table.add_row(key.replace("_", " "), str(value))
+    return table

@@ -1,0 +1,48 @@
+"""The trajectory CSV (CONTRACT section 5): T+1 rows of controls, state mean and spread,
+and the moment bound of every obstacle."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Any
+
+import numpy as np
+
+
+def state_statistics(system: Any, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and standard deviation of every original state at k = 0..T, from exact moments."""
+    moments = system.propagate(controls)
+    means, stds = [], []
+    for s in system.states:
+        i1, i2 = system.report[s]
+        mean = moments[:, i1]
+        means.append(mean)
+        stds.append(np.sqrt(np.maximum(moments[:, i2] - mean**2, 0.0)))
+    return np.column_stack(means), np.column_stack(stds)
+
+
+def trajectory_csv(problem: Any, system: Any, controls: np.ndarray, risk_bounds: dict[str, Any]) -> str:
+    mean, std = state_statistics(system, controls)
+    T = problem.steps
+    header = ["k", "t"] + problem.control_names
+    for s in problem.states:
+        header += [f"{s}_mean", f"{s}_std"]
+    header += [f"risk_{o.name}" for o in problem.obstacles]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(header)
+    for k in range(T + 1):
+        row: list[Any] = [k, _num(k * problem.dt)]
+        row += [_num(controls[k, i]) if k < T else "" for i in range(len(problem.controls))]
+        for j in range(len(problem.states)):
+            row += [_num(mean[k, j]), _num(std[k, j])]
+        for o in problem.obstacles:
+            values = risk_bounds["obstacles"].get(o.name)
+            row.append("" if k == 0 or values is None else _num(values[k - 1]))
+        writer.writerow(row)
+    return out.getvalue()
+
+
+def _num(value: float) -> str:
+    return repr(float(value))

@@ -1,0 +1,98 @@
+"""Measured risks against their bounds: the verify report (CONTRACT section 6)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from riskplan import __version__
+from riskplan.spec.problem import Problem
+from riskplan.verify.montecarlo import CONFIDENCE, Counts, clopper_pearson
+
+
+def _ratio(bound: float | None, measured: float) -> float | None:
+    if bound is None or measured == 0:
+        return None
+    return bound / measured
+
+
+def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
+          strict: bool = False) -> dict[str, Any]:
+    """The report: per obstacle and step the measured frequency, its 99.9% Clopper-Pearson
+    interval, the bound of the problem file, the solution's moment bound and their ratio;
+    the goal likewise; whether everything is within its bound."""
+    n = counts.samples
+    T = problem.steps
+    moment = solution.get("risk_bounds") or {}
+    moment_obstacles = moment.get("obstacles") or {}
+    failures: list[str] = []
+    obstacles: dict[str, Any] = {}
+    for o in problem.obstacles:
+        rows = []
+        bounds = moment_obstacles.get(o.name)
+        for k in range(0, T + 1):
+            hits = int(counts.obstacle_hits[o.name][k])
+            measured = hits / n
+            lo, hi = clopper_pearson(hits, n)
+            mb = None if (bounds is None or k == 0) else float(bounds[k - 1])
+            row = {
+                "k": k, "t": k * problem.dt, "hits": hits, "measured": measured, "ci": [lo, hi],
+                "bound": o.risk if k >= 1 else None, "moment_bound": mb, "ratio": _ratio(mb, measured),
+                "constrained": k >= 1,
+            }
+            rows.append(row)
+            if k >= 1:
+                judged = hi if strict else measured
+                if judged > o.risk:
+                    failures.append(
+                        f"{o.name} at step {k}: measured {measured:.5f}"
+                        f"{f' (upper {hi:.5f})' if strict else ''} > bound {o.risk:g}")
+        constrained = [r for r in rows if r["constrained"]]
+        worst = max(constrained, key=lambda r: r["measured"])
+        obstacles[o.name] = {"risk": o.risk, "bound_kind": o.bound, "steps": rows,
+                             "max_measured": worst["measured"], "max_step": worst["k"],
+                             "max_moment_bound": max((r["moment_bound"] or 0.0) for r in constrained)
+                             if bounds is not None else None}
+    goal = None
+    if problem.goal is not None and counts.goal_reached is not None:
+        reached = counts.goal_reached
+        missed = n - reached
+        lo, hi = clopper_pearson(reached, n)
+        mlo, mhi = clopper_pearson(missed, n)
+        mb = moment.get("goal")
+        goal = {
+            "risk": problem.goal.risk, "bound_kind": problem.goal.bound,
+            "reach": reached / n, "reach_ci": [lo, hi], "required_reach": 1 - problem.goal.risk,
+            "miss": missed / n, "miss_ci": [mlo, mhi], "moment_bound": mb,
+            "ratio": _ratio(mb, missed / n),
+        }
+        judged = mhi if strict else missed / n
+        if judged > problem.goal.risk:
+            failures.append(
+                f"goal: reached {reached / n:.5f}{f' (lower {lo:.5f})' if strict else ''} "
+                f"< required {1 - problem.goal.risk:g}")
+    tlo, thi = clopper_pearson(counts.trajectory_hits, n)
+    status = solution.get("status", "solved")
+    solved = status == "solved"
+    if not solved:
+        failures.insert(0, f"plan not solved (status {status})")
+    return {
+        "riskplan_version": __version__,
+        "problem": problem.name,
+        "problem_sha256": problem.sha256,
+        "solution_status": status,
+        "samples": n,
+        "seed": seed,
+        "confidence": CONFIDENCE,
+        "strict": strict,
+        "obstacles": obstacles,
+        "goal": goal,
+        "trajectory_risk": {"hits": counts.trajectory_hits, "measured": counts.trajectory_hits / n,
+                            "ci": [tlo, thi]},
+        "state_mean": np.asarray(counts.state_mean).tolist(),
+        "state_std": np.asarray(counts.state_std).tolist(),
+        "passed": not failures,
+        "failures": failures,
+        "timings_s": {"simulate": counts.seconds},
+    }

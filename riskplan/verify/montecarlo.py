@@ -1,0 +1,112 @@
+"""Monte Carlo of the true stochastic system (DESIGN section 8).
+
+The original dynamics (not the augmented moment system) are simulated with numpy,
+vectorized over samples, in chunks of a fixed size. Chunk c draws from its own stream,
+``SeedSequence(seed).spawn(...)[c]``, so the counts depend only on (seed, N), not on how
+the work is split or on the machine. Each chunk draws the initial states, then the
+parameters (once per sample), then at every step a fresh draw of every noise.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from riskplan.spec.expressions import evaluate
+from riskplan.spec.problem import Problem
+
+CHUNK = 1 << 16
+CONFIDENCE = 0.999
+
+
+@dataclass
+class Counts:
+    samples: int
+    obstacle_hits: dict[str, np.ndarray]   # per obstacle: hits at k = 0..T
+    goal_reached: int | None
+    trajectory_hits: int
+    seconds: float
+    state_mean: np.ndarray                 # (T+1, n_states), sample means
+    state_std: np.ndarray
+
+
+def _env(problem: Problem, k: int) -> dict[str, float]:
+    return {"t": k * problem.dt, "k": float(k), "dt": problem.dt}
+
+
+def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0,
+             progress: Callable[[int], None] | None = None, keep: int = 0) -> tuple[Counts, np.ndarray | None]:
+    """Count collisions per obstacle and step, goal reach and trajectory collisions.
+
+    ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples,
+    shape (T+1, keep, n_states), for plots."""
+    problem.require_planning()
+    T = problem.steps
+    controls = np.asarray(controls, dtype=float).reshape(T, len(problem.controls))
+    n_chunks = max(1, math.ceil(samples / CHUNK))
+    streams = np.random.SeedSequence(seed).spawn(n_chunks)
+    hits = {o.name: np.zeros(T + 1, dtype=np.int64) for o in problem.obstacles}
+    reached = 0
+    trajectory = 0
+    n_states = len(problem.states)
+    total = np.zeros((T + 1, n_states))
+    total_sq = np.zeros((T + 1, n_states))
+    kept = np.empty((T + 1, keep, n_states)) if keep else None
+    started = time.perf_counter()
+    done = 0
+    for c in range(n_chunks):
+        size = min(CHUNK, samples - c * CHUNK)
+        rng = np.random.default_rng(streams[c])
+        state = {s: problem.initial[s].sample(rng, size) for s in problem.states}
+        params = {p: d.sample(rng, size) for p, d in problem.parameters.items()}
+        any_hit = np.zeros(size, dtype=bool)
+        for k in range(T + 1):
+            env = _env(problem, k)
+            point = {**env, **state, **params}
+            for o in problem.obstacles:
+                unsafe = evaluate(o.p.tree, point, np.sin, np.cos) <= 0
+                unsafe = np.broadcast_to(unsafe, (size,))
+                hits[o.name][k] += int(np.count_nonzero(unsafe))
+                if k >= 1:
+                    any_hit |= unsafe
+            stacked = np.column_stack([np.broadcast_to(state[s], (size,)) for s in problem.states])
+            total[k] += stacked.sum(axis=0)
+            total_sq[k] += (stacked**2).sum(axis=0)
+            if kept is not None and done < keep:
+                take = min(keep - done, size)
+                kept[k, done:done + take] = stacked[:take]
+            if k == T:
+                break
+            step = dict(env)
+            step.update(state)
+            step.update({u.name: float(v) for u, v in zip(problem.controls, controls[k])})
+            step.update({w: d.sample(rng, size) for w, d in problem.noise.items()})
+            state = {s: np.broadcast_to(evaluate(problem.dynamics[s].tree, step, np.sin, np.cos), (size,))
+                     for s in problem.states}
+        if problem.goal is not None:
+            final = {**_env(problem, T), **state, **params}
+            inside = np.broadcast_to(evaluate(problem.goal.p.tree, final, np.sin, np.cos) <= 0, (size,))
+            reached += int(np.count_nonzero(inside))
+        trajectory += int(np.count_nonzero(any_hit))
+        done += size
+        if progress is not None:
+            progress(size)
+    mean = total / samples
+    std = np.sqrt(np.maximum(total_sq / samples - mean**2, 0.0))
+    counts = Counts(samples, hits, reached if problem.goal is not None else None, trajectory,
+                    time.perf_counter() - started, mean, std)
+    return counts, kept
+
+
+def clopper_pearson(hits: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Two-sided exact binomial interval."""
+    from scipy.special import betaincinv
+
+    alpha = 1.0 - confidence
+    lower = 0.0 if hits == 0 else float(betaincinv(hits, n - hits + 1, alpha / 2))
+    upper = 1.0 if hits == n else float(betaincinv(hits + 1, n - hits, 1 - alpha / 2))
+    return lower, upper
