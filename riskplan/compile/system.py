@@ -24,6 +24,7 @@ from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem
 
 DEFAULT_MAX_BASIS = 4000
+MAX_ORDER = 60
 
 Monomial = tuple[int, ...]
 
@@ -208,7 +209,7 @@ class _Closure:
             f_idx = np.empty(len(values), dtype=np.int64)
             for r, (sm, km) in enumerate(zip(state_part, known_part)):
                 add(sm)
-                if len(basis) > self.max_basis:
+                if len(basis) > self.max_basis or sum(sm) > MAX_ORDER:
                     raise self._no_closure(basis)
                 j_idx[r] = index[sm]
                 f_idx[r] = features.setdefault(km, len(features))
@@ -231,9 +232,9 @@ class _Closure:
         state = name[4:-1] if name.startswith(("cos(", "sin(")) else name
         source = self.aug.problem.dynamics.get(state)
         return InputError(
-            f"the moment basis does not close (more than {self.max_basis} moments, powers of "
-            f"'{name}' up to {int(growth[worst])}): substituting the dynamics of '{state}' keeps adding "
-            "monomials",
+            f"the moment basis does not close (past {len(basis)} moments or order {MAX_ORDER}; powers "
+            f"of '{name}' reached {int(growth[worst])}): substituting the dynamics of '{state}' keeps "
+            "adding monomials",
             source.location if source else Location(self.aug.problem.file),
             "the dynamics must not raise the degree: give the states weights so that no update "
             "raises the weighted degree (for example x+ = x + dt*v*cos(theta)); x+ = x*cos(theta) "

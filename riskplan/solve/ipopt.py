@@ -87,16 +87,20 @@ class SolveResult:
 
 @contextlib.contextmanager
 def stdout_to_stderr(active: bool):
-    """IPOPT prints with C's printf: move file descriptor 1 so stdout stays clean."""
+    """Keep stdout clean for ``-o -``: IPOPT prints with C's printf (file descriptor 1) or,
+    through CasADi, to Python's ``sys.stdout``; both go to stderr while it runs."""
     if not active:
         yield
         return
     sys.stdout.flush()
+    python_stdout = sys.stdout
     saved = os.dup(1)
     try:
         os.dup2(2, 1)
+        sys.stdout = sys.stderr
         yield
     finally:
+        sys.stdout = python_stdout
         sys.stdout.flush()
         os.dup2(saved, 1)
         os.close(saved)

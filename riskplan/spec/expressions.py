@@ -26,11 +26,11 @@ Tree = tuple[Any, ...]
 
 FUNCTIONS = ("sin", "cos")
 UNSUPPORTED_FUNCTIONS = {
-    "sqrt": "its moments are not carried exactly",
-    "exp": "its moments are not carried exactly",
-    "tan": "it is unbounded and has no exact moments",
-    "abs": "it is not polynomial",
-    "log": "it is not polynomial",
+    "sqrt": "exact moments are carried only through polynomials, sin and cos",
+    "exp": "exact moments are carried only through polynomials, sin and cos",
+    "tan": "tan is unbounded and has no exact moments",
+    "abs": "abs is not polynomial",
+    "log": "log is not polynomial",
 }
 RESERVED = ("t", "k", "dt", "pi", "sin", "cos", "sqrt", "exp", "tan", "abs")
 MAX_TEXT = 20_000
@@ -50,9 +50,11 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
     return close[0] if close else None
 
 
-def parse(text: str | int | float, names: Iterable[str] = ()) -> Tree:
-    """Parse ``text`` into a tree; ``names`` are the symbols it may use besides
-    ``pi`` (and whatever the caller adds, such as ``t``)."""
+def parse(text: str | int | float, names: Iterable[str] = (),
+          declared: Mapping[str, str] | None = None, where: str | None = None) -> Tree:
+    """Parse ``text`` into a tree; ``names`` are the symbols it may use besides ``pi``.
+    ``declared`` (name -> what it is) and ``where`` explain a declared name used where it
+    may not be."""
     if isinstance(text, bool):
         raise ExpressionError("expected an expression or a number, got a boolean")
     if isinstance(text, (int, float)):
@@ -70,7 +72,7 @@ def parse(text: str | int | float, names: Iterable[str] = ()) -> Tree:
         where = f" at column {exc.offset}" if exc.offset else ""
         raise ExpressionError(f"not a valid expression{where}: {exc.msg}") from None
     allowed = set(names) | {"pi"}
-    return _Walker(src, allowed).visit(node.body)
+    return _Walker(src, allowed, declared or {}, where).visit(node.body)
 
 
 def _number(value: float, exact: str) -> Tree:
@@ -80,9 +82,11 @@ def _number(value: float, exact: str) -> Tree:
 
 
 class _Walker:
-    def __init__(self, src: str, allowed: set[str]):
+    def __init__(self, src: str, allowed: set[str], declared: Mapping[str, str], where: str | None):
         self.src = src
         self.allowed = allowed
+        self.declared = declared
+        self.where = where
 
     def term(self, node: ast.AST) -> str:
         return ast.get_source_segment(self.src, node) or ast.dump(node)
@@ -98,6 +102,10 @@ class _Walker:
                 return ("sym", name)
             if name in FUNCTIONS or name in UNSUPPORTED_FUNCTIONS:
                 raise ExpressionError(f"'{name}' is a function: call it as {name}(...)", name)
+            if name in self.declared:
+                where = f" ({self.where})" if self.where else ""
+                raise ExpressionError(
+                    f"'{name}' is {self.declared[name]}, which may not appear here{where}", name)
             hint = did_you_mean(name, self.allowed)
             extra = f"; did you mean '{hint}'?" if hint else ""
             raise ExpressionError(
@@ -163,8 +171,7 @@ class _Walker:
         name = func.id
         if name in UNSUPPORTED_FUNCTIONS:
             raise ExpressionError(
-                f"'{self.term(node)}' is not supported: {name} {UNSUPPORTED_FUNCTIONS[name]}; "
-                "only sin and cos are",
+                f"'{self.term(node)}' is not supported: {UNSUPPORTED_FUNCTIONS[name]}",
                 self.term(node),
             )
         if name not in FUNCTIONS:

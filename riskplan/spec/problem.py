@@ -25,6 +25,7 @@ from riskplan.spec.schema import (
 )
 
 KNOWN = ("t", "k", "dt")
+CONSTRAINT_SCOPE = "obstacles and the goal may use states, parameters, t, k, dt"
 
 
 @dataclass(frozen=True)
@@ -186,9 +187,10 @@ class _Builder:
     def fail(self, message: str, path: PathKey, hint: str | None = None) -> None:
         self.errors.append(InputError(message, self.doc.locate(path), hint))
 
-    def expression(self, text: str, path: PathKey, names: set[str], random: set[str]) -> Expression | None:
+    def expression(self, text: str, path: PathKey, names: set[str], random: set[str],
+                   where: str | None = None) -> Expression | None:
         try:
-            tree = ex.parse(text, names)
+            tree = ex.parse(text, names, self.declared, where)
         except ex.ExpressionError as exc:
             self.fail(str(exc), path)
             return None
@@ -239,11 +241,17 @@ class _Builder:
                 self.fail("missing required key 'horizon'", (), "add 'horizon: {steps: 10, dt: 0.1}'")
 
         noise, params = set(spec.noise), set(spec.parameters)
+        self.declared = {}
+        for group, kind in (("parameters", "a parameter"), ("noise", "a noise variable"),
+                            ("controls", "a control"), ("states", "a state")):
+            for name in groups[group]:
+                self.declared[name] = kind
         random = state_set | set(controls) | noise | params
         dynamics: dict[str, Expression] = {}
         for key, text in spec.dynamics.items():
             if key in state_set:
-                e = self.expression(text, ("dynamics", key), state_set | set(controls) | noise | set(KNOWN), random)
+                e = self.expression(text, ("dynamics", key), state_set | set(controls) | noise | set(KNOWN), random,
+                                    "dynamics may use states, controls, noise, t, k, dt")
                 if e is not None:
                     dynamics[key] = e
 
@@ -260,7 +268,7 @@ class _Builder:
             if risk is None:
                 self.fail(f"no risk for obstacle '{name}'", ("obstacles", index),
                           "set 'risk:' on the obstacle or at the top level")
-            e = self.expression(ob.p, ("obstacles", index, "p"), constraints_names, random)
+            e = self.expression(ob.p, ("obstacles", index, "p"), constraints_names, random, CONSTRAINT_SCOPE)
             if e is not None and risk is not None:
                 obstacles.append(Constraint(name, "obstacle", e, float(risk), ob.bound or spec.bound))
         goal = None
@@ -268,7 +276,7 @@ class _Builder:
             risk = spec.goal.risk if spec.goal.risk is not None else default_risk
             if risk is None:
                 self.fail("no risk for the goal", ("goal",), "set 'risk:' on the goal or at the top level")
-            e = self.expression(spec.goal.p, ("goal", "p"), constraints_names, random)
+            e = self.expression(spec.goal.p, ("goal", "p"), constraints_names, random, CONSTRAINT_SCOPE)
             if e is not None and risk is not None:
                 goal = Constraint("goal", "goal", e, float(risk), spec.goal.bound or spec.bound)
 
@@ -276,10 +284,12 @@ class _Builder:
         stage = terminal = None
         if spec.cost is not None:
             if spec.cost.stage is not None:
-                stage = self.expression(spec.cost.stage, ("cost", "stage"), cost_names, random)
+                stage = self.expression(spec.cost.stage, ("cost", "stage"), cost_names, random,
+                                        "a stage cost may use states, controls, t, k, dt")
             if spec.cost.terminal is not None:
                 terminal = self.expression(spec.cost.terminal, ("cost", "terminal"),
-                                           state_set | set(KNOWN), random)
+                                           state_set | set(KNOWN), random,
+                                           "a terminal cost may use states, t, k, dt")
 
         control_list: list[Control] = []
         steps = spec.horizon.steps if spec.horizon else None

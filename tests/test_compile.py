@@ -1,0 +1,142 @@
+"""The moment compiler: plain data out, and exact moments that agree with Monte Carlo."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import ASSETS, PROBLEMS
+from riskplan.compile import compile_problem
+from riskplan.spec import load_problem, problem_from_text
+from riskplan.verify.montecarlo import simulate
+
+
+def _sample_moments(system, trajectories, k):
+    """Sample values of every basis monomial at step k from simulated trajectories."""
+    states = trajectories[k]  # (N, n_states)
+    columns = {}
+    for j, s in enumerate(system.states):
+        columns[s] = states[:, j]
+        if s in system.angle_states:
+            columns[f"cos({s})"] = np.cos(states[:, j])
+            columns[f"sin({s})"] = np.sin(states[:, j])
+    values = np.ones((len(system.basis), states.shape[0]))
+    for i, mono in enumerate(system.basis):
+        for name, e in zip(system.aug_vars, mono):
+            if e:
+                values[i] *= columns[name] ** e
+    return values
+
+
+def _check_against_monte_carlo(path, controls, samples=200_000):
+    problem = load_problem(path)
+    system = compile_problem(problem)
+    exact = system.propagate(controls)
+    _, traj = simulate(problem, controls, samples, seed=11, keep=samples)
+    worst = 0.0
+    for k in (problem.steps // 2, problem.steps):
+        values = _sample_moments(system, traj, k)
+        mean = values.mean(axis=1)
+        se = values.std(axis=1) / math.sqrt(samples)
+        z = np.abs(mean - exact[k]) / np.maximum(se, 1e-300)
+        # Bonferroni over all comparisons: 5 standard errors keeps the family error tiny
+        tight = se < 1e-15  # deterministic moments (the constant): exact agreement
+        assert np.all(np.abs(mean - exact[k])[tight] < 1e-12)
+        assert np.all(z[~tight] < 5.0), [(system.monomial_name(i), z[i]) for i in np.flatnonzero(z > 5)]
+        worst = max(worst, float(z[~tight].max()))
+    return system, worst
+
+
+def test_underwater_moments_match_monte_carlo():
+    controls = np.column_stack([np.linspace(0.8, 1.3, 10), np.linspace(0.2, 1.4, 10)])
+    system, _ = _check_against_monte_carlo(PROBLEMS / "underwater_feasible.yaml", controls)
+    assert system.size == 66  # every monomial of (x, y) up to degree 10
+
+
+def test_mixed_trigonometric_moments_match_monte_carlo():
+    controls = np.column_stack([np.linspace(1.0, -0.5, 6), np.linspace(0.5, -1.0, 6)])
+    system, _ = _check_against_monte_carlo(ASSETS / "unicycle.yaml", controls)
+    assert system.angle_states == ["theta"]
+    assert "cos(theta)" in system.aug_vars and "sin(theta)" in system.aug_vars
+    # s^2 is always reduced to 1 - c^2
+    s = system.aug_vars.index("sin(theta)")
+    assert max(m[s] for m in system.basis) == 1
+
+
+def test_monte_carlo_check_can_fail():
+    """The comparison above is not vacuous: a wrong control sequence is detected."""
+    problem = load_problem(PROBLEMS / "underwater_feasible.yaml")
+    system = compile_problem(problem)
+    controls = np.column_stack([np.full(10, 1.0), np.full(10, 0.9)])
+    wrong = system.propagate(controls + np.array([0.0, 0.02]))
+    _, traj = simulate(problem, controls, 50_000, seed=3, keep=50_000)
+    values = _sample_moments(system, traj, 10)
+    z = np.abs(values.mean(axis=1) - wrong[10]) / np.maximum(values.std(axis=1) / math.sqrt(50_000), 1e-300)
+    assert z[1:].max() > 5.0
+
+
+def test_compiled_system_is_plain_data():
+    system = compile_problem(load_problem(PROBLEMS / "underwater_feasible.yaml"))
+    assert system.basis[0] == (0, 0) and system.m0[0] == 1.0
+    for key in ("rows", "cols", "feats", "coefs"):
+        assert isinstance(system.transition[key], np.ndarray)
+    assert system.features[0] == (0,) * len(system.atoms)
+    # the propagation map is linear in the moments with control-dependent coefficients
+    u = np.array([1.1, 0.7])
+    A = system.transition_matrix(u, 0.0)
+    assert A.shape == (66, 66) and A[0, 0] == 1.0 and np.allclose(A[0, 1:], 0.0)
+    names = {c.name for c in system.constraints}
+    assert names == {"blob", "disk2", "disk3", "disk4", "goal"}
+    goal = next(c for c in system.constraints if c.kind == "goal")
+    assert goal.steps == [10]
+    blob = next(c for c in system.constraints if c.name == "blob")
+    assert blob.steps == list(range(1, 11)) and blob.mean.shape == (10, 66)
+
+
+def test_initial_moments_are_exact():
+    system = compile_problem(load_problem(PROBLEMS / "underwater_feasible.yaml"))
+    # x0, y0 uniform on [-0.1, 0.1]: E[x^2] = 0.01/3, E[x^2 y^2] = (0.01/3)^2, E[x^10] = 0.1^10/11
+    assert system.m0[system.index((2, 0))] == pytest.approx(0.01 / 3, rel=1e-14)
+    assert system.m0[system.index((2, 2))] == pytest.approx((0.01 / 3) ** 2, rel=1e-14)
+    assert system.m0[system.index((10, 0))] == pytest.approx(0.1**10 / 11, rel=1e-12)
+    assert system.m0[system.index((1, 0))] == 0.0
+
+
+EXAMPLE1 = """
+name: example1
+horizon: {steps: 1, dt: 1}
+states: [x1, x2]
+dynamics: {x1: x1, x2: x2}
+initial:
+  x1: {dist: uniform, low: -1, high: 1}
+  x2: {dist: uniform, low: -1, high: 1}
+parameters:
+  w: {dist: uniform, low: 0.3, high: 0.4}
+risk: 0.1
+obstacles:
+  - {name: disk, p: x1**2 + x2**2 - w**2}
+"""
+
+
+def test_example1_obstacle_moments():
+    """Paper Example 1: E[p] = -37/300 + m20 + m02 and
+    E[p^2] = 781/50000 - (37/150)(m20 + m02) + m40 + 2 m22 + m04, exactly."""
+    system = compile_problem(problem_from_text(EXAMPLE1))
+    disk = system.constraints[0]
+    mean, second = disk.mean[0], disk.second[0]
+    idx = system.index
+    expected_mean = {(0, 0): -37 / 300, (2, 0): 1.0, (0, 2): 1.0}
+    expected_second = {(0, 0): 781 / 50000, (2, 0): -37 / 150, (0, 2): -37 / 150,
+                       (4, 0): 1.0, (2, 2): 2.0, (0, 4): 1.0}
+    for mono, value in expected_mean.items():
+        assert mean[idx(mono)] == pytest.approx(value, abs=1e-12)
+    for mono, value in expected_second.items():
+        assert second[idx(mono)] == pytest.approx(value, abs=1e-12)
+    others = [i for i, m in enumerate(system.basis) if m not in expected_second]
+    assert np.allclose(second[others], 0.0, atol=1e-12)
+    # the paper prints truncated numbers: -0.123, 0.015 and -0.246
+    assert mean[idx((0, 0))] == pytest.approx(-0.123, abs=1e-3)
+    assert second[idx((0, 0))] == pytest.approx(0.015, abs=1e-3)
+    assert second[idx((2, 0))] == pytest.approx(-0.246, abs=1e-3)

@@ -1,0 +1,130 @@
+"""Solving and verifying the shipped problems; both transcriptions agree."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import PROBLEMS, ROOT
+from riskplan.compile import compile_problem
+from riskplan.solve.ipopt import solve
+from riskplan.spec import load_problem
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def underwater_system():
+    return compile_problem(load_problem(PROBLEMS / "underwater_feasible.yaml"))
+
+
+def test_transcriptions_agree(underwater_system):
+    single = solve(underwater_system, "single")
+    multiple = solve(underwater_system, "multiple")
+    assert single.status == multiple.status == "solved"
+    assert single.objective == pytest.approx(multiple.objective, rel=1e-5)
+    assert np.allclose(single.controls, multiple.controls, atol=1e-3)
+    # with v >= 0 the optimum is a straight line at constant speed, cost about 19.15
+    assert single.objective == pytest.approx(19.15, abs=0.01)
+    assert single.variables == 20 and single.constraints == 41
+    assert multiple.variables == 20 + 65 * 10
+
+
+def test_solve_and_verify_underwater_feasible(cli, tmp_path):
+    solution = tmp_path / "uw.json"
+    traj = tmp_path / "uw.csv"
+    result = cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", solution, "--csv", traj)
+    assert result.code == 0, result.stderr
+    doc = json.loads(solution.read_text())
+    assert doc["status"] == "solved" and doc["solver_status"] == "Solve_Succeeded"
+    for key in ("controls", "objective", "bound", "risk_bounds", "nlp", "iterations", "timings_s",
+                "problem_sha256", "riskplan_version"):
+        assert key in doc
+    assert set(doc["timings_s"]) >= {"parse", "compile", "nlp_build", "solve", "total"}
+    assert all(len(v) == 10 for v in doc["controls"].values())
+    assert all(max(v) <= 0.1 + 1e-6 for v in doc["risk_bounds"]["obstacles"].values())
+    assert doc["risk_bounds"]["goal"] <= 0.1 + 1e-6
+    assert "unimodality" in doc["certification"]["goal"]
+    rows = traj.read_text().splitlines()
+    assert len(rows) == 12 and rows[0].startswith("k,t,v,theta,x_mean,x_std,y_mean,y_std,risk_blob")
+    assert rows[-1].split(",")[2] == ""  # no control at k = T
+    assert rows[1].split(",")[-1] == ""  # no risk at k = 0
+
+    report_path = tmp_path / "report.json"
+    result = cli("verify", PROBLEMS / "underwater_feasible.yaml", solution, "--samples", "40000",
+                 "-o", report_path)
+    assert result.code == 0, result.stderr
+    report = json.loads(report_path.read_text())
+    assert report["passed"] and report["samples"] == 40000
+    assert report["goal"]["reach"] >= 0.9
+    for ob in report["obstacles"].values():
+        assert ob["max_measured"] <= 0.1
+        assert len(ob["steps"]) == 11 and ob["steps"][0]["bound"] is None
+    # the moment bound is a bound: never below the measured frequency (beyond noise)
+    for ob in report["obstacles"].values():
+        for row in ob["steps"][1:]:
+            assert row["moment_bound"] >= row["ci"][0]
+
+
+def test_faithful_underwater_is_reported_infeasible(cli, tmp_path):
+    out = tmp_path / "uw.json"
+    result = cli("solve", PROBLEMS / "underwater.yaml", "-o", out)
+    assert result.code == 3, result.stderr
+    message = " ".join(result.stderr.split())
+    assert "goal constraint cannot be met" in message
+    assert "needed: <= 0.1" in message
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "infeasible"
+    best = doc["phase1"]["goal_best_bound"]
+    assert 0.7 < best < 0.8  # about 0.75 with VP: the bound cannot certify the goal
+
+
+def test_stdout_json_is_clean(cli, tmp_path):
+    result = cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", "-", "--verbose")
+    assert result.code == 0
+    doc = json.loads(result.stdout)
+    assert doc["status"] == "solved"
+
+
+def test_failed_run_never_replaces_a_solved_file(cli, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    target = tmp_path / "plan.solution.json"
+    assert cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", target).code == 0
+    before = target.read_text()
+    result = cli("solve", PROBLEMS / "underwater.yaml", "-o", target)
+    assert result.code == 3
+    assert target.read_text() == before
+    failed = tmp_path / "plan.failed.json"
+    assert json.loads(failed.read_text())["status"] == "infeasible"
+    assert "plan.failed.json" in " ".join(result.stderr.split())
+
+
+def test_verify_exits_1_when_a_bound_is_exceeded(cli, tmp_path):
+    # drive straight through the disk at (0.4, -0.5): heading -51 degrees
+    plan = {"controls": {"v": [0.64] * 10, "theta": [-0.896] * 10}}
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(plan))
+    result = cli("verify", PROBLEMS / "underwater_feasible.yaml", path, "--samples", "20000")
+    assert result.code == 1
+    assert "verification failed" in result.stderr
+
+
+def test_verify_exits_1_for_a_plan_not_solved(cli, tmp_path):
+    out = tmp_path / "uw.json"
+    assert cli("solve", PROBLEMS / "underwater.yaml", "-o", out).code == 3
+    result = cli("verify", PROBLEMS / "underwater.yaml", out, "--samples", "5000")
+    assert result.code == 1 and "plan not solved" in result.stderr
+
+
+def test_verify_depends_only_on_seed_and_samples(tmp_path):
+    from riskplan.verify.montecarlo import simulate
+
+    problem = load_problem(PROBLEMS / "underwater_feasible.yaml")
+    controls = np.column_stack([np.full(10, 0.98), np.full(10, 0.98)])
+    a, _ = simulate(problem, controls, 70_000, seed=5)
+    b, _ = simulate(problem, controls, 70_000, seed=5)
+    c, _ = simulate(problem, controls, 70_000, seed=6)
+    assert all(np.array_equal(a.obstacle_hits[k], b.obstacle_hits[k]) for k in a.obstacle_hits)
+    assert a.goal_reached == b.goal_reached != c.goal_reached
