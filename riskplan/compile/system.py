@@ -64,6 +64,7 @@ class CompiledSystem:
     stage_cost: dict[str, np.ndarray]       # cols, feats, coefs
     terminal_cost: np.ndarray
     report: dict[str, tuple[int, int]]      # state -> (index of E[s], index of E[s^2])
+    nominal: dict[str, Any] = field(default_factory=dict)  # deterministic twin, for warm starts
     timings: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -400,6 +401,13 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS) -> Com
         report[state] = (index[tuple(one)], index[tuple(two)])
 
     m0 = np.array([_initial_moment(problem, aug, m) for m in basis])
+    nominal = {
+        "dynamics": {s: problem.dynamics[s].tree for s in problem.states},
+        "initial": {s: problem.initial[s].mean for s in problem.states},
+        "noise": {w: d.mean for w, d in problem.noise.items()},
+        "parameters": {p: d.mean for p, d in problem.parameters.items()},
+        "goal": problem.goal.p.tree if problem.goal is not None else None,
+    }
     done = time.perf_counter()
     return CompiledSystem(
         name=problem.name,
@@ -420,5 +428,6 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS) -> Com
         stage_cost=stage_cost,
         terminal_cost=terminal_cost,
         report=report,
+        nominal=nominal,
         timings={"augment": t_parsed - started, "closure": done - t_parsed},
     )

@@ -325,3 +325,26 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
 def auto_transcription(system: CompiledSystem) -> str:
     """Single shooting while the nesting is shallow; multiple shooting for long horizons."""
     return "single" if system.steps <= 20 else "multiple"
+
+
+def nominal_program(system: CompiledSystem, guess: np.ndarray, regularization: float = 1e-3) -> Program:
+    """The deterministic twin (noise and parameters at their means, initial state at its
+    mean) steered into the goal: minimise p_goal(x_T) plus a small control penalty. Its
+    landscape is that of a low-degree polynomial, so it gives phase 1 a good start."""
+    nominal = system.nominal
+    T, nu = system.steps, len(system.controls)
+    U = ca.SX.sym("u", T * nu)
+    Um = ca.reshape(U, nu, T)
+    state = {s: ca.SX(v) for s, v in nominal["initial"].items()}
+    for k in range(T):
+        env = {"t": k * system.dt, "k": float(k), "dt": system.dt, **nominal["noise"], **state}
+        env.update({c["name"]: Um[i, k] for i, c in enumerate(system.controls)})
+        state = {s: evaluate(tree, env, ca.sin, ca.cos) for s, tree in nominal["dynamics"].items()}
+    env = {"t": T * system.dt, "k": float(T), "dt": system.dt, **nominal["parameters"], **state}
+    goal = evaluate(nominal["goal"], env, ca.sin, ca.cos)
+    scale = max(abs(float(evaluate(nominal["goal"], {**env, **{s: v for s, v in nominal["initial"].items()}},
+                                   np.sin, np.cos))), 1e-6)
+    f = goal / scale + regularization * ca.sumsqr(U - ca.DM(guess.ravel())) / max(T * nu, 1)
+    lbx, ubx = control_bounds(system)
+    return Program("single", U, f, ca.SX(0, 1), lbx, ubx, np.zeros(0), np.zeros(0), guess.ravel(),
+                   [], nu, T, {"nominal": True})

@@ -25,7 +25,14 @@ import numpy as np
 
 from riskplan.compile.system import CompiledSystem
 from riskplan.nlp import bounds
-from riskplan.nlp.transcription import Objective, Program, auto_transcription, build, control_bounds
+from riskplan.nlp.transcription import (
+    Objective,
+    Program,
+    auto_transcription,
+    build,
+    control_bounds,
+    nominal_program,
+)
 
 #: IPOPT's return statuses mapped to riskplan's
 STATUS_MAP = {
@@ -124,7 +131,9 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000) -
     started = time.perf_counter()
     nlp = {"x": program.x, "f": program.f, "g": program.g}
     options = ipopt_options(verbose, max_iter)
-    if program.transcription == "single":
+    if program.extras.get("nominal"):
+        pass  # small SX problem: exact Hessian
+    elif program.transcription == "single":
         options["ipopt.hessian_approximation"] = "limited-memory"
     else:
         options["expand"] = True
@@ -205,13 +214,11 @@ def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, v
     goal = next(i for i, c in enumerate(system.constraints) if c.kind == "goal")
     rng = np.random.default_rng(12345)
     started = time.perf_counter()
-    pull = Objective(kind="mean", constraint=goal, row=0, regularization=1e-6)
-    program = build(system, transcription, guess, objective=pull, constraints=[])
+    program = nominal_program(system, guess)
     solver, _ = make_solver(program, verbose, max_iter=100)
-    centre = run_solver(solver, program, program.start(system, guess)).controls
-    if not np.all(np.isfinite(centre)):
+    centre = clip_to_bounds(system, run_solver(solver, program, program.x0).controls)
+    if not np.all(np.isfinite(centre)) or _ratio(system, goal, centre) < _ratio(system, goal, guess):
         centre = guess
-    centre = clip_to_bounds(system, centre)
     best_ratio, best_controls = -np.inf, centre
     spread = 0.1 * (1.0 + np.abs(centre))
     candidates = [centre] + [clip_to_bounds(system, centre + spread * rng.normal(0.0, 1.0, centre.shape))
