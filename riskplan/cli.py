@@ -194,6 +194,81 @@ def check(
         out.print("valid: compiles to an exact moment system")
 
 
+@app.command()
+def plot(
+    problem: ProblemArg,
+    solution: Annotated[Path, typer.Argument(help="Solution JSON.")],
+    output: Annotated[str, typer.Option("-o", "--output", help="Image file (PNG, PDF, SVG).")] = "plan.png",
+    samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples drawn.")] = 2000,
+    seed: Annotated[int, typer.Option(min=0)] = 0,
+    quiet: Quiet = False,
+    verbose: Verbose = False,
+    debug: Debug = False,
+) -> None:
+    """Draw a plan: expected path, obstacles, goal, Monte Carlo samples (snapshots over time)."""
+    _globals(quiet, verbose, debug)
+    from riskplan import pipeline
+
+    pipeline.plot_file(problem, solution, output, samples, seed)
+    _say(f"wrote {output}")
+
+
+def _pair(text: str, option: str) -> tuple[float, float]:
+    from riskplan.spec.expressions import ExpressionError, parse_number
+
+    parts = text.split(",")
+    try:
+        lo, hi = (parse_number(p) for p in parts)
+    except (ValueError, ExpressionError):
+        raise InputError(f"{option} takes two numbers 'low,high' (got '{text}')") from None
+    if not lo < hi:
+        raise InputError(f"{option} needs low < high (got '{text}')")
+    return lo, hi
+
+
+@app.command()
+def contour(
+    problem: ProblemArg,
+    risk: Annotated[str, typer.Option("--risk", help="Risk levels, comma-separated.")] = "0.05,0.1,0.2",
+    output: Annotated[str, typer.Option("-o", "--output", help="Image file.")] = "contour.png",
+    axes: Annotated[Optional[str], typer.Option("--axes", help="Two states 'x1,x2' (default: the first two).")] = None,
+    xlim: Annotated[str, typer.Option("--xlim", help="low,high of the first axis.")] = "-1,1",
+    ylim: Annotated[str, typer.Option("--ylim", help="low,high of the second axis.")] = "-1,1",
+    resolution: Annotated[int, typer.Option("--resolution", min=10, max=2000, help="Grid points per axis.")] = 200,
+    obstacle: Annotated[Optional[str], typer.Option("--obstacle", help="Obstacle name (default: the first).")] = None,
+    time: Annotated[float, typer.Option("--t", help="Time t for moving obstacles.")] = 0.0,
+    quiet: Quiet = False,
+    verbose: Verbose = False,
+    debug: Debug = False,
+) -> None:
+    """Risk contours of a deterministic state: true safe set vs VP- and Cantelli-certified sets."""
+    _globals(quiet, verbose, debug)
+    from riskplan.report.plots import plot_contours
+    from riskplan.spec import load_problem
+    from riskplan.verify.contour import risk_contours
+
+    try:
+        levels = [float(x) for x in risk.split(",")]
+    except ValueError:
+        raise InputError(f"--risk takes comma-separated numbers (got '{risk}')") from None
+    if not levels or not all(0 < x < 1 for x in levels):
+        raise InputError(f"--risk levels must lie in (0, 1) (got '{risk}')")
+    pair = tuple(a.strip() for a in axes.split(",")) if axes else None
+    spec = load_problem(problem)
+    result = risk_contours(spec, levels, pair, _pair(xlim, "--xlim"), _pair(ylim, "--ylim"), resolution,
+                           obstacle, time)
+    plot_contours(result, output, title=f"{spec.name}: {result['obstacle']}, true risk "
+                  f"{result['true_risk_method'].split(' (')[0]}")
+    if not Settings.quiet:
+        for level in levels:
+            true_safe = (result["true_risk"] <= level).mean()
+            vp = (result["vp"] <= level).mean()
+            ca = (result["cantelli"] <= level).mean()
+            out.print(f"risk {level:g}: share of the grid safe {true_safe:.3f} (true), certified "
+                      f"{vp:.3f} (VP), {ca:.3f} (Cantelli)")
+        _say(f"wrote {output}")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI and exit with a code of the contract, whatever happens."""
     args = sys.argv[1:] if argv is None else argv

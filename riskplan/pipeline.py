@@ -149,5 +149,19 @@ def check_file(path: str | Path) -> dict[str, Any]:
     return info
 
 
-def as_array(values: Any) -> np.ndarray:
-    return np.asarray(values, dtype=float)
+def plot_file(problem_path: str | Path, solution_path: str | Path, output: str, samples: int = 2000,
+              seed: int = 0) -> None:
+    """Draw a plan: expected path from exact moments, obstacles at expected parameters, and
+    a cloud of Monte Carlo samples."""
+    from riskplan.report.plots import plot_plan
+    from riskplan.report.solution import controls_array, read_solution
+    from riskplan.report.trajectory import state_statistics
+    from riskplan.verify.montecarlo import simulate
+
+    problem, system, _ = compile_file(problem_path)
+    solution = read_solution(solution_path, problem)
+    controls = controls_array(solution, problem)
+    mean, _ = state_statistics(system, controls)
+    _, kept = simulate(problem, controls, samples, seed, keep=samples)
+    status = solution.get("status", "plan")
+    plot_plan(problem, mean, kept, output, title=f"{problem.name} ({status})")

@@ -278,8 +278,13 @@ def _expect_parameters(problem: Problem, aug: Augmenter, poly: Poly) -> Poly:
     return Poly(space, space.pack(exps), coefs, degree=poly.degree)
 
 
-def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS) -> CompiledSystem:
-    """Compile a planning problem into its exact moment system."""
+def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS, pythagorean: bool = True,
+                    extra_monomials: list[dict[str, int]] | None = None) -> CompiledSystem:
+    """Compile a planning problem into its exact moment system.
+
+    ``pythagorean=False`` keeps sin^2 of angle states instead of rewriting it as 1 - cos^2
+    (for comparison with the paper's Example 3); ``extra_monomials`` asks for more moments
+    to be carried, as {augmented variable: power}."""
     problem.require_planning()
     started = time.perf_counter()
     aug = Augmenter(problem)
@@ -295,6 +300,9 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS) -> Com
     terminal = (aug.rewrite(aug.sympify(problem.cost_terminal), "cost", problem.cost_terminal)
                 if problem.cost_terminal else None)
     aug.build_space()
+    if not pythagorean:
+        state_pairs = {(aug.space.index(c), aug.space.index(s)) for c, s in aug.pairs_state}
+        aug.pairs = [p for p in aug.pairs if p not in state_pairs]
     updates = build_updates(aug, rewritten)
     n_aug = len(aug.aug_names)
     n_known = len(aug.known_names)
@@ -310,6 +318,11 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS) -> Com
             mono = [0] * n_aug
             mono[i] = p
             seeds.append(tuple(mono))
+    for extra in extra_monomials or []:
+        mono = [0] * n_aug
+        for name, power in extra.items():
+            mono[aug.aug_names.index(name)] = int(power)
+        seeds.append(tuple(mono))
     constraint_polys = []
     for c, expr in constraint_exprs:
         q = aug.to_poly(expr, c.p)
@@ -431,3 +444,71 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS) -> Com
         nominal=nominal,
         timings={"augment": t_parsed - started, "closure": done - t_parsed},
     )
+
+
+@dataclass
+class ParameterMoments:
+    """E_w[q], E_w[q^2] of one constraint for a deterministic state, as polynomials in the
+    states (exponents over ``states``), at time ``t``; and q itself by powers of its single
+    parameter when it has one (for exact true risks)."""
+
+    states: list[str]
+    mean: tuple[np.ndarray, np.ndarray]     # (exponents, coefficients)
+    second: tuple[np.ndarray, np.ndarray]
+    by_parameter: dict[int, tuple[np.ndarray, np.ndarray]] | None
+    parameter: str | None
+
+    @staticmethod
+    def evaluate(terms: tuple[np.ndarray, np.ndarray], grids: dict[str, np.ndarray], states: list[str]):
+        exps, coefs = terms
+        shape = np.shape(next(iter(grids.values())))
+        total = np.zeros(shape)
+        for row, c in zip(exps, coefs):
+            term = np.full(shape, float(c))
+            for name, e in zip(states, row):
+                if e:
+                    term = term * np.asarray(grids[name]) ** int(e)
+            total = total + term
+        return total
+
+
+def parameter_moments(problem: Problem, name: str, t: float = 0.0) -> ParameterMoments:
+    """Moments over the parameters of an obstacle (or the goal) for deterministic states."""
+    constraint = next((c for c in problem.constraints if c.name == name), None)
+    if constraint is None:
+        raise InputError(f"no obstacle named '{name}'", Location(problem.file),
+                         "obstacles: " + ", ".join(o.name for o in problem.obstacles))
+    aug = Augmenter(problem)
+    expr = aug.rewrite(aug.sympify(constraint.p), "constraint", constraint.p)
+    aug.build_space()
+    q = aug.to_poly(expr, constraint.p)
+    n_aug = len(aug.aug_names)
+    known = {i: v for i, v in _known_at(aug, t).items()}
+
+    def split(poly: Poly):
+        poly = poly.substitute_constants(known)
+        exps = poly.exponents()
+        return exps[:, :n_aug], poly.coefs
+
+    mean = split(_expect_parameters(problem, aug, q))
+    second = split(_expect_parameters(problem, aug, q * q))
+    used = [p for p in problem.parameters if p in constraint.p.symbols]
+    by_parameter = None
+    if len(used) == 1:
+        col = aug.space.index(used[0])
+        q_t = q.substitute_constants(known)
+        exps = q_t.exponents()
+        by_parameter = {}
+        for power in np.unique(exps[:, col]):
+            rows = exps[:, col] == power
+            by_parameter[int(power)] = (exps[rows][:, :n_aug], q_t.coefs[rows])
+    return ParameterMoments(list(aug.aug_names), mean, second, by_parameter, used[0] if len(used) == 1 else None)
+
+
+def _known_at(aug: Augmenter, t: float) -> dict[int, float]:
+    from riskplan.spec.expressions import evaluate
+
+    values = {}
+    for name, tree in zip(aug.known_names, aug.known_trees):
+        values[aug.space.index(name)] = float(evaluate(tree, {"t": t}, np.sin, np.cos))
+    return values
