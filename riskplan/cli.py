@@ -72,7 +72,7 @@ def _root(
 
 def _say(message: str) -> None:
     if not Settings.quiet:
-        err.print(message)
+        err.print(message, markup=False)
 
 
 ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)]
@@ -88,6 +88,7 @@ def solve(
     min_risk: Annotated[bool, typer.Option("--min-risk", help="Find the smallest certifiable risk levels "
                         "instead of failing.")] = False,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompile, ignoring the compile cache.")] = False,
+    max_iter: Annotated[int, typer.Option("--max-iter", min=1, help="IPOPT iteration limit.")] = 1000,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
@@ -99,8 +100,6 @@ def solve(
     _globals(quiet, verbose, debug)
     if transcription not in ("auto", "single", "multiple"):
         raise InputError(f"--transcription must be auto, single or multiple (got '{transcription}')")
-    if min_risk:
-        raise InputError("--min-risk is not available in this version")
     from riskplan import pipeline
     from riskplan.report.files import dumps
     from riskplan.report.tables import solve_table
@@ -111,7 +110,11 @@ def solve(
     try:
         run = pipeline.solve_file(problem, transcription, verbose=Settings.verbose,
                                   progress=(lambda m: status.update(m)) if status else None,
-                                  use_cache=not no_cache, started=started)
+                                  use_cache=not no_cache, started=started, max_iter=max_iter)
+        if min_risk:
+            if status is not None:
+                status.update("finding the smallest certifiable risks")
+            pipeline.add_min_risk(run, Settings.verbose)
     finally:
         if status is not None:
             status.stop()
@@ -123,11 +126,19 @@ def solve(
         console = err if output == "-" else out
         console.print(solve_table(run.document, run.problem))
         for path in run.written:
-            console.print(f"wrote {path}")
+            console.print(f"wrote {path}", markup=False)
     for note in run.notes:
         _say(note)
     if run.document["status"] == "solved" and not Settings.quiet:
-        (err if output == "-" else out).print(run.result.message)
+        (err if output == "-" else out).print(run.result.message, markup=False)
+    if min_risk:
+        if not Settings.quiet:
+            console = err if output == "-" else out
+            if run.document["status"] != "solved":
+                console.print(run.result.message, markup=False)
+            for line in pipeline.describe_min_risk(run.document["min_risk"]):
+                console.print(line, markup=False)
+        return
     pipeline.raise_for_status(run)
 
 
@@ -169,7 +180,7 @@ def verify(
         for warning in report.get("warnings", []):
             console.print(f"[yellow]warning:[/] {warning}")
         if output:
-            console.print(f"wrote {output}")
+            console.print(f"wrote {output}", markup=False)
         if report["passed"]:
             console.print("[green]passed:[/] every measured risk is within its bound")
     if not report["passed"]:
@@ -269,15 +280,43 @@ def contour(
         _say(f"wrote {output}")
 
 
+def _install_interrupt_handler() -> None:
+    import signal
+    import threading
+
+    from riskplan.errors import INTERRUPTED
+
+    INTERRUPTED.clear()
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handler(signum, frame):
+        INTERRUPTED.set()
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGINT, handler)
+    except (ValueError, OSError):  # pragma: no cover - not the main thread of the interpreter
+        return
+    import atexit
+
+    atexit.register(signal.signal, signal.SIGINT, previous)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI and exit with a code of the contract, whatever happens."""
     args = sys.argv[1:] if argv is None else argv
+    _install_interrupt_handler()
     Settings.quiet = Settings.verbose = False
     Settings.debug = "--debug" in args
     command = typer.main.get_command(app)
     code = 0
     try:
-        command.main(args=args, prog_name="riskplan", standalone_mode=False)
+        returned = command.main(args=args, prog_name="riskplan", standalone_mode=False)
+        if isinstance(returned, int) and not isinstance(returned, bool):
+            code = returned  # typer returns Exit codes (130 for Ctrl-C) in this mode
+            if code == 130:
+                err.print("interrupted", markup=False)
     except typer.Exit as exc:
         code = exc.exit_code
     except click_exceptions.UsageError as exc:

@@ -66,10 +66,11 @@ class Program:
     def start(self, system: CompiledSystem, controls: np.ndarray) -> np.ndarray:
         """The NLP's initial point for a control sequence (moments propagated exactly)."""
         controls = np.asarray(controls, dtype=float).reshape(self.steps, self.n_controls)
+        tail = [-1.0] if self.extras.get("tau") else []
         if self.transcription == "single":
-            return controls.ravel()
+            return np.concatenate([controls.ravel(), tail])
         moments = system.propagate(controls)
-        return np.concatenate([controls.ravel(), (moments[1:, 1:] / self.extras["moment_scale"]).ravel()])
+        return np.concatenate([controls.ravel(), (moments[1:, 1:] / self.extras["moment_scale"]).ravel(), tail])
 
     def controls_of(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, dtype=float).ravel()[: self.steps * self.n_controls].reshape(
@@ -206,23 +207,26 @@ class Objective:
     """What to minimise: the problem's cost (``cost``), or for phase 1 minus E[q] (``mean``:
     pulls the distribution into the set, smooth everywhere) or minus the ratio
     E[q]/sqrt(E[q^2]) (``ratio``: what the bound needs, but flat far from the set) of one
-    constraint row."""
+    constraint row; or (``maxmin``) minus a variable tau that replaces kappa in every row of
+    the constraints ``shared``: the largest ratio that all of them reach at once."""
 
     kind: str = "cost"
     constraint: int = -1
     row: int = 0
     regularization: float = 0.0
+    shared: tuple[int, ...] = ()
 
 
 def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
-                selected: list[int] | None, risks: dict[int, float] | None):
+                selected: list[int] | None, risks: dict[int, float] | None,
+                shared: dict[int, Any] | None = None):
     rows: list[RiskRow] = []
     exprs = []
     for ci, c in enumerate(system.constraints):
         if selected is not None and ci not in selected:
             continue
         risk = risks.get(ci, c.risk) if risks else c.risk
-        kap = kappa(risk, c.bound)
+        kap = shared[ci] if shared and ci in shared else kappa(risk, c.bound)
         for r, k in enumerate(c.steps):
             second_guess = float(c.second[r] @ guess_moments[k])
             scale = float(np.sqrt(max(second_guess, 1e-12)))
@@ -230,7 +234,7 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
             mean = ca.dot(ca.DM(c.mean[r]), m) / scale
             second = ca.dot(ca.DM(c.second[r]), m) / scale**2
             exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA))
-            rows.append(RiskRow(ci, k, r, kap, scale))
+            rows.append(RiskRow(ci, k, r, kap if isinstance(kap, float) else float("nan"), scale))
     return rows, exprs
 
 
@@ -269,7 +273,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     fns = step_functions(system)
     T, nu, n = system.steps, len(system.controls), system.size
     guess = np.asarray(guess, dtype=float).reshape(T, nu)
-    guess_moments = system.propagate(guess)
+    with np.errstate(all="ignore"):
+        guess_moments = system.propagate(guess)
     lbu, ubu = control_bounds(system)
     Uflat = ca.MX.sym("u", T * nu)
     U = ca.reshape(Uflat, nu, T)
@@ -311,8 +316,20 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         x0 = np.concatenate([guess.ravel(), (guess_moments[1:, 1:] / scale).ravel()])
         extras = {"moment_scale": scale}
 
-    rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks)
-    f = _objective(system, fns, objective, moments_at, U)
+    shared = None
+    if objective.kind == "maxmin":
+        tau = ca.MX.sym("tau")
+        shared = {ci: tau for ci in objective.shared}
+        x = ca.vertcat(x, tau)
+        lbx = np.concatenate([lbx, [-1.0]])
+        ubx = np.concatenate([ubx, [1.0]])
+        x0 = np.concatenate([x0, [-1.0]])
+        extras["tau"] = True
+    rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared)
+    if objective.kind == "maxmin":
+        f = -tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
+    else:
+        f = _objective(system, fns, objective, moments_at, U)
     parts = g_dyn + ([ca.vertcat(*risk_exprs)] if risk_exprs else [])
     g = ca.vertcat(*parts) if parts else ca.MX(0, 1)
     n_dyn = int(sum(p.numel() for p in g_dyn))

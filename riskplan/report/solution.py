@@ -105,7 +105,7 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
     ).model_dump(exclude_none=True)
     doc["nlp"]["moments"] = system.size
     if result.phase1:
-        doc["phase1"] = result.phase1
+        doc["phase1"] = {k: _finite(v) if isinstance(v, float) else v for k, v in result.phase1.items()}
     return doc
 
 

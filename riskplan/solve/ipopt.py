@@ -24,6 +24,7 @@ import casadi as ca
 import numpy as np
 
 from riskplan.compile.system import CompiledSystem
+from riskplan.errors import INTERRUPTED
 from riskplan.nlp import bounds
 from riskplan.nlp.transcription import (
     Objective,
@@ -147,6 +148,8 @@ def run_solver(solver: Any, program: Program, x0: np.ndarray) -> Attempt:
         sol = solver(x0=x0, lbx=program.lbx, ubx=program.ubx, lbg=program.lbg, ubg=program.ubg)
     done = time.perf_counter()
     stats = solver.stats()
+    if INTERRUPTED.is_set() or stats.get("return_status") == "User_Requested_Stop":
+        raise KeyboardInterrupt  # Ctrl-C while IPOPT ran
     x = np.asarray(sol["x"], dtype=float).ravel()
     return Attempt(
         controls=program.controls_of(x),
@@ -258,6 +261,12 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     timings = {"nlp_build": 0.0, "solve": 0.0}
     guess = initial_guess(system)
     phase1: dict[str, Any] = {}
+    overflow = _overflow_step(system, guess)
+    if overflow is not None:
+        return _failed_result(
+            system, transcription, guess, timings, "moments_not_finite",
+            f"solver failed: the moment system overflows (NaN or Inf) at step {overflow} along the "
+            "initial guess; the dynamics grow too fast for this horizon (shorten it, or scale the states)")
     goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
     if goal_index is not None:
         say("phase 1: can the goal be certified?")
@@ -266,6 +275,10 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         margin = needed + 0.25 * (1.0 - needed)
         ratio, guess, seconds = goal_phase1(system, "single", guess, verbose, enough=margin)
         timings["phase1"] = seconds
+        if not np.isfinite(ratio):
+            return _failed_result(system, transcription, guess, timings, "phase1_not_finite",
+                                  "solver failed: the goal's moments are not finite (NaN or Inf) at every "
+                                  "starting point tried")
         best_risk = bounds.risk_of_ratio(ratio, goal.bound)
         phase1 = {"goal_ratio": ratio, "goal_ratio_needed": needed, "goal_best_bound": best_risk}
         if ratio < needed - 1e-9:
@@ -316,6 +329,12 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         message = f"solver failed: IPOPT returned {attempt.solver_status} after {attempt.iterations} iterations"
         if viol:
             message += "; at the last iterate " + "; ".join(_describe(v) for v in viol)
+    if status != "solved" and finite and viol and any(v.constraint != "goal" for v in viol):
+        say("diagnosing: can the obstacles be certified together with the goal?")
+        diagnosis = _diagnose_obstacles(system, transcription, guess, verbose)
+        if diagnosis is not None:
+            status, message = "infeasible", diagnosis + "; at the last iterate " + "; ".join(
+                _describe(v) for v in viol)
     return SolveResult(
         status=status, solver_status=attempt.solver_status, controls=controls,
         objective=attempt.objective, iterations=attempt.iterations, transcription=transcription,
@@ -324,6 +343,136 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     )
 
 
+def _overflow_step(system: CompiledSystem, controls: np.ndarray) -> int | None:
+    with np.errstate(all="ignore"):
+        moments = system.propagate(controls)
+    bad = ~np.all(np.isfinite(moments), axis=1)
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def _failed_result(system: CompiledSystem, transcription: str, controls: np.ndarray,
+                   timings: dict[str, float], solver_status: str, message: str) -> SolveResult:
+    return SolveResult(
+        status="solver_failed", solver_status=solver_status, controls=controls, objective=float("nan"),
+        iterations=0, transcription=transcription, variables=int(controls.size), constraints=0,
+        risk_bounds={"obstacles": {c.name: [1.0] * len(c.steps) for c in system.constraints
+                                   if c.kind == "obstacle"}, "goal": 1.0 if any(
+            c.kind == "goal" for c in system.constraints) else None},
+        timings=timings, message=message,
+    )
+
+
+def _diagnose_obstacles(system: CompiledSystem, transcription: str, start: np.ndarray,
+                        verbose: bool) -> str | None:
+    """After a failed solve: with the goal held at its risk, the smallest common obstacle
+    bound a search finds. If it exceeds what an obstacle needs, say so (exit 3)."""
+    goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
+    risks = {goal_index: system.constraints[goal_index].risk} if goal_index is not None else {}
+    ratio, _ = best_common_obstacle_ratio(system, transcription, start, risks, verbose, probes=8,
+                                          tolerance=1e-2)
+    blocked = [c for c in system.constraints if c.kind == "obstacle" and ratio < bounds.kappa(c.risk, c.bound)]
+    if not blocked:
+        return None
+    found = {c.name: bounds.risk_of_ratio(ratio, c.bound) for c in blocked}
+    held = " with the goal certified at its risk" if goal_index is not None else ""
+    parts = ", ".join(f"{name} {value:.4f} (needed <= {c.risk:g})" for (name, value), c in zip(found.items(), blocked))
+    return (f"no plan found that the bound certifies: the obstacles cannot all be met{held}; "
+            f"the smallest common bound a search found is {parts}")
+
+
 def _describe(v: Violation) -> str:
     steps = ", ".join(str(k) for k in v.steps[:8]) + (" ..." if len(v.steps) > 8 else "")
     return f"{v.constraint} at step(s) {steps}: best bound {v.best:.4f}, needed <= {v.needed:g}"
+
+
+@dataclass
+class MinRisk:
+    """The smallest risk levels the bounds certify for this problem, with the plans that
+    reach them."""
+
+    goal_ratio: float | None
+    goal_controls: np.ndarray | None
+    obstacle_ratio: float | None
+    obstacle_controls: np.ndarray | None
+    goal_risk_used: float | None   # the goal risk held while minimising the obstacle risk
+
+    def levels(self, bound: str) -> dict[str, float | None]:
+        return {
+            "goal": None if self.goal_ratio is None else bounds.risk_of_ratio(self.goal_ratio, bound),
+            "obstacles": None if self.obstacle_ratio is None else bounds.risk_of_ratio(self.obstacle_ratio, bound),
+        }
+
+
+def min_risk(system: CompiledSystem, transcription: str = "auto", verbose: bool = False,
+             start: np.ndarray | None = None, tolerance: float = 2e-3, probes: int = 14) -> MinRisk:
+    """Smallest certifiable goal risk (maximise the goal's ratio E[q]/sqrt(E[q^2]) alone), and
+    smallest common obstacle risk: bisection on the ratio tau that every obstacle row must
+    reach (each probe a feasibility solve, warm-started from the last certified plan), with
+    the goal held at its risk, or at its minimum if that is larger."""
+    if transcription == "auto":
+        transcription = auto_transcription(system)
+    goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
+    goal_ratio = goal_controls = None
+    risks: dict[int, float] = {}
+    plan = initial_guess(system) if start is None else start
+    if goal_index is not None:
+        goal_ratio, goal_controls, _ = goal_phase1(system, "single", initial_guess(system), verbose,
+                                                   starts=PHASE1_STARTS + 2)
+        goal = system.constraints[goal_index]
+        floor = bounds.risk_of_ratio(goal_ratio * (1 - 1e-3), goal.bound)
+        risks[goal_index] = max(goal.risk, floor)
+        if start is None:
+            plan = goal_controls
+    obstacles = [i for i, c in enumerate(system.constraints) if c.kind == "obstacle"]
+    if not obstacles:
+        return MinRisk(goal_ratio, goal_controls, None, None, risks.get(goal_index))
+    ratio, best = best_common_obstacle_ratio(system, transcription, plan, risks, verbose, tolerance, probes)
+    return MinRisk(goal_ratio, goal_controls, ratio, best, risks.get(goal_index))
+
+
+def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan: np.ndarray,
+                               risks: dict[int, float], verbose: bool = False, tolerance: float = 2e-3,
+                               probes: int = 14) -> tuple[float, np.ndarray]:
+    """Bisection on the ratio tau that every obstacle row must reach, the constraints in
+    ``risks`` (the goal) held at their levels; returns the best tau certified and its plan."""
+    obstacles = [i for i, c in enumerate(system.constraints) if c.kind == "obstacle"]
+    goal_index = next((i for i in risks if system.constraints[i].kind == "goal"), None)
+    lo = _min_ratio(system, obstacles, plan)
+    goal_ok = goal_index is None or _ratio(system, goal_index, plan) >= bounds.kappa(
+        risks[goal_index], system.constraints[goal_index].bound) - 1e-6
+    if not goal_ok:
+        lo = -1.0
+    best = plan
+    hi = 1.0
+    for _ in range(probes):
+        if hi - lo < tolerance:
+            break
+        mid = 0.5 * (lo + hi) if lo > -0.5 else max(lo + 0.5 * (hi - lo), 0.0)
+        levels = dict(risks)
+        for ci in obstacles:
+            levels[ci] = min(bounds.risk_of_ratio(mid, system.constraints[ci].bound), 1 - 1e-9)
+        program = build(system, transcription, best, risks=levels)
+        solver, _ = make_solver(program, verbose, max_iter=80)
+        attempt = run_solver(solver, program, program.x0)
+        controls = clip_to_bounds(system, attempt.controls)
+        reached = _min_ratio(system, obstacles, controls) if np.all(np.isfinite(controls)) else -np.inf
+        goal_ok = goal_index is None or _ratio(system, goal_index, controls) >= bounds.kappa(
+            risks[goal_index], system.constraints[goal_index].bound) - 1e-6
+        if reached >= mid - 1e-6 and goal_ok:
+            lo, best = max(reached, mid), controls
+        else:
+            hi = mid
+    return float(lo), best
+
+
+def _min_ratio(system: CompiledSystem, selected: list[int], controls: np.ndarray) -> float:
+    moments = system.propagate(controls)
+    worst = np.inf
+    for ci in selected:
+        c = system.constraints[ci]
+        for r, k in enumerate(c.steps):
+            mean = float(c.mean[r] @ moments[k])
+            second = float(c.second[r] @ moments[k])
+            ratio = mean / np.sqrt(second) if second > 0 else (1.0 if mean > 0 else -1.0)
+            worst = min(worst, ratio)
+    return float(worst)

@@ -1,0 +1,116 @@
+"""Infeasible problems, solver failures, interrupts and internal errors: a clear answer and
+the contract's exit code every time, and nothing lost."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import ASSETS, PROBLEMS, ROOT
+
+pytestmark = pytest.mark.slow
+
+
+def test_iteration_limit_is_a_solver_failure(cli, tmp_path):
+    out = tmp_path / "plan.json"
+    result = cli("solve", PROBLEMS / "underwater_feasible.yaml", "--max-iter", "3", "-o", out)
+    assert result.code == 4
+    message = " ".join(result.stderr.split())
+    assert "Maximum_Iterations_Exceeded" in message
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "solver_failed" and doc["solver_status"] == "Maximum_Iterations_Exceeded"
+    # the best point is saved, and verify measures it but refuses to pass it
+    result = cli("verify", PROBLEMS / "underwater_feasible.yaml", out, "--samples", "5000")
+    assert result.code == 1 and "plan not solved" in result.stderr
+
+
+def test_exploding_moments_are_a_solver_failure(cli, tmp_path):
+    out = tmp_path / "plan.json"
+    result = cli("solve", ASSETS / "exploding.yaml", "-o", out)
+    assert result.code == 4
+    assert "NaN or Inf" in " ".join(result.stderr.split())
+    assert json.loads(out.read_text())["status"] == "solver_failed"
+
+
+def test_goal_inside_an_obstacle_is_infeasible(cli, tmp_path):
+    out = tmp_path / "plan.json"
+    result = cli("solve", ASSETS / "goal_in_obstacle.yaml", "-o", out)
+    assert result.code == 3
+    message = " ".join(result.stderr.split())
+    assert "no plan found that the bound certifies" in message
+    assert "wall" in message and "step(s) 8" in message and "needed <= 0.1" in message
+
+
+def test_min_risk_on_the_faithful_underwater_problem(cli, tmp_path):
+    out = tmp_path / "plan.json"
+    result = cli("solve", PROBLEMS / "underwater.yaml", "--min-risk", "-o", out)
+    assert result.code == 0, result.stderr
+    doc = json.loads(out.read_text())
+    info = doc["min_risk"]
+    # the bound cannot certify a goal risk below about 0.75 (VP) or 0.81 (Cantelli)
+    assert info["vp"]["goal"] == pytest.approx(0.75, abs=0.02)
+    assert info["cantelli"]["goal"] == pytest.approx(0.81, abs=0.02)
+    assert info["goal"] == info["vp"]["goal"]
+    # while the true miss of such a plan is far smaller: no open-loop plan can miss less
+    # than 1 - pi/4 = 0.215, and the bound costs the difference
+    assert 0.2 < info["goal_measured"] < 0.5
+    assert 0 < info["obstacles"] < 0.1
+    assert "smallest goal risk certified" in result.stdout
+
+
+def test_internal_error_is_exit_5_with_one_line(cli, monkeypatch, tmp_path):
+    import riskplan.pipeline
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(riskplan.pipeline, "check_file", broken)
+    result = cli("check", PROBLEMS / "underwater_feasible.yaml")
+    assert result.code == 5
+    assert "internal error: ZeroDivisionError: boom (rerun with --debug)" in " ".join(result.stderr.split())
+    assert "Traceback" not in result.stderr
+    result = cli("check", PROBLEMS / "underwater_feasible.yaml", "--debug")
+    assert result.code == 5 and "Traceback" in result.stderr
+
+
+def _interrupt(args, wait, cwd):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "riskplan", *args], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(wait)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    return proc.returncode, err
+
+
+@pytest.mark.parametrize("command", ["verify", "solve"])
+def test_ctrl_c_exits_130_and_writes_nothing(tmp_path, command):
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps({"controls": {"v": [1.0] * 10, "theta": [1.0] * 10}}))
+    target = tmp_path / "out.json"
+    if command == "verify":
+        args = ["verify", str(PROBLEMS / "underwater_feasible.yaml"), str(plan), "-n", "100000000", "-o", str(target)]
+    else:
+        args = ["solve", str(PROBLEMS / "underwater.yaml"), "--min-risk", "-o", str(target)]
+    code, err = _interrupt(args, 4.0, tmp_path)
+    assert code == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not target.exists()
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+
+
+def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
+    from riskplan.report.files import write_json
+
+    target = tmp_path / "plan.json"
+    write_json(target, {"status": "solved"})
+    with pytest.raises(ValueError):
+        write_json(target, {"status": float("nan")})  # not JSON: fails before the rename
+    assert json.loads(target.read_text()) == {"status": "solved"}
+    assert os.listdir(tmp_path) == ["plan.json"]
