@@ -30,11 +30,11 @@ def compile_file(path: str | Path, use_cache: bool = True):
     problem = load_problem(path)
     parsed = time.perf_counter()
     problem.require_planning()
-    from riskplan.compile import compile_problem
+    from riskplan.compile.cache import compiled
 
-    system = compile_problem(problem)
-    compiled = time.perf_counter()
-    return problem, system, {"parse": parsed - started, "compile": compiled - parsed}
+    system, hit = compiled(problem, use_cache)
+    done = time.perf_counter()
+    return problem, system, {"parse": parsed - started, "compile": done - parsed, "cache_hit": hit}
 
 
 def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = False,
@@ -51,7 +51,9 @@ def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = Fa
     if "phase1" in result.timings:
         timings["phase1"] = result.timings["phase1"]
     timings["total"] = time.perf_counter() - started
+    cache_hit = timings.pop("cache_hit")
     document = solution_document(problem, system, result, timings)
+    document["compile_cache"] = "hit" if cache_hit else ("miss" if use_cache else "off")
     return SolveRun(problem, system, result, document)
 
 
@@ -185,7 +187,7 @@ def check_file(path: str | Path) -> dict[str, Any]:
     from riskplan.nlp.transcription import auto_transcription, build, step_functions
     from riskplan.solve.ipopt import initial_guess
 
-    problem, system, timings = compile_file(path)
+    problem, system, timings = compile_file(path, use_cache=False)
     guess = initial_guess(system)
     info: dict[str, Any] = {
         "problem": problem.name,

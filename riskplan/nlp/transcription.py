@@ -22,7 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from riskplan.compile.system import CompiledSystem
+from riskplan.compile.model import CompiledSystem
 from riskplan.nlp.bounds import kappa
 from riskplan.spec.expressions import evaluate
 
@@ -169,13 +169,20 @@ class StepFunctions:
         F = ca.vertcat(*feats) if feats else ca.SX(1, 1)
         nf = len(feats)
         groups = shared_polynomials(system.transition, n)
-        P = ca.mtimes(sparse_dm(groups.poly_rows, groups.poly_feats, groups.poly_coefs,
-                                (groups.count, nf)), F)
-        A_values = ca.DM(groups.entry_scale) * P[groups.entry_group.tolist()]
-        A = ca.SX(ccs_sparsity(groups.entry_rows, groups.entry_cols, (n, n)), A_values)
-        m_next = ca.mtimes(A, m)
-        self.n_shared = groups.count
-        self.step = ca.Function("step", [m, u, t], [m_next], ["m", "u", "t"], ["m_next"])
+        G = groups.count
+        # m_next = sum_g P_g(u, t) * (S_g @ m): the nonlinear part is the small function P
+        # of the controls; the rest is one numeric sparse product, so derivatives are cheap
+        P = ca.mtimes(sparse_dm(groups.poly_rows, groups.poly_feats, groups.poly_coefs, (G, nf)), F)
+        self.shared = ca.Function("shared", [u, t], [P], ["u", "t"], ["P"])
+        S_all = sparse_dm(groups.entry_group * n + groups.entry_rows, groups.entry_cols,
+                          groups.entry_scale, (G * n, n))
+        mx_m = ca.MX.sym("m", n)
+        mx_u = ca.MX.sym("u", nu)
+        mx_t = ca.MX.sym("t")
+        Y = ca.reshape(ca.mtimes(S_all, mx_m), n, G)
+        m_next = ca.mtimes(Y, self.shared(mx_u, mx_t))
+        self.step = ca.Function("step", [mx_m, mx_u, mx_t], [m_next], ["m", "u", "t"], ["m_next"])
+        self.n_shared = G
         sc = system.stage_cost
         if len(sc["coefs"]):
             C = sparse_dm(sc["feats"], sc["cols"], sc["coefs"], (nf, n))

@@ -23,7 +23,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from riskplan.compile.system import CompiledSystem
+from riskplan.compile.model import CompiledSystem
 from riskplan.errors import INTERRUPTED
 from riskplan.nlp import bounds
 from riskplan.nlp.transcription import (
@@ -222,6 +222,11 @@ def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, v
     centre = clip_to_bounds(system, run_solver(solver, program, program.x0).controls)
     if not np.all(np.isfinite(centre)) or _ratio(system, goal, centre) < _ratio(system, goal, guess):
         centre = guess
+    reached = _ratio(system, goal, centre)
+    if reached >= enough:
+        # the deterministic twin's plan already certifies the goal with room to spare:
+        # it is the main solve's start (closer to the cost optimum than a ratio maximiser)
+        return float(reached), centre, time.perf_counter() - started
     best_ratio, best_controls = -np.inf, centre
     spread = 0.1 * (1.0 + np.abs(centre))
     candidates = [centre] + [clip_to_bounds(system, centre + spread * rng.normal(0.0, 1.0, centre.shape))

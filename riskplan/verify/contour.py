@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from riskplan.compile.system import ParameterMoments, parameter_moments
+from riskplan.compile.model import ParameterMoments
+from riskplan.compile.system import parameter_moments
 from riskplan.errors import InputError, Location
 from riskplan.nlp.bounds import risk_bound
 from riskplan.spec.expressions import evaluate

@@ -1,0 +1,68 @@
+"""The compile cache: compiled moment systems keyed by the problem's content and the
+riskplan version, in the user's cache directory (``RISKPLAN_CACHE_DIR`` overrides it).
+
+Entries are written atomically; an unreadable entry is ignored and rebuilt.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+from pathlib import Path
+
+from riskplan import __version__
+from riskplan.compile.model import CompiledSystem
+
+FORMAT = 1
+
+
+def cache_dir() -> Path:
+    override = os.environ.get("RISKPLAN_CACHE_DIR")
+    if override:
+        return Path(override)
+    from platformdirs import user_cache_dir
+
+    return Path(user_cache_dir("riskplan"))
+
+
+def cache_key(sha256: str, options: str = "") -> str:
+    text = f"{FORMAT}|{__version__}|{sha256}|{options}"
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def load(key: str) -> CompiledSystem | None:
+    path = cache_dir() / f"{key}.pkl"
+    try:
+        with open(path, "rb") as handle:
+            system = pickle.load(handle)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError):
+        return None
+    return system if isinstance(system, CompiledSystem) else None
+
+
+def store(key: str, system: CompiledSystem) -> None:
+    folder = cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f".{key}.{os.getpid()}.tmp"
+        with open(tmp, "wb") as handle:
+            pickle.dump(system, handle, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, folder / f"{key}.pkl")
+    except OSError:
+        pass  # a cache that cannot be written is only slower
+
+
+def compiled(problem, use_cache: bool = True) -> tuple[CompiledSystem, bool]:
+    """The compiled system of ``problem`` and whether it came from the cache."""
+    key = cache_key(problem.sha256)
+    if use_cache:
+        system = load(key)
+        if system is not None:
+            return system, True
+    from riskplan.compile.system import compile_problem
+
+    system = compile_problem(problem)
+    if use_cache:
+        store(key, system)
+    return system, False
