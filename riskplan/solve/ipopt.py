@@ -334,7 +334,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         message = f"solver failed: IPOPT returned {attempt.solver_status} after {attempt.iterations} iterations"
         if viol:
             message += "; at the last iterate " + "; ".join(_describe(v) for v in viol)
-    if status != "solved" and finite and viol and any(v.constraint != "goal" for v in viol):
+    has_obstacles = any(c.kind == "obstacle" for c in system.constraints)
+    if status != "solved" and finite and viol and has_obstacles:
         say("diagnosing: can the obstacles be certified together with the goal?")
         diagnosis = _diagnose_obstacles(system, transcription, guess, verbose)
         if diagnosis is not None:
