@@ -238,8 +238,8 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
             second_guess = float(c.second[r] @ guess_moments[k])
             scale = float(np.sqrt(max(second_guess, 1e-12)))
             m = moments_at(k)
-            mean = ca.dot(ca.DM(c.mean[r]), m) / scale
-            second = ca.dot(ca.DM(c.second[r]), m) / scale**2
+            mean = ca.dot(ca.sparsify(ca.DM(c.mean[r])), m) / scale
+            second = ca.dot(ca.sparsify(ca.DM(c.second[r])), m) / scale**2
             exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA))
             rows.append(RiskRow(ci, k, r, kap if isinstance(kap, float) else float("nan"), scale))
     return rows, exprs
@@ -252,14 +252,14 @@ def _objective(system: CompiledSystem, fns: StepFunctions, objective: Objective,
             for k in range(system.steps):
                 total = total + fns.stage(moments_at(k), U[:, k], k * system.dt)
         if np.any(system.terminal_cost):
-            total = total + ca.dot(ca.DM(system.terminal_cost), moments_at(system.steps))
+            total = total + ca.dot(ca.sparsify(ca.DM(system.terminal_cost)), moments_at(system.steps))
         f = total
     else:
         c = system.constraints[objective.constraint]
         k = c.steps[objective.row]
         m = moments_at(k)
-        mean = ca.dot(ca.DM(c.mean[objective.row]), m)
-        second = ca.dot(ca.DM(c.second[objective.row]), m)
+        mean = ca.dot(ca.sparsify(ca.DM(c.mean[objective.row])), m)
+        second = ca.dot(ca.sparsify(ca.DM(c.second[objective.row])), m)
         if objective.kind == "mean":
             f = -mean / float(np.sqrt(max(float(c.second[objective.row] @ system.m0), 1e-12)))
         else:
@@ -301,7 +301,7 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         extras: dict[str, Any] = {}
     else:
         # constant monomial (index 0) is not a variable
-        scale = np.maximum(np.abs(guess_moments[1:, 1:]), 1e-6)  # (T, n-1)
+        scale = np.maximum(np.abs(guess_moments[1:, 1:]), 1e-12)  # (T, n-1)
         Z = ca.MX.sym("z", (n - 1) * T)
         Zm = ca.reshape(Z, n - 1, T)
         scaled = [ca.DM(system.m0)] + [

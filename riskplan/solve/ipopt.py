@@ -126,9 +126,9 @@ def ipopt_options(verbose: bool, max_iter: int) -> dict[str, Any]:
 
 
 def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000) -> tuple[Any, float]:
-    """Single shooting: few variables, a deep graph: L-BFGS on the MX graph is cheapest
-    (exact Hessians cost more to build than they save). Multiple shooting: many variables,
-    shallow graph: exact Hessian on the expanded SX graph."""
+    """Single shooting: few variables, a deep graph: L-BFGS is cheapest (exact Hessians cost
+    more to build than they save). Multiple shooting: many variables, a shallow graph: the
+    exact Hessian, on the MX graph (expanding it to SX costs seconds to build)."""
     started = time.perf_counter()
     nlp = {"x": program.x, "f": program.f, "g": program.g}
     options = ipopt_options(verbose, max_iter)
@@ -136,8 +136,6 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000) -
         pass  # small SX problem: exact Hessian
     elif program.transcription == "single":
         options["ipopt.hessian_approximation"] = "limited-memory"
-    else:
-        options["expand"] = True
     solver = ca.nlpsol("riskplan", "ipopt", nlp, options)
     return solver, time.perf_counter() - started
 
@@ -337,7 +335,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     has_obstacles = any(c.kind == "obstacle" for c in system.constraints)
     if status != "solved" and finite and viol and has_obstacles:
         say("diagnosing: can the obstacles be certified together with the goal?")
-        diagnosis = _diagnose_obstacles(system, transcription, guess, verbose)
+        # the search runs in single shooting, whose iterates always carry consistent moments
+        diagnosis = _diagnose_obstacles(system, "single", guess, verbose)
         if diagnosis is not None:
             status, message = "infeasible", diagnosis + "; at the last iterate " + "; ".join(
                 _describe(v) for v in viol)
@@ -374,10 +373,12 @@ def _diagnose_obstacles(system: CompiledSystem, transcription: str, start: np.nd
     bound a search finds. If it exceeds what an obstacle needs, say so (exit 3)."""
     goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
     risks = {goal_index: system.constraints[goal_index].risk} if goal_index is not None else {}
-    ratio, _ = best_common_obstacle_ratio(system, transcription, start, risks, verbose, probes=8,
-                                          tolerance=1e-2)
+    ratio, _, certified = best_common_obstacle_ratio(system, transcription, start, risks, verbose, probes=8,
+                                                     tolerance=1e-2, max_iter=300)
     blocked = [c for c in system.constraints if c.kind == "obstacle" and ratio < bounds.kappa(c.risk, c.bound)]
-    if not blocked:
+    if not blocked or (not certified and ratio >= 0):
+        # nothing learned beyond the start: no claim (exit 4, the solver failed); with no
+        # probe certified from a start that misses E[q] >= 0, not even that was reachable
         return None
     found = {c.name: bounds.risk_of_ratio(ratio, c.bound) for c in blocked}
     held = " with the goal certified at its risk" if goal_index is not None else ""
@@ -415,8 +416,7 @@ def min_risk(system: CompiledSystem, transcription: str = "auto", verbose: bool 
     smallest common obstacle risk: bisection on the ratio tau that every obstacle row must
     reach (each probe a feasibility solve, warm-started from the last certified plan), with
     the goal held at its risk, or at its minimum if that is larger."""
-    if transcription == "auto":
-        transcription = auto_transcription(system)
+    transcription = "single"  # probes need consistent moments at every iterate
     goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
     goal_ratio = goal_controls = None
     risks: dict[int, float] = {}
@@ -432,15 +432,16 @@ def min_risk(system: CompiledSystem, transcription: str = "auto", verbose: bool 
     obstacles = [i for i, c in enumerate(system.constraints) if c.kind == "obstacle"]
     if not obstacles:
         return MinRisk(goal_ratio, goal_controls, None, None, risks.get(goal_index))
-    ratio, best = best_common_obstacle_ratio(system, transcription, plan, risks, verbose, tolerance, probes)
+    ratio, best, _ = best_common_obstacle_ratio(system, transcription, plan, risks, verbose, tolerance, probes)
     return MinRisk(goal_ratio, goal_controls, ratio, best, risks.get(goal_index))
 
 
 def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan: np.ndarray,
                                risks: dict[int, float], verbose: bool = False, tolerance: float = 2e-3,
-                               probes: int = 14) -> tuple[float, np.ndarray]:
+                               probes: int = 14, max_iter: int = 80) -> tuple[float, np.ndarray, int]:
     """Bisection on the ratio tau that every obstacle row must reach, the constraints in
-    ``risks`` (the goal) held at their levels; returns the best tau certified and its plan."""
+    ``risks`` (the goal) held at their levels; returns the best tau certified, its plan, and
+    how many probes were certified (0: the search learned nothing)."""
     obstacles = [i for i, c in enumerate(system.constraints) if c.kind == "obstacle"]
     goal_index = next((i for i in risks if system.constraints[i].kind == "goal"), None)
     lo = _min_ratio(system, obstacles, plan)
@@ -450,6 +451,7 @@ def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan:
         lo = -1.0
     best = plan
     hi = 1.0
+    certified = 0
     for _ in range(probes):
         if hi - lo < tolerance:
             break
@@ -458,7 +460,7 @@ def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan:
         for ci in obstacles:
             levels[ci] = min(bounds.risk_of_ratio(mid, system.constraints[ci].bound), 1 - 1e-9)
         program = build(system, transcription, best, risks=levels)
-        solver, _ = make_solver(program, verbose, max_iter=80)
+        solver, _ = make_solver(program, verbose, max_iter=max_iter)
         attempt = run_solver(solver, program, program.x0)
         controls = clip_to_bounds(system, attempt.controls)
         reached = _min_ratio(system, obstacles, controls) if np.all(np.isfinite(controls)) else -np.inf
@@ -466,9 +468,10 @@ def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan:
             risks[goal_index], system.constraints[goal_index].bound) - 1e-6
         if reached >= mid - 1e-6 and goal_ok:
             lo, best = max(reached, mid), controls
+            certified += 1
         else:
             hi = mid
-    return float(lo), best
+    return float(lo), best, certified
 
 
 def _min_ratio(system: CompiledSystem, selected: list[int], controls: np.ndarray) -> float:
