@@ -22,6 +22,20 @@ demo: $(BIN)/.installed
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest -q
 
+bench: $(BIN)/.installed
+	$(BIN)/riskplan bench -o bench/results.json
+
+demo-all: $(BIN)/.installed
+	mkdir -p $(OUT)
+	for p in underwater_feasible aerial ground_vehicle; do \
+		$(BIN)/riskplan solve problems/$$p.yaml -o $(OUT)/$$p.solution.json --csv $(OUT)/$$p.csv && \
+		$(BIN)/riskplan verify problems/$$p.yaml $(OUT)/$$p.solution.json --samples $(SAMPLES) \
+			-o $(OUT)/$$p.report.json && \
+		$(BIN)/riskplan plot problems/$$p.yaml $(OUT)/$$p.solution.json -o $(OUT)/$$p.png || exit 1; \
+	done
+	$(BIN)/riskplan solve problems/underwater.yaml --min-risk -o $(OUT)/underwater.min_risk.json
+	$(BIN)/riskplan contour problems/contour_example2.yaml --risk 0.05,0.1,0.2 -o $(OUT)/contour_example2.png
+
 schemas: $(BIN)/.installed
 	$(BIN)/python -m riskplan.report.schemas schemas
 

@@ -70,6 +70,11 @@ def _root(
     _globals(quiet, verbose, debug)
 
 
+def _show(console: Console, table, wide: int = 120) -> None:
+    """Tables in logs and pipes get a readable width; terminals keep theirs."""
+    console.print(table, width=None if console.is_terminal else max(console.width, wide))
+
+
 def _say(message: str) -> None:
     if not Settings.quiet:
         err.print(message, markup=False)
@@ -124,7 +129,7 @@ def solve(
         sys.stdout.flush()
     if not Settings.quiet:
         console = err if output == "-" else out
-        console.print(solve_table(run.document, run.problem))
+        _show(console, solve_table(run.document, run.problem))
         for path in run.written:
             console.print(f"wrote {path}", markup=False)
     for note in run.notes:
@@ -176,7 +181,7 @@ def verify(
         sys.stdout.flush()
     if not Settings.quiet:
         console = err if as_json else out
-        console.print(verify_table(report))
+        _show(console, verify_table(report))
         for warning in report.get("warnings", []):
             console.print(f"[yellow]warning:[/] {warning}")
         if output:
@@ -201,7 +206,7 @@ def check(
 
     info = pipeline.check_file(problem)
     if not Settings.quiet:
-        out.print(check_table(info))
+        _show(out, check_table(info))
         out.print("valid: compiles to an exact moment system")
 
 
@@ -222,6 +227,43 @@ def plot(
 
     pipeline.plot_file(problem, solution, output, samples, seed)
     _say(f"wrote {output}")
+
+
+@app.command()
+def bench(
+    problems: Annotated[Optional[list[Path]], typer.Argument(help="Problem files (default: the shipped "
+                        "planning problems).")] = None,
+    repeat: Annotated[int, typer.Option("--repeat", min=1, help="Runs per measurement.")] = 3,
+    samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples.")] = 1_000_000,
+    output: Annotated[Path, typer.Option("-o", "--output", help="Results JSON.")] = Path("bench/results.json"),
+    horizon: Annotated[Optional[Path], typer.Option("--horizon", help="Problem for the horizon series.")] = None,
+    no_horizon: Annotated[bool, typer.Option("--no-horizon", help="Skip the horizon series.")] = False,
+    quiet: Quiet = False,
+    verbose: Verbose = False,
+    debug: Debug = False,
+) -> None:
+    """Time every stage of every problem (cold and warm processes), verify, NLP sizes, memory."""
+    _globals(quiet, verbose, debug)
+    from riskplan import bench as bench_module
+
+    root = Path(__file__).resolve().parent.parent / "problems"
+    if not problems:
+        problems = [root / f"{n}.yaml" for n in ("underwater_feasible", "aerial", "ground_vehicle", "underwater")]
+        problems = [p for p in problems if p.exists()]
+        if not problems:
+            raise InputError("no problem files given and none shipped beside the package")
+    from riskplan.errors import Location
+
+    for path in problems:
+        if not path.exists():
+            raise InputError("file not found", Location(str(path)))
+    series = None if no_horizon else (horizon or problems[0])
+    data = bench_module.run(list(problems), repeat, samples, output, series, say=_say)
+    if not Settings.quiet:
+        _show(out, bench_module.table(data), 190)
+        if "horizon" in data:
+            _show(out, bench_module.horizon_table(data["horizon"]))
+        out.print(f"wrote {output}", markup=False)
 
 
 def _pair(text: str, option: str) -> tuple[float, float]:

@@ -258,7 +258,12 @@ def to_text(tree: Tree) -> str:
 def evaluate(tree: Tree, env: Mapping[str, Any], sin: Callable[[Any], Any] = math.sin,
              cos: Callable[[Any], Any] = math.cos) -> Any:
     """Evaluate with Python operators, so numbers, numpy arrays and CasADi
-    expressions all work; ``sin``/``cos`` come from the backend."""
+    expressions all work; ``sin``/``cos`` come from the backend. Powers of a symbol are
+    computed once per call (polynomial obstacles repeat them in every term)."""
+    return _evaluate(tree, env, sin, cos, {})
+
+
+def _evaluate(tree: Tree, env: Mapping[str, Any], sin, cos, powers: dict) -> Any:
     kind = tree[0]
     if kind == "num":
         return tree[1]
@@ -269,32 +274,55 @@ def evaluate(tree: Tree, env: Mapping[str, Any], sin: Callable[[Any], Any] = mat
         return env[name]
     if kind == "add":
         children = tree[1]
-        value = evaluate(children[0], env, sin, cos)
+        value = _evaluate(children[0], env, sin, cos, powers)
         for child in children[1:]:
-            value = value + evaluate(child, env, sin, cos)
+            value = value + _evaluate(child, env, sin, cos, powers)
         return value
     if kind == "mul":
         children = tree[1]
-        value = evaluate(children[0], env, sin, cos)
+        value = _evaluate(children[0], env, sin, cos, powers)
         for child in children[1:]:
-            value = value * evaluate(child, env, sin, cos)
+            value = value * _evaluate(child, env, sin, cos, powers)
         return value
     if kind == "neg":
-        return -evaluate(tree[1], env, sin, cos)
+        return -_evaluate(tree[1], env, sin, cos, powers)
     if kind == "div":
-        return evaluate(tree[1], env, sin, cos) / evaluate(tree[2], env, sin, cos)
+        return _evaluate(tree[1], env, sin, cos, powers) / _evaluate(tree[2], env, sin, cos, powers)
     if kind == "pow":
-        base = evaluate(tree[1], env, sin, cos)
         n = tree[2]
+        key = (tree[1][1], n) if tree[1][0] == "sym" else None
+        if key is not None and key in powers:
+            return powers[key]
+        base = _evaluate(tree[1], env, sin, cos, powers)
         if n == 0:
-            return base * 0 + 1
-        if n < 0:
-            return 1 / base ** (-n)
-        return base**n
+            value = base * 0 + 1
+        elif n < 0:
+            value = 1 / _power(base, -n)
+        else:
+            value = _power(base, n)
+        if key is not None:
+            powers[key] = value
+        return value
     if kind == "call":
-        arg = evaluate(tree[2], env, sin, cos)
+        arg = _evaluate(tree[2], env, sin, cos, powers)
         return sin(arg) if tree[1] == "sin" else cos(arg)
     raise AssertionError(kind)
+
+
+def _power(base: Any, n: int) -> Any:
+    """Integer power by repeated squaring: for numpy arrays far faster than ``**``, which
+    goes through the C library's pow."""
+    if n == 1:
+        return base
+    result = None
+    square = base
+    while n:
+        if n & 1:
+            result = square if result is None else result * square
+        n >>= 1
+        if n:
+            square = square * square
+    return result
 
 
 def evaluate_constant(tree: Tree) -> float:

@@ -1,0 +1,233 @@
+"""``riskplan bench``: wall times of every stage, NLP sizes and peak memory, per problem.
+
+Whole processes are timed the way users run them: *cold* is a new process with an empty
+compile cache, *warm* a new process whose compiled problem is in the cache. Each run is a
+child process (``os.wait4`` gives its own peak memory); the stage times come from the
+solution and report JSON that the run writes. The horizon series solves one problem with
+T = 10, 20, 40, 80 steps (dt = total time / T) in both transcriptions and fits the
+exponent of time ~ T^p.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+#: seconds the paper reports (MATLAB + CasADi + IPOPT, i7 2.6 GHz)
+PAPER_SECONDS = {"underwater_feasible": 158.0, "underwater": 158.0, "aerial": 7.0, "ground_vehicle": 300.0}
+HORIZONS = (10, 20, 40, 80)
+#: a transcription whose solve took longer than this is not run at longer horizons
+SKIP_AFTER_S = 30.0
+
+
+def _run(args: list[str], cache: str) -> tuple[float, int, int]:
+    """Run ``python -m riskplan ARGS`` in a child; returns (wall seconds, exit code, peak KiB)."""
+    env = dict(os.environ, RISKPLAN_CACHE_DIR=cache)
+    started = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "riskplan", *args], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return time.perf_counter() - started, proc.returncode, int(usage.ru_maxrss)
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+
+def nlp_sizes(problem_path: str) -> dict[str, Any]:
+    """Variables, constraints and non-zeros of the constraint Jacobian and of the exact
+    Hessian of the Lagrangian, for both transcriptions."""
+    import casadi as ca
+
+    from riskplan.compile.cache import compiled
+    from riskplan.nlp.transcription import build
+    from riskplan.solve.ipopt import initial_guess
+    from riskplan.spec import load_problem
+
+    system, _ = compiled(load_problem(problem_path), use_cache=False)
+    guess = initial_guess(system)
+    out: dict[str, Any] = {"moments": system.size}
+    for transcription in ("single", "multiple"):
+        program = build(system, transcription, guess)
+        solver = ca.nlpsol("sizes", "ipopt", {"x": program.x, "f": program.f, "g": program.g},
+                           {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"})
+        out[transcription] = {
+            "variables": program.size[0],
+            "constraints": program.size[1],
+            "jacobian_nnz": int(solver.get_function("nlp_jac_g").sparsity_out(1).nnz()),
+            "hessian_nnz": int(solver.get_function("nlp_hess_l").sparsity_out(0).nnz()),
+        }
+    return out
+
+
+def bench_problem(path: Path, repeat: int, samples: int, work: Path) -> dict[str, Any]:
+    name = path.stem
+    result: dict[str, Any] = {"problem": name, "file": str(path)}
+    cold, warm, peaks = [], [], []
+    stages: dict[str, list[float]] = {}
+    solution = work / f"{name}.solution.json"
+    cache = str(work / f"cache-{name}")
+    code = None
+    for _ in range(repeat):
+        fresh = tempfile.mkdtemp(dir=work, prefix="cold-")
+        wall, code, peak = _run(["solve", str(path), "-o", str(solution), "-q"], fresh)
+        cold.append(wall)
+        peaks.append(peak)
+        doc = json.loads(solution.read_text())
+        for key, value in doc["timings_s"].items():
+            stages.setdefault(f"cold_{key}", []).append(value)
+    _run(["solve", str(path), "-o", str(solution), "-q"], cache)  # fill the cache
+    for _ in range(repeat):
+        wall, code, peak = _run(["solve", str(path), "-o", str(solution), "-q"], cache)
+        warm.append(wall)
+        peaks.append(peak)
+        doc = json.loads(solution.read_text())
+        for key, value in doc["timings_s"].items():
+            stages.setdefault(f"warm_{key}", []).append(value)
+    result["status"] = doc["status"]
+    result["exit_code"] = code
+    result["objective"] = doc.get("objective")
+    result["iterations"] = doc["iterations"]
+    result["transcription"] = doc["nlp"]["transcription"]
+    result["solve_process_s"] = {"cold": _stats(cold), "warm": _stats(warm)}
+    result["stages_s"] = {key: _stats(values) for key, values in stages.items()}
+    result["peak_memory_mib"] = max(peaks) / 1024
+    if doc["status"] == "solved":
+        report = work / f"{name}.report.json"
+        sims, walls = [], []
+        for _ in range(repeat):
+            wall, vcode, peak = _run(["verify", str(path), str(solution), "-n", str(samples), "-o", str(report),
+                                      "-q"], cache)
+            walls.append(wall)
+            peaks.append(peak)
+            data = json.loads(report.read_text())
+            sims.append(data["timings_s"]["simulate"])
+        result["verify"] = {
+            "samples": samples, "simulate_s": _stats(sims), "process_s": _stats(walls), "passed": data["passed"],
+            "max_step_risk": max(ob["max_measured"] for ob in data["obstacles"].values()),
+            "goal_reach": data["goal"]["reach"] if data["goal"] else None,
+        }
+        result["peak_memory_mib"] = max(peaks) / 1024
+    result["nlp"] = nlp_sizes(str(path))
+    paper = PAPER_SECONDS.get(name)
+    if paper:
+        result["paper_s"] = paper
+        result["speedup_vs_paper"] = {"cold": paper / statistics.median(cold), "warm": paper / statistics.median(warm)}
+    return result
+
+
+def horizon_series(path: Path, horizons=HORIZONS) -> dict[str, Any]:
+    """Solve times (phase 1 + NLP build + IPOPT, in this process, compiled beforehand) for
+    growing horizons, and the fitted exponent p of time ~ T^p per transcription."""
+    import numpy as np
+
+    from riskplan.compile import compile_problem
+    from riskplan.solve.ipopt import solve
+    from riskplan.spec import problem_from_text
+
+    text = path.read_text()
+    match = re.search(r"horizon: \{steps: (\d+), dt: ([0-9.]+)\}", text)
+    if not match:
+        raise ValueError(f"{path}: no 'horizon: {{steps: N, dt: X}}' line to scale")
+    total = int(match.group(1)) * float(match.group(2))
+    rows = []
+    slow: set[str] = set()
+    for T in horizons:
+        scaled = text.replace(match.group(0), f"horizon: {{steps: {T}, dt: {total / T!r}}}")
+        system = compile_problem(problem_from_text(scaled, str(path)))
+        for transcription in ("single", "multiple"):
+            if transcription in slow:
+                rows.append({"steps": T, "transcription": transcription, "seconds": None, "status": "skipped",
+                             "iterations": None, "objective": None, "variables": None, "constraints": None})
+                continue
+            started = time.perf_counter()
+            res = solve(system, transcription)
+            rows.append({"steps": T, "transcription": transcription, "seconds": time.perf_counter() - started,
+                         "status": res.status, "iterations": res.iterations, "objective": res.objective,
+                         "variables": res.variables, "constraints": res.constraints})
+            if rows[-1]["seconds"] > SKIP_AFTER_S:
+                slow.add(transcription)
+    fits = {}
+    for transcription in ("single", "multiple"):
+        pts = [(r["steps"], r["seconds"]) for r in rows
+               if r["transcription"] == transcription and r["seconds"] is not None]
+        x = np.log([p[0] for p in pts])
+        y = np.log([p[1] for p in pts])
+        fits[transcription] = float(np.polyfit(x, y, 1)[0])
+    return {"problem": path.stem, "total_time": total, "runs": rows, "exponent": fits}
+
+
+def run(problems: list[Path], repeat: int, samples: int, output: Path, horizon: Path | None,
+        say=print) -> dict[str, Any]:
+    from riskplan import __version__
+
+    results = []
+    with tempfile.TemporaryDirectory(prefix="riskplan-bench-") as tmp:
+        work = Path(tmp)
+        for path in problems:
+            say(f"benchmarking {path.name}")
+            results.append(bench_problem(path, repeat, samples, work))
+    data: dict[str, Any] = {
+        "riskplan_version": __version__, "repeat": repeat, "samples": samples,
+        "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
+        "problems": results,
+    }
+    if horizon is not None:
+        say(f"horizon series on {horizon.name}")
+        data["horizon"] = horizon_series(horizon)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    from riskplan.report.files import write_json
+
+    write_json(output, data)
+    return data
+
+
+def table(data: dict[str, Any]):
+    from rich.table import Table
+
+    t = Table(title=f"riskplan bench (median of {data['repeat']}; min-max)", title_justify="left")
+    for col in ("problem", "status", "solve cold s", "solve warm s", "compile s", "NLP build s", "IPOPT s",
+                f"verify {data['samples']:,} s", "NLP (auto)", "iters", "peak MiB", "vs paper"):
+        t.add_column(col, justify="left" if col in ("problem", "status") else "right")
+    for r in data["problems"]:
+        cold, warm = r["solve_process_s"]["cold"], r["solve_process_s"]["warm"]
+        nlp = r["nlp"][r["transcription"]]
+        st = r["stages_s"]
+        verify = r.get("verify")
+        t.add_row(
+            r["problem"], r["status"],
+            f"{cold['median']:.2f} ({cold['min']:.2f}-{cold['max']:.2f})",
+            f"{warm['median']:.2f} ({warm['min']:.2f}-{warm['max']:.2f})",
+            f"{st['cold_compile']['median']:.2f}", f"{st['warm_nlp_build']['median']:.2f}",
+            f"{st['warm_solve']['median']:.2f}",
+            f"{verify['simulate_s']['median']:.2f}" if verify else "-",
+            f"{nlp['variables']} var, {nlp['constraints']} con, J {nlp['jacobian_nnz']}, H {nlp['hessian_nnz']}",
+            str(r["iterations"]), f"{r['peak_memory_mib']:.0f}",
+            f"{r['speedup_vs_paper']['cold']:.0f}x" if "speedup_vs_paper" in r else "-",
+        )
+    return t
+
+
+def horizon_table(series: dict[str, Any]):
+    from rich.table import Table
+
+    t = Table(title=f"horizon growth: {series['problem']} (time ~ T^p: single p = "
+              f"{series['exponent']['single']:.2f}, multiple p = {series['exponent']['multiple']:.2f})",
+              title_justify="left")
+    for col in ("T", "transcription", "seconds", "iterations", "variables", "status"):
+        t.add_column(col, justify="right")
+    for r in series["runs"]:
+        seconds = "-" if r["seconds"] is None else f"{r['seconds']:.2f}"
+        t.add_row(str(r["steps"]), r["transcription"], seconds, str(r["iterations"]), str(r["variables"]),
+                  r["status"])
+    return t
+
