@@ -72,7 +72,15 @@ def _root(
 
 def _show(console: Console, table, wide: int = 120) -> None:
     """Tables in logs and pipes get a readable width; terminals keep theirs."""
-    console.print(table, width=None if console.is_terminal else max(console.width, wide))
+    if console.is_terminal:
+        console.print(table)
+        return
+    narrow = console.width
+    console.width = max(narrow, wide)
+    try:
+        console.print(table)
+    finally:
+        console.width = narrow
 
 
 def _say(message: str) -> None:
