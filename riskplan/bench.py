@@ -25,7 +25,7 @@ from typing import Any
 PAPER_SECONDS = {"underwater_feasible": 158.0, "underwater": 158.0, "aerial": 7.0, "ground_vehicle": 300.0}
 HORIZONS = (10, 20, 40, 80)
 #: a transcription whose solve took longer than this is not run at longer horizons
-SKIP_AFTER_S = 30.0
+SKIP_AFTER_S = 8.0
 
 
 def _run(args: list[str], cache: str) -> tuple[float, int, int]:
@@ -72,27 +72,25 @@ def nlp_sizes(problem_path: str) -> dict[str, Any]:
 def bench_problem(path: Path, repeat: int, samples: int, work: Path) -> dict[str, Any]:
     name = path.stem
     result: dict[str, Any] = {"problem": name, "file": str(path)}
-    cold, warm, peaks = [], [], []
+    peaks: list[int] = []
     stages: dict[str, list[float]] = {}
     solution = work / f"{name}.solution.json"
     cache = str(work / f"cache-{name}")
-    code = None
-    for _ in range(repeat):
-        fresh = tempfile.mkdtemp(dir=work, prefix="cold-")
-        wall, code, peak = _run(["solve", str(path), "-o", str(solution), "-q"], fresh)
-        cold.append(wall)
-        peaks.append(peak)
-        doc = json.loads(solution.read_text())
-        for key, value in doc["timings_s"].items():
-            stages.setdefault(f"cold_{key}", []).append(value)
+
+    def solves(kind: str, cache_of_run) -> tuple[list[float], dict, int]:
+        walls, doc, code = [], {}, 0
+        for _ in range(repeat):
+            wall, code, peak = _run(["solve", str(path), "-o", str(solution), "-q"], cache_of_run())
+            walls.append(wall)
+            peaks.append(peak)
+            doc = json.loads(solution.read_text())
+            for key, value in doc["timings_s"].items():
+                stages.setdefault(f"{kind}_{key}", []).append(value)
+        return walls, doc, code
+
+    cold, _, _ = solves("cold", lambda: tempfile.mkdtemp(dir=work, prefix="cold-"))
     _run(["solve", str(path), "-o", str(solution), "-q"], cache)  # fill the cache
-    for _ in range(repeat):
-        wall, code, peak = _run(["solve", str(path), "-o", str(solution), "-q"], cache)
-        warm.append(wall)
-        peaks.append(peak)
-        doc = json.loads(solution.read_text())
-        for key, value in doc["timings_s"].items():
-            stages.setdefault(f"warm_{key}", []).append(value)
+    warm, doc, code = solves("warm", lambda: cache)
     result["status"] = doc["status"]
     result["exit_code"] = code
     result["objective"] = doc.get("objective")
@@ -160,6 +158,9 @@ def horizon_series(path: Path, horizons=HORIZONS) -> dict[str, Any]:
     for transcription in ("single", "multiple"):
         pts = [(r["steps"], r["seconds"]) for r in rows
                if r["transcription"] == transcription and r["seconds"] is not None]
+        if len(pts) < 2:
+            fits[transcription] = None
+            continue
         x = np.log([p[0] for p in pts])
         y = np.log([p[1] for p in pts])
         fits[transcription] = float(np.polyfit(x, y, 1)[0])
@@ -220,9 +221,9 @@ def table(data: dict[str, Any]):
 def horizon_table(series: dict[str, Any]):
     from rich.table import Table
 
-    t = Table(title=f"horizon growth: {series['problem']} (time ~ T^p: single p = "
-              f"{series['exponent']['single']:.2f}, multiple p = {series['exponent']['multiple']:.2f})",
-              title_justify="left")
+    fits = ", ".join(f"{k} p = {v:.2f}" if v is not None else f"{k}: too few points"
+                     for k, v in series["exponent"].items())
+    t = Table(title=f"horizon growth: {series['problem']} (time ~ T^p: {fits})", title_justify="left")
     for col in ("T", "transcription", "seconds", "iterations", "variables", "status"):
         t.add_column(col, justify="right")
     for r in series["runs"]:

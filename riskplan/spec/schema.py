@@ -89,6 +89,13 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+def _ordered(kind: str, low: float | None, high: float | None, strict: bool = True) -> None:
+    if low is None or high is None:
+        return
+    if not (low < high if strict else low <= high):
+        raise ValueError(f"{kind} needs low {'<' if strict else '<='} high (got low={low:g}, high={high:g})")
+
+
 # --- distributions -----------------------------------------------------------------------
 
 
@@ -99,8 +106,7 @@ class UniformSpec(_Strict):
 
     @model_validator(mode="after")
     def _order(self):
-        if not self.low < self.high:
-            raise ValueError(f"uniform needs low < high (got low={self.low:g}, high={self.high:g})")
+        _ordered("uniform", self.low, self.high)
         return self
 
 
@@ -119,8 +125,7 @@ class BetaSpec(_Strict):
 
     @model_validator(mode="after")
     def _order(self):
-        if not self.low < self.high:
-            raise ValueError(f"beta needs low < high (got low={self.low:g}, high={self.high:g})")
+        _ordered("beta", self.low, self.high)
         return self
 
 
@@ -159,8 +164,7 @@ class TruncNormalSpec(_Strict):
 
     @model_validator(mode="after")
     def _mass(self):
-        if not self.low < self.high:
-            raise ValueError(f"truncnormal needs low < high (got low={self.low:g}, high={self.high:g})")
+        _ordered("truncnormal", self.low, self.high)
         from riskplan.distributions import TruncNormal
 
         if not TruncNormal(self.mean, self.std, self.low, self.high).mass() > 1e-12:
@@ -245,8 +249,7 @@ class ControlSpec(_Strict):
 
     @model_validator(mode="after")
     def _order(self):
-        if self.low is not None and self.high is not None and not self.low <= self.high:
-            raise ValueError(f"control needs low <= high (got low={self.low:g}, high={self.high:g})")
+        _ordered("control", self.low, self.high, strict=False)
         return self
 
 
