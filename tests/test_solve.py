@@ -128,3 +128,9 @@ def test_verify_depends_only_on_seed_and_samples(tmp_path):
     c, _ = simulate(problem, controls, 70_000, seed=6)
     assert all(np.array_equal(a.obstacle_hits[k], b.obstacle_hits[k]) for k in a.obstacle_hits)
     assert a.goal_reached == b.goal_reached != c.goal_reached
+    # nor on how many threads share the chunks
+    one, _ = simulate(problem, controls, 70_000, seed=5, workers=1)
+    two, _ = simulate(problem, controls, 70_000, seed=5, workers=2)
+    assert one.goal_reached == two.goal_reached == a.goal_reached
+    assert all(np.array_equal(one.obstacle_hits[k], two.obstacle_hits[k]) for k in a.obstacle_hits)
+    assert np.allclose(one.state_mean, two.state_mean, rtol=0, atol=1e-12)

@@ -263,6 +263,14 @@ def evaluate(tree: Tree, env: Mapping[str, Any], sin: Callable[[Any], Any] = mat
     return _evaluate(tree, env, sin, cos, {})
 
 
+def evaluate_all(trees: list[Tree], env: Mapping[str, Any], sin: Callable[[Any], Any] = math.sin,
+                 cos: Callable[[Any], Any] = math.cos) -> list[Any]:
+    """Evaluate several trees in one environment, sharing powers of symbols and sin/cos
+    calls between them (dynamics of x and y repeat sin(theta + w); obstacles repeat x**2)."""
+    cache: dict = {}
+    return [_evaluate(tree, env, sin, cos, cache) for tree in trees]
+
+
 def _evaluate(tree: Tree, env: Mapping[str, Any], sin, cos, powers: dict) -> Any:
     kind = tree[0]
     if kind == "num":
@@ -304,8 +312,12 @@ def _evaluate(tree: Tree, env: Mapping[str, Any], sin, cos, powers: dict) -> Any
             powers[key] = value
         return value
     if kind == "call":
+        if tree in powers:
+            return powers[tree]
         arg = _evaluate(tree[2], env, sin, cos, powers)
-        return sin(arg) if tree[1] == "sin" else cos(arg)
+        value = sin(arg) if tree[1] == "sin" else cos(arg)
+        powers[tree] = value
+        return value
     raise AssertionError(kind)
 
 

@@ -10,13 +10,14 @@ parameters (once per sample), then at every step a fresh draw of every noise.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from riskplan.spec.expressions import evaluate
+from riskplan.spec.expressions import evaluate, evaluate_all
 from riskplan.spec.problem import Problem
 
 CHUNK = 1 << 16
@@ -38,67 +39,113 @@ def _env(problem: Problem, k: int) -> dict[str, float]:
     return {"t": k * problem.dt, "k": float(k), "dt": problem.dt}
 
 
+@dataclass
+class _ChunkResult:
+    hits: dict[str, np.ndarray]
+    reached: int
+    trajectory: int
+    total: np.ndarray
+    total_sq: np.ndarray
+    kept: np.ndarray | None
+
+
+def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: np.random.SeedSequence,
+                    keep: int) -> _ChunkResult:
+    T = problem.steps
+    rng = np.random.default_rng(stream)
+    n_states = len(problem.states)
+    hits = {o.name: np.zeros(T + 1, dtype=np.int64) for o in problem.obstacles}
+    total = np.zeros((T + 1, n_states))
+    total_sq = np.zeros((T + 1, n_states))
+    kept = np.empty((T + 1, keep, n_states)) if keep else None
+    state = {s: problem.initial[s].sample(rng, size) for s in problem.states}
+    params = {p: d.sample(rng, size) for p, d in problem.parameters.items()}
+    any_hit = np.zeros(size, dtype=bool)
+    for k in range(T + 1):
+        env = _env(problem, k)
+        point = {**env, **state, **params}
+        values = evaluate_all([o.p.tree for o in problem.obstacles], point, np.sin, np.cos)
+        for o, value in zip(problem.obstacles, values):
+            unsafe = np.broadcast_to(value <= 0, (size,))
+            hits[o.name][k] += int(np.count_nonzero(unsafe))
+            if k >= 1:
+                any_hit |= unsafe
+        stacked = np.column_stack([np.broadcast_to(state[s], (size,)) for s in problem.states])
+        total[k] = stacked.sum(axis=0)
+        total_sq[k] = (stacked**2).sum(axis=0)
+        if kept is not None:
+            kept[k] = stacked[:keep]
+        if k == T:
+            break
+        step = dict(env)
+        step.update(state)
+        step.update({u.name: float(v) for u, v in zip(problem.controls, controls[k])})
+        step.update({w: d.sample(rng, size) for w, d in problem.noise.items()})
+        updates = evaluate_all([problem.dynamics[s].tree for s in problem.states], step, np.sin, np.cos)
+        state = {s: np.broadcast_to(v, (size,)) for s, v in zip(problem.states, updates)}
+    reached = 0
+    if problem.goal is not None:
+        final = {**_env(problem, T), **state, **params}
+        inside = np.broadcast_to(evaluate(problem.goal.p.tree, final, np.sin, np.cos) <= 0, (size,))
+        reached = int(np.count_nonzero(inside))
+    return _ChunkResult(hits, reached, int(np.count_nonzero(any_hit)), total, total_sq, kept)
+
+
 def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0,
-             progress: Callable[[int], None] | None = None, keep: int = 0) -> tuple[Counts, np.ndarray | None]:
+             progress: Callable[[int], None] | None = None, keep: int = 0,
+             workers: int | None = None) -> tuple[Counts, np.ndarray | None]:
     """Count collisions per obstacle and step, goal reach and trajectory collisions.
 
+    Chunks run on a thread pool (numpy releases the GIL in its array loops); each has its
+    own random stream, so the counts do not depend on the number of workers.
     ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples,
     shape (T+1, keep, n_states), for plots."""
+    from concurrent.futures import ThreadPoolExecutor
+
     problem.require_planning()
     T = problem.steps
     controls = np.asarray(controls, dtype=float).reshape(T, len(problem.controls))
     n_chunks = max(1, math.ceil(samples / CHUNK))
     streams = np.random.SeedSequence(seed).spawn(n_chunks)
+    sizes = [min(CHUNK, samples - c * CHUNK) for c in range(n_chunks)]
+    wants = []
+    left = keep
+    for size in sizes:
+        wants.append(min(left, size))
+        left -= wants[-1]
     hits = {o.name: np.zeros(T + 1, dtype=np.int64) for o in problem.obstacles}
-    reached = 0
-    trajectory = 0
+    reached = trajectory = 0
     n_states = len(problem.states)
     total = np.zeros((T + 1, n_states))
     total_sq = np.zeros((T + 1, n_states))
-    kept = np.empty((T + 1, keep, n_states)) if keep else None
+    kept_parts = []
     started = time.perf_counter()
-    done = 0
-    for c in range(n_chunks):
-        size = min(CHUNK, samples - c * CHUNK)
-        rng = np.random.default_rng(streams[c])
-        state = {s: problem.initial[s].sample(rng, size) for s in problem.states}
-        params = {p: d.sample(rng, size) for p, d in problem.parameters.items()}
-        any_hit = np.zeros(size, dtype=bool)
-        for k in range(T + 1):
-            env = _env(problem, k)
-            point = {**env, **state, **params}
-            for o in problem.obstacles:
-                unsafe = evaluate(o.p.tree, point, np.sin, np.cos) <= 0
-                unsafe = np.broadcast_to(unsafe, (size,))
-                hits[o.name][k] += int(np.count_nonzero(unsafe))
-                if k >= 1:
-                    any_hit |= unsafe
-            stacked = np.column_stack([np.broadcast_to(state[s], (size,)) for s in problem.states])
-            total[k] += stacked.sum(axis=0)
-            total_sq[k] += (stacked**2).sum(axis=0)
-            if kept is not None and done < keep:
-                take = min(keep - done, size)
-                kept[k, done:done + take] = stacked[:take]
-            if k == T:
-                break
-            step = dict(env)
-            step.update(state)
-            step.update({u.name: float(v) for u, v in zip(problem.controls, controls[k])})
-            step.update({w: d.sample(rng, size) for w, d in problem.noise.items()})
-            state = {s: np.broadcast_to(evaluate(problem.dynamics[s].tree, step, np.sin, np.cos), (size,))
-                     for s in problem.states}
-        if problem.goal is not None:
-            final = {**_env(problem, T), **state, **params}
-            inside = np.broadcast_to(evaluate(problem.goal.p.tree, final, np.sin, np.cos) <= 0, (size,))
-            reached += int(np.count_nonzero(inside))
-        trajectory += int(np.count_nonzero(any_hit))
-        done += size
-        if progress is not None:
-            progress(size)
+    workers = workers or min(os.cpu_count() or 1, 4)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_simulate_chunk, problem, controls, size, stream, want)
+                   for size, stream, want in zip(sizes, streams, wants)]
+        try:
+            for future, size in zip(futures, sizes):
+                part = future.result()
+                for name in hits:
+                    hits[name] += part.hits[name]
+                reached += part.reached
+                trajectory += part.trajectory
+                total += part.total
+                total_sq += part.total_sq
+                if part.kept is not None and part.kept.shape[1]:
+                    kept_parts.append(part.kept)
+                if progress is not None:
+                    progress(size)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
     mean = total / samples
     std = np.sqrt(np.maximum(total_sq / samples - mean**2, 0.0))
     counts = Counts(samples, hits, reached if problem.goal is not None else None, trajectory,
                     time.perf_counter() - started, mean, std)
+    kept = np.concatenate(kept_parts, axis=1) if kept_parts else (np.empty((T + 1, 0, n_states)) if keep else None)
     return counts, kept
 
 
