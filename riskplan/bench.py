@@ -25,7 +25,7 @@ from typing import Any
 PAPER_SECONDS = {"underwater_feasible": 158.0, "underwater": 158.0, "aerial": 7.0, "ground_vehicle": 300.0}
 HORIZONS = (10, 20, 40, 80)
 #: a transcription whose solve took longer than this is not run at longer horizons
-SKIP_AFTER_S = 8.0
+SKIP_AFTER_S = 5.0
 
 
 def _run(args: list[str], cache: str) -> tuple[float, int, int]:

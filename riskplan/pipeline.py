@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from riskplan.errors import InfeasibleError, SolverFailure
 from riskplan.spec import Problem, load_problem

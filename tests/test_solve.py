@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import PROBLEMS, ROOT
+from conftest import PROBLEMS
 from riskplan.compile import compile_problem
 from riskplan.solve.ipopt import solve
 from riskplan.spec import load_problem
