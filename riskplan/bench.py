@@ -50,7 +50,7 @@ def nlp_sizes(problem_path: str) -> dict[str, Any]:
 
     from riskplan.compile.cache import compiled
     from riskplan.nlp.transcription import build
-    from riskplan.solve.ipopt import initial_guess
+    from riskplan.solve import initial_guess
     from riskplan.spec import load_problem
 
     system, _ = compiled(load_problem(problem_path), use_cache=False)
@@ -129,7 +129,7 @@ def horizon_series(path: Path, horizons=HORIZONS) -> dict[str, Any]:
     import numpy as np
 
     from riskplan.compile import compile_problem
-    from riskplan.solve.ipopt import solve
+    from riskplan.solve import solve
     from riskplan.spec import problem_from_text
 
     text = path.read_text()

@@ -42,7 +42,7 @@ def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = Fa
     started = time.perf_counter() if started is None else started
     problem, system, timings = compile_file(path, use_cache)
     from riskplan.report.solution import solution_document
-    from riskplan.solve.ipopt import solve
+    from riskplan.solve import solve
 
     result = solve(system, transcription, verbose=verbose, progress=progress, max_iter=max_iter)
     timings["nlp_build"] = result.timings.get("nlp_build", 0.0)
@@ -62,7 +62,7 @@ def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, s
     document; the controls become the min-risk plan when the problem itself was not solved."""
     import time
 
-    from riskplan.solve.ipopt import min_risk
+    from riskplan.solve import min_risk
     from riskplan.verify.montecarlo import simulate
 
     started = time.perf_counter()
@@ -184,7 +184,7 @@ def verify_file(problem_path: str | Path, solution_path: str | Path, samples: in
 
 def check_file(path: str | Path) -> dict[str, Any]:
     from riskplan.nlp.transcription import auto_transcription, build, step_functions
-    from riskplan.solve.ipopt import initial_guess
+    from riskplan.solve import initial_guess
 
     problem, system, timings = compile_file(path, use_cache=False)
     guess = initial_guess(system)

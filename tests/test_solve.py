@@ -9,7 +9,7 @@ import pytest
 
 from conftest import PROBLEMS
 from riskplan.compile import compile_problem
-from riskplan.solve.ipopt import solve
+from riskplan.solve import solve
 from riskplan.spec import load_problem
 
 pytestmark = pytest.mark.slow

@@ -1,0 +1,162 @@
+"""Planning: phase 1 on the goal, the main solve, and an honest status.
+
+The status is decided by evaluating the bounds exactly at the returned controls, not by
+IPOPT's word alone: ``solved`` only if every chance constraint is certified there.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from riskplan.compile.model import CompiledSystem
+from riskplan.nlp import bounds
+from riskplan.nlp.transcription import auto_transcription, build
+from riskplan.solve.ipopt import STATUS_MAP, make_solver, run_solver
+from riskplan.solve.search import (
+    Violation,
+    _diagnose_obstacles,
+    exact_bounds,
+    goal_phase1,
+    initial_guess,
+    violations,
+)
+
+
+@dataclass
+class SolveResult:
+    status: str
+    solver_status: str
+    controls: np.ndarray
+    objective: float
+    iterations: int
+    transcription: str
+    variables: int
+    constraints: int
+    risk_bounds: dict[str, Any]
+    timings: dict[str, float]
+    message: str = ""
+    violations: list[Violation] = field(default_factory=list)
+    phase1: dict[str, Any] = field(default_factory=dict)
+
+
+def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False,
+          max_iter: int = 1000, progress: Callable[[str], None] | None = None) -> SolveResult:
+    """Plan: phase 1 on the goal, then the full problem. Never raises for an infeasible or
+    failed solve: the result's status says what happened."""
+    say = progress or (lambda _msg: None)
+    if transcription == "auto":
+        transcription = auto_transcription(system)
+    timings = {"nlp_build": 0.0, "solve": 0.0}
+    guess = initial_guess(system)
+    phase1: dict[str, Any] = {}
+    overflow = _overflow_step(system, guess)
+    if overflow is not None:
+        return _failed_result(
+            system, transcription, guess, timings, "moments_not_finite",
+            f"solver failed: the moment system overflows (NaN or Inf) at step {overflow} along the "
+            "initial guess; the dynamics grow too fast for this horizon (shorten it, or scale the states)")
+    goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
+    if goal_index is not None:
+        say("phase 1: can the goal be certified?")
+        goal = system.constraints[goal_index]
+        needed = bounds.kappa(goal.risk, goal.bound)
+        margin = needed + 0.25 * (1.0 - needed)
+        ratio, guess, seconds = goal_phase1(system, "single", guess, verbose, enough=margin)
+        timings["phase1"] = seconds
+        if not np.isfinite(ratio):
+            return _failed_result(system, transcription, guess, timings, "phase1_not_finite",
+                                  "solver failed: the goal's moments are not finite (NaN or Inf) at every "
+                                  "starting point tried")
+        best_risk = bounds.risk_of_ratio(ratio, goal.bound)
+        phase1 = {"goal_ratio": ratio, "goal_ratio_needed": needed, "goal_best_bound": best_risk}
+        if ratio < needed - 1e-9:
+            risk_bounds, _ = exact_bounds(system, guess)
+            program = build(system, transcription, guess)
+            v = Violation("goal", [system.steps], best_risk, goal.risk)
+            return SolveResult(
+                status="infeasible", solver_status="phase1_goal_unreachable", controls=guess,
+                objective=float("nan"), iterations=0, transcription=transcription,
+                variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
+                timings=timings, violations=[v], phase1=phase1,
+                message=(
+                    f"no plan found that the bound certifies: the goal constraint cannot be met. "
+                    f"Best {goal.bound.upper()} bound on missing the goal: {best_risk:.3f} "
+                    f"(E[q]/sqrt(E[q^2]) = {ratio:.3f}); needed: <= {goal.risk:g} "
+                    f"(ratio >= {needed:.3f})"
+                ),
+            )
+    say(f"solving ({transcription} shooting)")
+    started = time.perf_counter()
+    program = build(system, transcription, guess)
+    timings["nlp_build"] += time.perf_counter() - started
+    solver, build_seconds = make_solver(program, verbose, max_iter)
+    timings["nlp_build"] += build_seconds
+    attempt = run_solver(solver, program, program.x0)
+    timings["solve"] += attempt.seconds
+    controls = attempt.controls
+    finite = bool(np.all(np.isfinite(controls)))
+    if finite:
+        risk_bounds, per_constraint = exact_bounds(system, controls)
+        viol = violations(system, per_constraint)
+        finite = all(np.all(np.isfinite(b)) for b in per_constraint)
+    else:
+        risk_bounds, viol = {"obstacles": {}, "goal": None}, []
+    mapped = STATUS_MAP.get(attempt.solver_status, "solver_failed")
+    if not finite:
+        status, message = "solver_failed", (
+            f"solver failed ({attempt.solver_status}): the moment system produced NaN or Inf")
+    elif mapped == "solved" and not viol:
+        status, message = "solved", "solved: every chance constraint is certified by the bound"
+    elif mapped == "solved" or mapped == "infeasible":
+        status = "infeasible"
+        message = "no plan found that the bound certifies: " + "; ".join(
+            _describe(v) for v in viol) if viol else (
+            f"no plan found that the bound certifies (IPOPT: {attempt.solver_status})")
+    else:
+        status = "solver_failed"
+        message = f"solver failed: IPOPT returned {attempt.solver_status} after {attempt.iterations} iterations"
+        if viol:
+            message += "; at the last iterate " + "; ".join(_describe(v) for v in viol)
+    has_obstacles = any(c.kind == "obstacle" for c in system.constraints)
+    if status != "solved" and finite and viol and has_obstacles:
+        say("diagnosing: can the obstacles be certified together with the goal?")
+        # the search runs in single shooting, whose iterates always carry consistent moments
+        diagnosis = _diagnose_obstacles(system, "single", guess, verbose)
+        if diagnosis is not None:
+            status, message = "infeasible", diagnosis + "; at the last iterate " + "; ".join(
+                _describe(v) for v in viol)
+    return SolveResult(
+        status=status, solver_status=attempt.solver_status, controls=controls,
+        objective=attempt.objective, iterations=attempt.iterations, transcription=transcription,
+        variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
+        timings=timings, message=message, violations=viol, phase1=phase1,
+    )
+
+
+def _overflow_step(system: CompiledSystem, controls: np.ndarray) -> int | None:
+    with np.errstate(all="ignore"):
+        moments = system.propagate(controls)
+    bad = ~np.all(np.isfinite(moments), axis=1)
+    return int(np.argmax(bad)) if bad.any() else None
+
+
+def _failed_result(system: CompiledSystem, transcription: str, controls: np.ndarray,
+                   timings: dict[str, float], solver_status: str, message: str) -> SolveResult:
+    return SolveResult(
+        status="solver_failed", solver_status=solver_status, controls=controls, objective=float("nan"),
+        iterations=0, transcription=transcription, variables=int(controls.size), constraints=0,
+        risk_bounds={"obstacles": {c.name: [1.0] * len(c.steps) for c in system.constraints
+                                   if c.kind == "obstacle"}, "goal": 1.0 if any(
+            c.kind == "goal" for c in system.constraints) else None},
+        timings=timings, message=message,
+    )
+
+
+def _describe(v: Violation) -> str:
+    steps = ", ".join(str(k) for k in v.steps[:8]) + (" ..." if len(v.steps) > 8 else "")
+    return f"{v.constraint} at step(s) {steps}: best bound {v.best:.4f}, needed <= {v.needed:g}"

@@ -1,0 +1,245 @@
+"""Searches over control sequences with the moment NLP: the goal phase 1, the smallest
+certifiable risks (``--min-risk``), and the diagnosis of a failed solve.
+
+- Phase 1 (goal first): the deterministic twin is steered into the goal; if that plan does
+  not certify the goal with room to spare, E[q]/sqrt(E[q^2]) of the goal alone is maximised
+  from a few starts. The bound certifies the goal only if that ratio reaches kappa.
+- The smallest common obstacle risk: bisection on the ratio every obstacle row must reach,
+  each probe a feasibility solve in single shooting (whose iterates always carry
+  consistent moments).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from riskplan.compile.model import CompiledSystem
+from riskplan.nlp import bounds
+from riskplan.nlp.transcription import Objective, build, control_bounds, nominal_program
+from riskplan.solve.ipopt import make_solver, run_solver
+
+RISK_TOLERANCE = 1e-6
+PHASE1_STARTS = 4
+
+
+@dataclass
+class Violation:
+    constraint: str
+    steps: list[int]
+    best: float
+    needed: float
+
+
+def initial_guess(system: CompiledSystem) -> np.ndarray:
+    """From each control's ``guess``; else the middle of its bounds, else 0 clipped to them."""
+    T = system.steps
+    columns = []
+    for c in system.controls:
+        g = c["guess"]
+        if g is None:
+            lo, hi = c["low"], c["high"]
+            if lo is not None and hi is not None:
+                g = 0.5 * (lo + hi)
+            else:
+                g = float(np.clip(0.0, -np.inf if lo is None else lo, np.inf if hi is None else hi))
+        columns.append(np.broadcast_to(np.asarray(g, dtype=float), (T,)).copy())
+    return np.column_stack(columns) if columns else np.zeros((T, 0))
+
+
+def clip_to_bounds(system: CompiledSystem, controls: np.ndarray) -> np.ndarray:
+    lo, hi = control_bounds(system)
+    return np.clip(controls.ravel(), lo, hi).reshape(controls.shape)
+
+
+def exact_bounds(system: CompiledSystem, controls: np.ndarray) -> tuple[dict[str, Any], list[np.ndarray]]:
+    """The bound of every chance constraint at every step, from exactly propagated moments."""
+    moments = system.propagate(controls)
+    obstacles: dict[str, list[float]] = {}
+    goal: float | None = None
+    per_constraint = []
+    for c in system.constraints:
+        mean = np.array([c.mean[r] @ moments[k] for r, k in enumerate(c.steps)])
+        second = np.array([c.second[r] @ moments[k] for r, k in enumerate(c.steps)])
+        b = bounds.risk_bound(mean, second, c.bound)
+        per_constraint.append(b)
+        if c.kind == "goal":
+            goal = float(b[0])
+        else:
+            obstacles[c.name] = [float(v) for v in b]
+    return {"obstacles": obstacles, "goal": goal}, per_constraint
+
+
+def violations(system: CompiledSystem, per_constraint: list[np.ndarray],
+               risks: dict[int, float] | None = None) -> list[Violation]:
+    out = []
+    for ci, (c, b) in enumerate(zip(system.constraints, per_constraint)):
+        risk = (risks or {}).get(ci, c.risk)
+        bad = [k for k, v in zip(c.steps, b) if v > risk + RISK_TOLERANCE]
+        if bad:
+            out.append(Violation(c.name, bad, float(max(b)), risk))
+    return out
+
+
+def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool,
+                starts: int = PHASE1_STARTS, enough: float = np.inf) -> tuple[float, np.ndarray, float]:
+    """Maximise E[q]/sqrt(E[q^2]) of the goal alone from up to ``starts`` points, stopping
+    at the first that reaches ``enough``; returns (best ratio, controls, seconds)."""
+    goal = next(i for i, c in enumerate(system.constraints) if c.kind == "goal")
+    rng = np.random.default_rng(12345)
+    started = time.perf_counter()
+    program = nominal_program(system, guess)
+    solver, _ = make_solver(program, verbose, max_iter=100)
+    centre = clip_to_bounds(system, run_solver(solver, program, program.x0).controls)
+    if not np.all(np.isfinite(centre)) or _ratio(system, goal, centre) < _ratio(system, goal, guess):
+        centre = guess
+    reached = _ratio(system, goal, centre)
+    if reached >= enough:
+        # the deterministic twin's plan already certifies the goal with room to spare:
+        # it is the main solve's start (closer to the cost optimum than a ratio maximiser)
+        return float(reached), centre, time.perf_counter() - started
+    best_ratio, best_controls = -np.inf, centre
+    spread = 0.1 * (1.0 + np.abs(centre))
+    candidates = [centre] + [clip_to_bounds(system, centre + spread * rng.normal(0.0, 1.0, centre.shape))
+                             for _ in range(starts - 1)]
+    ratio = Objective(kind="ratio", constraint=goal, row=0, regularization=1e-6)
+    program = build(system, transcription, centre, objective=ratio, constraints=[])
+    solver, _ = make_solver(program, verbose, max_iter=150)
+    for start in candidates:
+        attempt = run_solver(solver, program, program.start(system, start))
+        controls = clip_to_bounds(system, attempt.controls)
+        if not np.all(np.isfinite(controls)):
+            continue
+        value = _ratio(system, goal, controls)
+        if value > best_ratio:
+            best_ratio, best_controls = value, controls
+        if best_ratio >= enough:
+            break
+    return float(best_ratio), best_controls, time.perf_counter() - started
+
+
+def _ratio(system: CompiledSystem, ci: int, controls: np.ndarray, row: int = 0) -> float:
+    c = system.constraints[ci]
+    moments = system.propagate(controls)
+    k = c.steps[row]
+    mean = float(c.mean[row] @ moments[k])
+    second = float(c.second[row] @ moments[k])
+    return mean / np.sqrt(second) if second > 0 else (np.inf if mean > 0 else -np.inf)
+
+
+@dataclass
+class MinRisk:
+    """The smallest risk levels the bounds certify for this problem, with the plans that
+    reach them."""
+
+    goal_ratio: float | None
+    goal_controls: np.ndarray | None
+    obstacle_ratio: float | None
+    obstacle_controls: np.ndarray | None
+    goal_risk_used: float | None   # the goal risk held while minimising the obstacle risk
+
+    def levels(self, bound: str) -> dict[str, float | None]:
+        return {
+            "goal": None if self.goal_ratio is None else bounds.risk_of_ratio(self.goal_ratio, bound),
+            "obstacles": None if self.obstacle_ratio is None else bounds.risk_of_ratio(self.obstacle_ratio, bound),
+        }
+
+
+def min_risk(system: CompiledSystem, transcription: str = "auto", verbose: bool = False,
+             start: np.ndarray | None = None, tolerance: float = 2e-3, probes: int = 14) -> MinRisk:
+    """Smallest certifiable goal risk (maximise the goal's ratio E[q]/sqrt(E[q^2]) alone), and
+    smallest common obstacle risk: bisection on the ratio tau that every obstacle row must
+    reach (each probe a feasibility solve, warm-started from the last certified plan), with
+    the goal held at its risk, or at its minimum if that is larger."""
+    transcription = "single"  # probes need consistent moments at every iterate
+    goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
+    goal_ratio = goal_controls = None
+    risks: dict[int, float] = {}
+    plan = initial_guess(system) if start is None else start
+    if goal_index is not None:
+        goal_ratio, goal_controls, _ = goal_phase1(system, "single", initial_guess(system), verbose,
+                                                   starts=PHASE1_STARTS + 2)
+        goal = system.constraints[goal_index]
+        floor = bounds.risk_of_ratio(goal_ratio * (1 - 1e-3), goal.bound)
+        risks[goal_index] = max(goal.risk, floor)
+        if start is None:
+            plan = goal_controls
+    obstacles = [i for i, c in enumerate(system.constraints) if c.kind == "obstacle"]
+    if not obstacles:
+        return MinRisk(goal_ratio, goal_controls, None, None, risks.get(goal_index))
+    ratio, best, _ = best_common_obstacle_ratio(system, transcription, plan, risks, verbose, tolerance, probes)
+    return MinRisk(goal_ratio, goal_controls, ratio, best, risks.get(goal_index))
+
+
+def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan: np.ndarray,
+                               risks: dict[int, float], verbose: bool = False, tolerance: float = 2e-3,
+                               probes: int = 14, max_iter: int = 80) -> tuple[float, np.ndarray, int]:
+    """Bisection on the ratio tau that every obstacle row must reach, the constraints in
+    ``risks`` (the goal) held at their levels; returns the best tau certified, its plan, and
+    how many probes were certified (0: the search learned nothing)."""
+    obstacles = [i for i, c in enumerate(system.constraints) if c.kind == "obstacle"]
+    goal_index = next((i for i in risks if system.constraints[i].kind == "goal"), None)
+    lo = _min_ratio(system, obstacles, plan)
+    goal_ok = goal_index is None or _ratio(system, goal_index, plan) >= bounds.kappa(
+        risks[goal_index], system.constraints[goal_index].bound) - 1e-6
+    if not goal_ok:
+        lo = -1.0
+    best = plan
+    hi = 1.0
+    certified = 0
+    for _ in range(probes):
+        if hi - lo < tolerance:
+            break
+        mid = 0.5 * (lo + hi) if lo > -0.5 else max(lo + 0.5 * (hi - lo), 0.0)
+        levels = dict(risks)
+        for ci in obstacles:
+            levels[ci] = min(bounds.risk_of_ratio(mid, system.constraints[ci].bound), 1 - 1e-9)
+        program = build(system, transcription, best, risks=levels)
+        solver, _ = make_solver(program, verbose, max_iter=max_iter)
+        attempt = run_solver(solver, program, program.x0)
+        controls = clip_to_bounds(system, attempt.controls)
+        reached = _min_ratio(system, obstacles, controls) if np.all(np.isfinite(controls)) else -np.inf
+        goal_ok = goal_index is None or _ratio(system, goal_index, controls) >= bounds.kappa(
+            risks[goal_index], system.constraints[goal_index].bound) - 1e-6
+        if reached >= mid - 1e-6 and goal_ok:
+            lo, best = max(reached, mid), controls
+            certified += 1
+        else:
+            hi = mid
+    return float(lo), best, certified
+
+
+def _min_ratio(system: CompiledSystem, selected: list[int], controls: np.ndarray) -> float:
+    moments = system.propagate(controls)
+    worst = np.inf
+    for ci in selected:
+        c = system.constraints[ci]
+        for r, k in enumerate(c.steps):
+            mean = float(c.mean[r] @ moments[k])
+            second = float(c.second[r] @ moments[k])
+            ratio = mean / np.sqrt(second) if second > 0 else (1.0 if mean > 0 else -1.0)
+            worst = min(worst, ratio)
+    return float(worst)
+
+
+def _diagnose_obstacles(system: CompiledSystem, transcription: str, start: np.ndarray,
+                        verbose: bool) -> str | None:
+    """After a failed solve: with the goal held at its risk, the smallest common obstacle
+    bound a search finds. If it exceeds what an obstacle needs, say so (exit 3)."""
+    goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
+    risks = {goal_index: system.constraints[goal_index].risk} if goal_index is not None else {}
+    ratio, _, certified = best_common_obstacle_ratio(system, transcription, start, risks, verbose, probes=8,
+                                                     tolerance=1e-2, max_iter=300)
+    blocked = [c for c in system.constraints if c.kind == "obstacle" and ratio < bounds.kappa(c.risk, c.bound)]
+    if not blocked or (not certified and ratio >= 0):
+        # nothing learned beyond the start: no claim (exit 4, the solver failed); with no
+        # probe certified from a start that misses E[q] >= 0, not even that was reachable
+        return None
+    found = {c.name: bounds.risk_of_ratio(ratio, c.bound) for c in blocked}
+    held = " with the goal certified at its risk" if goal_index is not None else ""
+    parts = ", ".join(f"{name} {value:.4f} (needed <= {c.risk:g})" for (name, value), c in zip(found.items(), blocked))
+    return (f"no plan found that the bound certifies: the obstacles cannot all be met{held}; "
+            f"the smallest common bound a search found is {parts}")
