@@ -226,7 +226,10 @@ class Objective:
 
 def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 selected: list[int] | None, risks: dict[int, float] | None,
-                shared: dict[int, Any] | None = None):
+                shared: dict[int, Any] | None = None, quadratic: bool = False):
+    """Rows of the chance constraints. ``quadratic`` writes each as the equivalent smooth
+    pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose iterates
+    do not obey the dynamics, so E[q^2] may be negative there and the sqrt form has a corner)."""
     rows: list[RiskRow] = []
     exprs = []
     for ci, c in enumerate(system.constraints):
@@ -240,8 +243,13 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
             m = moments_at(k)
             mean = ca.dot(ca.sparsify(ca.DM(c.mean[r])), m) / scale
             second = ca.dot(ca.sparsify(ca.DM(c.second[r])), m) / scale**2
-            exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA))
-            rows.append(RiskRow(ci, k, r, kap if isinstance(kap, float) else float("nan"), scale))
+            row = RiskRow(ci, k, r, kap if isinstance(kap, float) else float("nan"), scale)
+            if quadratic:
+                exprs.append(ca.vertcat(mean**2 - kap**2 * (second + DELTA), mean))
+                rows += [row, row]
+            else:
+                exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA))
+                rows.append(row)
     return rows, exprs
 
 
@@ -332,7 +340,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         ubx = np.concatenate([ubx, [1.0]])
         x0 = np.concatenate([x0, [-1.0]])
         extras["tau"] = True
-    rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared)
+    rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
+                                   quadratic=transcription == "multiple")
     if objective.kind == "maxmin":
         f = -tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
     else:

@@ -227,19 +227,28 @@ def _min_ratio(system: CompiledSystem, selected: list[int], controls: np.ndarray
 
 def _diagnose_obstacles(system: CompiledSystem, transcription: str, start: np.ndarray,
                         verbose: bool) -> str | None:
-    """After a failed solve: with the goal held at its risk, the smallest common obstacle
-    bound a search finds. If it exceeds what an obstacle needs, say so (exit 3)."""
+    """After a failed solve: can the weakest form of the obstacle constraints, E[q] >= 0 at
+    every step, be met together with the goal at its risk? If a search cannot reach even
+    that, say so (exit 3); otherwise make no claim (the solver failed, exit 4)."""
     goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
+    obstacles = [i for i, c in enumerate(system.constraints) if c.kind == "obstacle"]
     risks = {goal_index: system.constraints[goal_index].risk} if goal_index is not None else {}
-    ratio, _, certified = best_common_obstacle_ratio(system, transcription, start, risks, verbose, probes=8,
-                                                     tolerance=1e-2, max_iter=300)
-    blocked = [c for c in system.constraints if c.kind == "obstacle" and ratio < bounds.kappa(c.risk, c.bound)]
-    if not blocked or (not certified and ratio >= 0):
-        # nothing learned beyond the start: no claim (exit 4, the solver failed); with no
-        # probe certified from a start that misses E[q] >= 0, not even that was reachable
+
+    def goal_ok(controls: np.ndarray) -> bool:
+        return goal_index is None or _ratio(system, goal_index, controls) >= bounds.kappa(
+            risks[goal_index], system.constraints[goal_index].bound) - 1e-6
+
+    if _min_ratio(system, obstacles, start) >= 0 and goal_ok(start):
         return None
-    found = {c.name: bounds.risk_of_ratio(ratio, c.bound) for c in blocked}
+    levels = dict(risks)
+    for ci in obstacles:
+        levels[ci] = 1 - 1e-9  # kappa = 0: only E[q] >= 0 remains
+    program = build(system, transcription, start, risks=levels)
+    solver, _ = make_solver(program, verbose, max_iter=300)
+    controls = clip_to_bounds(system, run_solver(solver, program, program.x0).controls)
+    if np.all(np.isfinite(controls)) and _min_ratio(system, obstacles, controls) >= 0 and goal_ok(controls):
+        return None
     held = " with the goal certified at its risk" if goal_index is not None else ""
-    parts = ", ".join(f"{name} {value:.4f} (needed <= {c.risk:g})" for (name, value), c in zip(found.items(), blocked))
-    return (f"no plan found that the bound certifies: the obstacles cannot all be met{held}; "
-            f"the smallest common bound a search found is {parts}")
+    names = ", ".join(system.constraints[ci].name for ci in obstacles)
+    return (f"no plan found that the bound certifies: a search could not keep E[p] > 0 for every "
+            f"obstacle at every step{held} (obstacles: {names}; needed: bound <= their risk)")
