@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-
 from riskplan.errors import InfeasibleError, SolverFailure
 from riskplan.spec import Problem, load_problem
 
@@ -60,8 +59,6 @@ def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, s
     """Smallest certifiable risks for ``run``'s problem, with what Monte Carlo measures for
     the plans that reach them (so the cost of the bound shows). Adds ``min_risk`` to the
     document; the controls become the min-risk plan when the problem itself was not solved."""
-    import time
-
     from riskplan.solve import min_risk
     from riskplan.verify.montecarlo import simulate
 
