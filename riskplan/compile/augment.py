@@ -22,7 +22,6 @@ from typing import Any
 import sympy as sp
 
 from riskplan.compile.poly import Poly, Space, reduce_pythagorean
-from riskplan.errors import InputError
 from riskplan.spec import expressions as ex
 from riskplan.spec.problem import Expression, Problem
 
@@ -277,8 +276,9 @@ def _noise_atom(func: str, noise: str, freq: float) -> str:
     return f"{func}({noise})" if freq == 1.0 else f"{func}({freq:g}*{noise})"
 
 
-def augment_dynamics(aug: Augmenter) -> dict[str, Poly]:
-    """Update polynomials for every augmented state variable (x_aug(k+1) in terms of x_aug(k))."""
+def augment_dynamics(aug: Augmenter) -> dict[str, dict]:
+    """First pass over the dynamics: every state's update with its sin/cos calls replaced,
+    and the cos/sin updates of each angle state (checked to be theta + d(u, w, t))."""
     problem = aug.problem
     rewritten = {}
     for state in problem.states:
@@ -307,6 +307,7 @@ def augment_dynamics(aug: Augmenter) -> dict[str, Poly]:
 
 
 def build_updates(aug: Augmenter, rewritten: dict) -> dict[str, Poly]:
+    """Second pass: the update polynomial of every augmented state variable."""
     updates: dict[str, Poly] = {}
     for state, (expr, source) in rewritten["rewritten"].items():
         updates[state] = aug.to_poly(expr, source)
@@ -314,15 +315,3 @@ def build_updates(aug: Augmenter, rewritten: dict) -> dict[str, Poly]:
         updates[f"cos({theta})"] = aug.to_poly(cexpr, source)
         updates[f"sin({theta})"] = aug.to_poly(sexpr, source)
     return updates
-
-
-def check_polynomial_in(expr: Any, aug: Augmenter, source: Expression, what: str) -> None:
-    """Raise an InputError if ``expr`` is not polynomial in the states and parameters."""
-    gens = [aug.sym[n] for n in sorted(aug.states | aug.params) if aug.sym[n] in expr.free_symbols]
-    if not gens:
-        return
-    try:
-        sp.Poly(expr, *gens)
-    except sp.PolynomialError:
-        raise InputError(f"'{source.text}' is not polynomial in the {what}", source.location) from None
-    return None

@@ -86,12 +86,6 @@ class Poly:
         keys = space.unit(i, power)[None, :]
         return cls(space, keys, np.array([1.0]), degree=power)
 
-    @classmethod
-    def from_terms(cls, space: Space, exponents: np.ndarray, coefs: Sequence[float]) -> Poly:
-        exponents = np.asarray(exponents, dtype=np.int64).reshape(-1, space.size)
-        degree = int(exponents.sum(axis=1).max()) if len(exponents) else 0
-        return cls(space, space.pack(exponents), np.asarray(coefs, dtype=float), degree=degree)
-
     def _canonicalize(self) -> None:
         if self.keys.shape[0] == 0:
             self.keys = np.zeros((0, self.space.words), dtype=np.int64)
@@ -158,9 +152,6 @@ class Poly:
     # -- inspection ------------------------------------------------------------------
     def exponents(self) -> np.ndarray:
         return self.space.unpack(self.keys)
-
-    def terms(self) -> list[tuple[tuple[int, ...], float]]:
-        return [(tuple(int(e) for e in row), float(c)) for row, c in zip(self.exponents(), self.coefs)]
 
     def substitute_constants(self, values: dict[int, float]) -> Poly:
         """Replace variables (by index) with numbers."""

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from riskplan.compile.augment import Augmenter, augment_dynamics, build_updates
+from riskplan.compile.augment import Augmenter, _noise_atom, augment_dynamics, build_updates
 from riskplan.compile.model import CompiledSystem, ConstraintRows, Monomial, ParameterMoments
 from riskplan.compile.poly import Poly, reduce_pythagorean
 from riskplan.distributions import trig_moment
@@ -43,8 +43,6 @@ class _Closure:
         for w, dist in self.aug.problem.noise.items():
             cols = {"power": offset + names.index(w), "trig": []}
             for f in self.aug.atoms.noise_freqs[w]:
-                from riskplan.compile.augment import _noise_atom
-
                 cols["trig"].append((f, offset + names.index(_noise_atom("cos", w, f)),
                                      offset + names.index(_noise_atom("sin", w, f))))
             groups.append((dist, cols))

@@ -211,10 +211,8 @@ def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class Objective:
-    """What to minimise: the problem's cost (``cost``), or for phase 1 minus E[q] (``mean``:
-    pulls the distribution into the set, smooth everywhere) or minus the ratio
-    E[q]/sqrt(E[q^2]) (``ratio``: what the bound needs, but flat far from the set) of one
-    constraint row; or (``maxmin``) minus a variable tau that replaces kappa in every row of
+    """What to minimise: the problem's cost (``cost``), or for phase 1 minus the ratio
+    E[q]/sqrt(E[q^2]) of one constraint row (``ratio``: what the bound needs); or (``maxmin``) minus a variable tau that replaces kappa in every row of
     the constraints ``shared``: the largest ratio that all of them reach at once."""
 
     kind: str = "cost"
@@ -268,10 +266,7 @@ def _objective(system: CompiledSystem, fns: StepFunctions, objective: Objective,
         m = moments_at(k)
         mean = ca.dot(ca.sparsify(ca.DM(c.mean[objective.row])), m)
         second = ca.dot(ca.sparsify(ca.DM(c.second[objective.row])), m)
-        if objective.kind == "mean":
-            f = -mean / float(np.sqrt(max(float(c.second[objective.row] @ system.m0), 1e-12)))
-        else:
-            f = -mean / ca.sqrt(ca.fmax(second, 1e-300))
+        f = -mean / ca.sqrt(ca.fmax(second, 1e-300))
     if objective.regularization:
         f = f + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
     return f

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from riskplan import __version__
 from riskplan.errors import InputError, Location
@@ -135,11 +135,6 @@ def read_solution(path: str | Path, problem: Any) -> dict[str, Any]:
     extra = set(controls) - set(problem.control_names)
     if extra:
         raise InputError(f"controls for unknown names: {', '.join(sorted(extra))}", Location(str(path), "controls"))
-    if "status" in data:
-        try:
-            Solution.model_validate(data)
-        except ValidationError:
-            pass  # a partial or foreign file: only the controls are needed
     if data.get("problem_sha256") not in (None, problem.sha256):
         data["_sha_mismatch"] = True
     return data

@@ -94,9 +94,10 @@ def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, v
     program = nominal_program(system, guess)
     solver, _ = make_solver(program, verbose, max_iter=100)
     centre = clip_to_bounds(system, run_solver(solver, program, program.x0).controls)
-    if not np.all(np.isfinite(centre)) or _ratio(system, goal, centre) < _ratio(system, goal, guess):
-        centre = guess
-    reached = _ratio(system, goal, centre)
+    reached = _ratio(system, goal, centre) if np.all(np.isfinite(centre)) else -np.inf
+    from_guess = _ratio(system, goal, guess)
+    if not reached >= from_guess:
+        centre, reached = guess, from_guess
     if reached >= enough:
         # the deterministic twin's plan already certifies the goal with room to spare:
         # it is the main solve's start (closer to the cost optimum than a ratio maximiser)
@@ -121,13 +122,17 @@ def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, v
     return float(best_ratio), best_controls, time.perf_counter() - started
 
 
-def _ratio(system: CompiledSystem, ci: int, controls: np.ndarray, row: int = 0) -> float:
-    c = system.constraints[ci]
-    moments = system.propagate(controls)
+def _row_ratio(c, row: int, moments: np.ndarray) -> float:
+    """E[q]/sqrt(E[q^2]) of one constraint row; it lies in [-1, 1], and a deterministic q
+    (E[q^2] = 0) counts as 1 if positive."""
     k = c.steps[row]
     mean = float(c.mean[row] @ moments[k])
     second = float(c.second[row] @ moments[k])
-    return mean / np.sqrt(second) if second > 0 else (np.inf if mean > 0 else -np.inf)
+    return mean / np.sqrt(second) if second > 0 else (1.0 if mean > 0 else -1.0)
+
+
+def _ratio(system: CompiledSystem, ci: int, controls: np.ndarray, row: int = 0) -> float:
+    return _row_ratio(system.constraints[ci], row, system.propagate(controls))
 
 
 @dataclass
@@ -214,15 +219,8 @@ def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan:
 
 def _min_ratio(system: CompiledSystem, selected: list[int], controls: np.ndarray) -> float:
     moments = system.propagate(controls)
-    worst = np.inf
-    for ci in selected:
-        c = system.constraints[ci]
-        for r, k in enumerate(c.steps):
-            mean = float(c.mean[r] @ moments[k])
-            second = float(c.second[r] @ moments[k])
-            ratio = mean / np.sqrt(second) if second > 0 else (1.0 if mean > 0 else -1.0)
-            worst = min(worst, ratio)
-    return float(worst)
+    return float(min((_row_ratio(system.constraints[ci], r, moments)
+                      for ci in selected for r in range(len(system.constraints[ci].steps))), default=np.inf))
 
 
 def _diagnose_obstacles(system: CompiledSystem, transcription: str, start: np.ndarray,
