@@ -45,6 +45,7 @@ CASES = {
     "exponential_both.yaml": (16, ["exactly one of rate and scale"]),
     "duplicate_key.yaml": (18, ["duplicate key 'risk'"]),
     "caret_power.yaml": (19, ["write **"]),
+    "coefficient_overflow.yaml": (None, ["coefficients overflow", "rescale"]),
     "angle_state_not_additive.yaml": (12, ["angle state", "h + d(controls, noise, t)"]),
     "angle_half_coefficient.yaml": (11, ["non-integer coefficient 0.5"]),
 }

@@ -22,6 +22,10 @@ MAX_DEGREE = (1 << BITS) - 1
 CANCELLATION = 1e-11
 
 
+class CoefficientOverflow(ArithmeticError):
+    """A coefficient left floating point's range (Inf or NaN)."""
+
+
 @dataclass(frozen=True)
 class Space:
     """The variables of the polynomials of one compilation, in a fixed order."""
@@ -92,6 +96,8 @@ class Poly:
             self.coefs = np.zeros(0)
             self.mags = np.zeros(0)
             return
+        if not np.all(np.isfinite(self.coefs)):
+            raise CoefficientOverflow("polynomial coefficient is Inf or NaN")
         unique, inverse = _unique_rows(self.keys)
         coefs = np.bincount(inverse, weights=self.coefs, minlength=len(unique))
         mags = np.bincount(inverse, weights=self.mags, minlength=len(unique))
@@ -132,8 +138,9 @@ class Poly:
         if degree > MAX_DEGREE:
             raise OverflowError(f"polynomial degree {degree} exceeds {MAX_DEGREE}")
         keys = (self.keys[:, None, :] + other.keys[None, :, :]).reshape(-1, self.space.words)
-        coefs = np.multiply.outer(self.coefs, other.coefs).ravel()
-        mags = np.multiply.outer(self.mags, other.mags).ravel()
+        with np.errstate(over="ignore", invalid="ignore"):
+            coefs = np.multiply.outer(self.coefs, other.coefs).ravel()
+            mags = np.multiply.outer(self.mags, other.mags).ravel()
         return Poly(self.space, keys, coefs, mags, degree)
 
     __rmul__ = __mul__

@@ -3,13 +3,14 @@ constraint rows and cost, producing a :class:`~riskplan.compile.model.CompiledSy
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
 
 from riskplan.compile.augment import Augmenter, _noise_atom, augment_dynamics, build_updates
 from riskplan.compile.model import CompiledSystem, ConstraintRows, Monomial, ParameterMoments
-from riskplan.compile.poly import Poly, reduce_pythagorean
+from riskplan.compile.poly import CoefficientOverflow, Poly, reduce_pythagorean
 from riskplan.distributions import trig_moment
 from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem
@@ -197,6 +198,25 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS, pythag
     ``pythagorean=False`` keeps sin^2 of angle states instead of rewriting it as 1 - cos^2
     (for comparison with the paper's Example 3); ``extra_monomials`` asks for more moments
     to be carried, as {augmented variable: power}."""
+    with _overflow_is_input_error(problem):
+        return _compile(problem, max_basis, pythagorean, extra_monomials)
+
+
+@contextlib.contextmanager
+def _overflow_is_input_error(problem: Problem):
+    try:
+        yield
+    except CoefficientOverflow:
+        raise InputError(
+            "the moment system's coefficients overflow (Inf or NaN): numbers in the file are too "
+            "large for floating point once powers and products are expanded",
+            Location(problem.file),
+            "rescale the states or parameters so that their values are moderate",
+        ) from None
+
+
+def _compile(problem: Problem, max_basis: int, pythagorean: bool,
+             extra_monomials: list[dict[str, int]] | None) -> CompiledSystem:
     problem.require_planning()
     started = time.perf_counter()
     aug = Augmenter(problem)
@@ -360,6 +380,11 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS, pythag
 
 def parameter_moments(problem: Problem, name: str, t: float = 0.0) -> ParameterMoments:
     """Moments over the parameters of an obstacle (or the goal) for deterministic states."""
+    with _overflow_is_input_error(problem):
+        return _parameter_moments(problem, name, t)
+
+
+def _parameter_moments(problem: Problem, name: str, t: float) -> ParameterMoments:
     constraint = next((c for c in problem.constraints if c.name == name), None)
     if constraint is None:
         raise InputError(f"no obstacle named '{name}'", Location(problem.file),
