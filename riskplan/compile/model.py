@@ -87,10 +87,9 @@ class CompiledSystem:
 
     def transition_matrix(self, u: np.ndarray, t: float) -> np.ndarray:
         F = self.feature_values(u, t)
-        A = np.zeros((self.size, self.size))
+        n = self.size
         tr = self.transition
-        np.add.at(A, (tr["rows"], tr["cols"]), tr["coefs"] * F[tr["feats"]])
-        return A
+        return np.bincount(tr["rows"] * n + tr["cols"], weights=tr["coefs"] * F[tr["feats"]], minlength=n * n).reshape(n, n)
 
     def propagate(self, controls: np.ndarray) -> np.ndarray:
         """Moments m(k), k = 0..T, for a control array of shape (T, n_controls)."""

@@ -170,17 +170,18 @@ class StepFunctions:
         nf = len(feats)
         groups = shared_polynomials(system.transition, n)
         G = groups.count
-        # m_next = sum_g P_g(u, t) * (S_g @ m): the nonlinear part is the small function P
-        # of the controls; the rest is one numeric sparse product, so derivatives are cheap
-        P = ca.mtimes(sparse_dm(groups.poly_rows, groups.poly_feats, groups.poly_coefs, (G, nf)), F)
-        self.shared = ca.Function("shared", [u, t], [P], ["u", "t"], ["P"])
+        # m_next = sum_g P_g(u, t) * (S_g @ m) with P = C @ F(u, t): the only nonlinear part
+        # is the small function F of the controls (the features); the rest are two numeric
+        # sparse products, so derivatives are cheap to build and to evaluate
+        self.features = ca.Function("features", [u, t], [F], ["u", "t"], ["F"])
+        C = sparse_dm(groups.poly_rows, groups.poly_feats, groups.poly_coefs, (G, nf))
         S_all = sparse_dm(groups.entry_group * n + groups.entry_rows, groups.entry_cols,
                           groups.entry_scale, (G * n, n))
         mx_m = ca.MX.sym("m", n)
         mx_u = ca.MX.sym("u", nu)
         mx_t = ca.MX.sym("t")
         Y = ca.reshape(ca.mtimes(S_all, mx_m), n, G)
-        m_next = ca.mtimes(Y, self.shared(mx_u, mx_t))
+        m_next = ca.mtimes(Y, ca.mtimes(C, self.features(mx_u, mx_t)))
         self.step = ca.Function("step", [mx_m, mx_u, mx_t], [m_next], ["m", "u", "t"], ["m_next"])
         self.n_shared = G
         sc = system.stage_cost

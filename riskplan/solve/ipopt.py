@@ -37,6 +37,11 @@ STATUS_MAP = {
 }
 
 
+#: single shooting runs L-BFGS for at most this many iterations before IPOPT continues
+#: from the last iterate with exact Hessians (see :func:`solve_program`)
+LBFGS_ITERATIONS = 30
+
+
 @dataclass
 class Attempt:
     controls: np.ndarray
@@ -44,6 +49,9 @@ class Attempt:
     solver_status: str
     iterations: int
     seconds: float
+    x: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
 
 
 @contextlib.contextmanager
@@ -73,30 +81,74 @@ def ipopt_options(verbose: bool, max_iter: int) -> dict[str, Any]:
         "ipopt.print_level": 5 if verbose else 0,
         "ipopt.sb": "yes",
         "ipopt.max_iter": max_iter,
-        "ipopt.tol": 1e-8,
+        # the scaled KKT error; at 1e-6 the shipped problems' controls agree with a 1e-8
+        # solve to 1e-6 and their costs to 1e-10 (relative), in fewer iterations
+        "ipopt.tol": 1e-6,
         "ipopt.constr_viol_tol": 1e-8,
     }
 
 
-def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000) -> tuple[Any, float]:
-    """Single shooting: few variables, a deep graph: L-BFGS is cheapest (exact Hessians cost
-    more to build than they save). Multiple shooting: many variables, a shallow graph: the
-    exact Hessian, on the MX graph (expanding it to SX costs seconds to build)."""
+#: continuing from a near-optimal iterate: keep it and its multipliers where they are
+WARM_START = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-6,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_bound_frac": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_frac": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+}
+
+
+def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
+                hessian: str | None = None, warm: bool = False) -> tuple[Any, float]:
+    """Single shooting: few variables, a deep graph: L-BFGS by default (exact Hessians cost
+    more to build than they save on most problems). Multiple shooting: many variables, a
+    shallow graph: the exact Hessian, on the MX graph (expanding it to SX costs seconds to
+    build). ``hessian`` ('exact' or 'limited-memory') overrides the choice."""
     started = time.perf_counter()
     nlp = {"x": program.x, "f": program.f, "g": program.g}
     options = ipopt_options(verbose, max_iter)
-    if program.extras.get("nominal"):
-        pass  # small SX problem: exact Hessian
-    elif program.transcription == "single":
-        options["ipopt.hessian_approximation"] = "limited-memory"
+    if hessian is None:
+        hessian = "limited-memory" if program.transcription == "single" and not program.extras.get(
+            "nominal") else "exact"  # the nominal program is a small SX problem
+    if hessian != "exact":
+        options["ipopt.hessian_approximation"] = hessian
+    if warm:
+        options.update(WARM_START)
     solver = ca.nlpsol("riskplan", "ipopt", nlp, options)
     return solver, time.perf_counter() - started
 
 
-def run_solver(solver: Any, program: Program, x0: np.ndarray) -> Attempt:
+def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000) -> tuple[Attempt, float]:
+    """One solve of ``program`` from ``program.x0``; returns (attempt, seconds spent building).
+
+    In single shooting, L-BFGS converges in a few dozen iterations on most problems but can
+    creep when many constraints are active (aerial: 148 iterations to 1e-6). After
+    ``LBFGS_ITERATIONS`` without convergence, IPOPT continues from the last iterate and its
+    multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 7)."""
+    first = min(max_iter, LBFGS_ITERATIONS) if program.transcription == "single" else max_iter
+    solver, built = make_solver(program, verbose, first)
+    attempt = run_solver(solver, program, program.x0)
+    if attempt.solver_status != "Maximum_Iterations_Exceeded" or first >= max_iter:
+        return attempt, built
+    exact, more = make_solver(program, verbose, max_iter - first, hessian="exact", warm=True)
+    polished = run_solver(exact, program, attempt.x, attempt.lam_x, attempt.lam_g)
+    polished.iterations += attempt.iterations
+    polished.seconds += attempt.seconds
+    return polished, built + more
+
+
+def run_solver(solver: Any, program: Program, x0: np.ndarray, lam_x0: np.ndarray | None = None,
+               lam_g0: np.ndarray | None = None) -> Attempt:
     started = time.perf_counter()
+    start: dict[str, Any] = {"x0": x0}
+    if lam_x0 is not None:
+        start["lam_x0"] = lam_x0
+    if lam_g0 is not None:
+        start["lam_g0"] = lam_g0
     with stdout_to_stderr(True):
-        sol = solver(x0=x0, lbx=program.lbx, ubx=program.ubx, lbg=program.lbg, ubg=program.ubg)
+        sol = solver(**start, lbx=program.lbx, ubx=program.ubx, lbg=program.lbg, ubg=program.ubg)
     done = time.perf_counter()
     stats = solver.stats()
     if INTERRUPTED.is_set() or stats.get("return_status") == "User_Requested_Stop":
@@ -108,4 +160,7 @@ def run_solver(solver: Any, program: Program, x0: np.ndarray) -> Attempt:
         solver_status=str(stats.get("return_status", "Unknown")),
         iterations=int(stats.get("iter_count", 0)),
         seconds=done - started,
+        x=x,
+        lam_x=np.asarray(sol["lam_x"], dtype=float).ravel(),
+        lam_g=np.asarray(sol["lam_g"], dtype=float).ravel(),
     )

@@ -16,7 +16,7 @@ import numpy as np
 from riskplan.compile.model import CompiledSystem
 from riskplan.nlp import bounds
 from riskplan.nlp.transcription import auto_transcription, build
-from riskplan.solve.ipopt import STATUS_MAP, make_solver, run_solver
+from riskplan.solve.ipopt import STATUS_MAP, solve_program
 from riskplan.solve.search import (
     Violation,
     _diagnose_obstacles,
@@ -94,9 +94,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     started = time.perf_counter()
     program = build(system, transcription, guess)
     timings["nlp_build"] += time.perf_counter() - started
-    solver, build_seconds = make_solver(program, verbose, max_iter)
+    attempt, build_seconds = solve_program(program, verbose, max_iter)
     timings["nlp_build"] += build_seconds
-    attempt = run_solver(solver, program, program.x0)
     timings["solve"] += attempt.seconds
     controls = attempt.controls
     finite = bool(np.all(np.isfinite(controls)))
