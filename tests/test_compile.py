@@ -140,3 +140,51 @@ def test_example1_obstacle_moments():
     assert mean[idx((0, 0))] == pytest.approx(-0.123, abs=1e-3)
     assert second[idx((0, 0))] == pytest.approx(0.015, abs=1e-3)
     assert second[idx((2, 0))] == pytest.approx(-0.246, abs=1e-3)
+
+
+PERIODIC = """
+name: periodic-controls
+horizon: {steps: 4, dt: 0.25}
+states: [x, y]
+controls:
+  v: {low: 0}
+  h: {}
+  g: {low: -1, high: 1}
+noise:
+  w: {dist: uniform, low: -0.1, high: 0.1}
+dynamics:
+  x: x + dt*v*cos(2*h + 0.3 + w) + dt*g
+  y: y + dt*v*sin(2*h + 0.3 + w) + dt*sin(g)
+initial:
+  x: {dist: uniform, low: -0.1, high: 0.1}
+  y: {dist: uniform, low: -0.1, high: 0.1}
+goal: {p: (x - 1)**2 + y**2 - 0.1, risk: 0.2}
+cost: {stage: v**2 + h**2 + g**2}
+"""
+
+
+def test_control_periods_and_wrapping_keep_the_moments():
+    from riskplan.solve.search import wrap_periodic
+
+    system = compile_problem(problem_from_text(PERIODIC))
+    # h enters only through sin/cos(2h + c): period pi; v and g also enter outside sin/cos
+    assert system.control_periods() == {1: pytest.approx(math.pi)}
+    controls = np.column_stack([np.full(4, 0.8), np.array([0.4, 0.4 + 3 * math.pi, -2 * math.pi, 7.0]),
+                                np.full(4, 0.5)])
+    wrapped = wrap_periodic(system, controls)
+    assert np.all(np.abs(wrapped[:, 1]) <= math.pi / 2 + 1e-12)
+    assert np.allclose(wrapped[:, [0, 2]], controls[:, [0, 2]])
+    assert np.allclose(system.propagate(wrapped), system.propagate(controls), rtol=1e-9, atol=1e-12)
+    # a shift by anything but the period changes them (the check above can fail)
+    shifted = controls + np.array([0.0, 1.0, 0.0])
+    assert not np.allclose(system.propagate(shifted), system.propagate(controls), rtol=1e-6)
+
+
+def test_shipped_angle_controls_are_periodic():
+    periods = {}
+    for name in ("underwater_feasible", "aerial", "ground_vehicle"):
+        system = compile_problem(load_problem(PROBLEMS / f"{name}.yaml"))
+        periods[name] = {system.controls[i]["name"]: p for i, p in system.control_periods().items()}
+    assert periods["underwater_feasible"] == {"theta": pytest.approx(2 * math.pi)}
+    assert periods["aerial"] == {"theta": pytest.approx(2 * math.pi), "phi": pytest.approx(2 * math.pi)}
+    assert periods["ground_vehicle"] == {}  # u also enters theta's dynamics directly

@@ -134,3 +134,43 @@ def test_verify_depends_only_on_seed_and_samples(tmp_path):
     assert one.goal_reached == two.goal_reached == a.goal_reached
     assert all(np.array_equal(one.obstacle_hits[k], two.obstacle_hits[k]) for k in a.obstacle_hits)
     assert np.allclose(one.state_mean, two.state_mean, rtol=0, atol=1e-12)
+
+
+def test_lbfgs_continues_with_exact_hessians_within_the_iteration_limit():
+    """Aerial's L-BFGS run creeps with four ball constraints active: after LBFGS_ITERATIONS
+    IPOPT continues with exact Hessians from the last iterate; the iteration limit counts
+    both runs, and L-BFGS alone from the same start reaches the same plan."""
+    from riskplan.nlp.transcription import build
+    from riskplan.solve.ipopt import LBFGS_ITERATIONS, make_solver, run_solver, solve_program
+    from riskplan.solve.search import goal_phase1, initial_guess
+
+    system = compile_problem(load_problem(PROBLEMS / "aerial.yaml"))
+    _, start, _ = goal_phase1(system, "single", initial_guess(system), False, enough=0.9)
+    program = build(system, "single", start)
+    attempt, _ = solve_program(program)
+    assert attempt.solver_status == "Solve_Succeeded"
+    assert LBFGS_ITERATIONS < attempt.iterations < 2 * LBFGS_ITERATIONS
+    capped, _ = solve_program(program, max_iter=LBFGS_ITERATIONS + 2)
+    assert capped.iterations <= LBFGS_ITERATIONS + 2
+    solver, _ = make_solver(program, max_iter=3000, hessian="limited-memory")
+    reference = run_solver(solver, program, program.x0)
+    assert reference.iterations > 3 * LBFGS_ITERATIONS
+    assert attempt.objective == pytest.approx(reference.objective, rel=1e-6)
+    assert np.allclose(attempt.controls, reference.controls, atol=1e-4)
+
+
+def test_multiple_shooting_on_a_long_horizon():
+    """Underwater at T = 40 (dt = 0.025): multiple shooting converges in a few dozen
+    iterations to a plan as good as single shooting's (the two land in neighbouring local
+    optima, 76.203 and 76.197); the horizon series of `riskplan bench` times it."""
+    from riskplan.spec import problem_from_text
+
+    text = (PROBLEMS / "underwater_feasible.yaml").read_text()
+    assert "horizon: {steps: 10, dt: 0.1}" in text
+    system = compile_problem(problem_from_text(text.replace("horizon: {steps: 10, dt: 0.1}",
+                                                            "horizon: {steps: 40, dt: 0.025}")))
+    multiple = solve(system, "multiple")
+    single = solve(system, "single")
+    assert multiple.status == single.status == "solved"
+    assert multiple.iterations < 40
+    assert multiple.objective == pytest.approx(single.objective, rel=1e-3)

@@ -91,6 +91,28 @@ class CompiledSystem:
         tr = self.transition
         return np.bincount(tr["rows"] * n + tr["cols"], weights=tr["coefs"] * F[tr["feats"]], minlength=n * n).reshape(n, n)
 
+    def control_periods(self) -> dict[int, float]:
+        """Controls on which the moment dynamics depend only through sin/cos of one affine
+        k*u + c: shifting such a control by 2*pi/|k| leaves every moment unchanged (the cost
+        may change). Returns {control index: period}."""
+        from riskplan.spec.expressions import evaluate, symbols
+
+        used = {int(f) for f in np.unique(self.transition["feats"])}
+        periods: dict[int, float] = {}
+        for i, c in enumerate(self.controls):
+            name, slope, periodic = c["name"], None, True
+            for j, atom in enumerate(self.atoms):
+                if name not in symbols(atom) or not any(self.features[f][j] for f in used):
+                    continue
+                k = _trig_slope(atom, name, evaluate)
+                if k is None or (slope is not None and not np.isclose(k, slope)):
+                    periodic = False
+                    break
+                slope = k
+            if periodic and slope:
+                periods[i] = 2.0 * np.pi / abs(slope)
+        return periods
+
     def propagate(self, controls: np.ndarray) -> np.ndarray:
         """Moments m(k), k = 0..T, for a control array of shape (T, n_controls)."""
         controls = np.asarray(controls, dtype=float).reshape(self.steps, -1)
@@ -99,6 +121,19 @@ class CompiledSystem:
         for k in range(self.steps):
             m[k + 1] = self.transition_matrix(controls[k], k * self.dt) @ m[k]
         return m
+
+
+def _trig_slope(atom, name: str, evaluate) -> float | None:
+    """k if ``atom`` is sin or cos of k*name + c (name its only symbol), else None."""
+    if atom[0] != "call" or atom[1] not in ("sin", "cos"):
+        return None
+    arg = atom[2]
+    try:
+        a0, a1, a2 = (float(evaluate(arg, {name: x})) for x in (0.0, 1.0, 2.0))
+    except KeyError:
+        return None  # another symbol (t, a second control) in the argument
+    k = a1 - a0
+    return k if k != 0 and np.isclose(a2 - a0, 2 * k) else None
 
 
 @dataclass

@@ -13,6 +13,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+# IPOPT's linear solver (MUMPS) calls the OpenBLAS bundled with CasADi, which is loaded
+# with the IPOPT plugin at the first solve and by default keeps a spinning thread per core:
+# on the multiple-shooting KKT systems here it burns a second core (1.9 s of system time in
+# a 3.4 s solve) for no gain in wall time. One thread, unless the user says otherwise.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from riskplan.errors import INTERRUPTED
 from riskplan.nlp.transcription import Program
 
@@ -38,8 +44,11 @@ STATUS_MAP = {
 
 
 #: single shooting runs L-BFGS for at most this many iterations before IPOPT continues
-#: from the last iterate with exact Hessians (see :func:`solve_program`)
+#: from the last iterate with exact Hessians (see :func:`solve_program`) ...
 LBFGS_ITERATIONS = 30
+#: ... on horizons up to this many steps: the exact Hessian of a graph nested T deep costs
+#: more to build as T grows (underwater at T = 40: 1.1 s, more than L-BFGS needs to finish)
+EXACT_CONTINUATION_STEPS = 20
 
 
 @dataclass
@@ -114,6 +123,13 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
             "nominal") else "exact"  # the nominal program is a small SX problem
     if hessian != "exact":
         options["ipopt.hessian_approximation"] = hessian
+    if program.transcription == "multiple":
+        # measured on the horizon series: the adaptive barrier keeps the iteration count
+        # flat in T (underwater T = 40: 24 iterations instead of 100), and the AMD ordering
+        # keeps MUMPS's fill-in of the block-banded KKT matrix low (ground vehicle T = 20:
+        # 1.2 s instead of 2.9 s)
+        options["ipopt.mu_strategy"] = "adaptive"
+        options["ipopt.mumps_pivot_order"] = 0
     if warm:
         options.update(WARM_START)
     solver = ca.nlpsol("riskplan", "ipopt", nlp, options)
@@ -127,7 +143,8 @@ def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000)
     creep when many constraints are active (aerial: 148 iterations to 1e-6). After
     ``LBFGS_ITERATIONS`` without convergence, IPOPT continues from the last iterate and its
     multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 7)."""
-    first = min(max_iter, LBFGS_ITERATIONS) if program.transcription == "single" else max_iter
+    continues = program.transcription == "single" and program.steps <= EXACT_CONTINUATION_STEPS
+    first = min(max_iter, LBFGS_ITERATIONS) if continues else max_iter
     solver, built = make_solver(program, verbose, first)
     attempt = run_solver(solver, program, program.x0)
     if attempt.solver_status != "Maximum_Iterations_Exceeded" or first >= max_iter:

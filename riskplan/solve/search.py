@@ -55,6 +55,20 @@ def clip_to_bounds(system: CompiledSystem, controls: np.ndarray) -> np.ndarray:
     return np.clip(controls.ravel(), lo, hi).reshape(controls.shape)
 
 
+def wrap_periodic(system: CompiledSystem, controls: np.ndarray) -> np.ndarray:
+    """Periodic controls (angles that enter only through sin/cos) moved into one period
+    around 0 where their bounds allow: the moments stay the same, and a start at theta =
+    1.1 + 6*pi, which IPOPT's first step into a periodic landscape can produce, costs
+    more and leaves the main solve a long way to go."""
+    out = np.array(controls, dtype=float, copy=True)
+    for i, period in system.control_periods().items():
+        c = system.controls[i]
+        wrapped = out[:, i] - period * np.round(out[:, i] / period)
+        ok = ((c["low"] is None or wrapped >= c["low"]) & (c["high"] is None or wrapped <= c["high"]))
+        out[:, i] = np.where(ok, wrapped, out[:, i])
+    return out
+
+
 def exact_bounds(system: CompiledSystem, controls: np.ndarray) -> tuple[dict[str, Any], list[np.ndarray]]:
     """The bound of every chance constraint at every step, from exactly propagated moments."""
     moments = system.propagate(controls)
@@ -93,7 +107,7 @@ def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, v
     started = time.perf_counter()
     program = nominal_program(system, guess)
     solver, _ = make_solver(program, verbose, max_iter=100)
-    centre = clip_to_bounds(system, run_solver(solver, program, program.x0).controls)
+    centre = wrap_periodic(system, clip_to_bounds(system, run_solver(solver, program, program.x0).controls))
     reached = _ratio(system, goal, centre) if np.all(np.isfinite(centre)) else -np.inf
     from_guess = _ratio(system, goal, guess)
     if not reached >= from_guess:
