@@ -20,7 +20,8 @@ import numpy as np
 from riskplan.spec.expressions import evaluate, evaluate_all
 from riskplan.spec.problem import Problem
 
-CHUNK = 1 << 16
+CHUNK = 1 << 16   # samples per random stream (fixes the results for a given seed and N)
+BLOCK = 1 << 15   # samples per block of arithmetic
 CONFIDENCE = 0.999
 
 
@@ -49,8 +50,15 @@ class _ChunkResult:
     kept: np.ndarray | None
 
 
+def _blocks(values: dict[str, np.ndarray], parts: list[slice]) -> list[dict[str, np.ndarray]]:
+    return [{name: (v[part] if np.ndim(v) else v) for name, v in values.items()} for part in parts]
+
+
 def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: np.random.SeedSequence,
                     keep: int) -> _ChunkResult:
+    """One chunk: the random numbers are drawn for the whole chunk (so the counts depend
+    only on the stream), the arithmetic runs on blocks of ``BLOCK`` samples, whose arrays
+    stay in the CPU cache (twice as fast as whole chunks for aerial's six balls)."""
     T = problem.steps
     rng = np.random.default_rng(stream)
     n_states = len(problem.states)
@@ -58,36 +66,46 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
     total = np.zeros((T + 1, n_states))
     total_sq = np.zeros((T + 1, n_states))
     kept = np.empty((T + 1, keep, n_states)) if keep else None
-    state = {s: problem.initial[s].sample(rng, size) for s in problem.states}
-    params = {p: d.sample(rng, size) for p, d in problem.parameters.items()}
+    parts = [slice(a, min(a + BLOCK, size)) for a in range(0, size, BLOCK)]
+    states = _blocks({s: problem.initial[s].sample(rng, size) for s in problem.states}, parts)
+    params = _blocks({p: d.sample(rng, size) for p, d in problem.parameters.items()}, parts)
     any_hit = np.zeros(size, dtype=bool)
+    obstacle_trees = [o.p.tree for o in problem.obstacles]
+    dynamics_trees = [problem.dynamics[s].tree for s in problem.states]
     for k in range(T + 1):
         env = _env(problem, k)
-        point = {**env, **state, **params}
-        values = evaluate_all([o.p.tree for o in problem.obstacles], point, np.sin, np.cos)
-        for o, value in zip(problem.obstacles, values):
-            unsafe = np.broadcast_to(value <= 0, (size,))
-            hits[o.name][k] += int(np.count_nonzero(unsafe))
-            if k >= 1:
-                any_hit |= unsafe
-        stacked = np.column_stack([np.broadcast_to(state[s], (size,)) for s in problem.states])
-        total[k] = stacked.sum(axis=0)
-        total_sq[k] = (stacked**2).sum(axis=0)
-        if kept is not None:
-            kept[k] = stacked[:keep]
-        if k == T:
-            break
-        step = dict(env)
-        step.update(state)
-        step.update({u.name: float(v) for u, v in zip(problem.controls, controls[k])})
-        step.update({w: d.sample(rng, size) for w, d in problem.noise.items()})
-        updates = evaluate_all([problem.dynamics[s].tree for s in problem.states], step, np.sin, np.cos)
-        state = {s: np.broadcast_to(v, (size,)) for s, v in zip(problem.states, updates)}
+        noise = (_blocks({w: d.sample(rng, size) for w, d in problem.noise.items()}, parts)
+                 if k < T else None)
+        for b, part in enumerate(parts):
+            n = part.stop - part.start
+            state = states[b]
+            values = evaluate_all(obstacle_trees, {**env, **state, **params[b]}, np.sin, np.cos)
+            for o, value in zip(problem.obstacles, values):
+                unsafe = np.broadcast_to(value <= 0, (n,))
+                hits[o.name][k] += int(np.count_nonzero(unsafe))
+                if k >= 1:
+                    any_hit[part] |= unsafe
+            for i, s in enumerate(problem.states):
+                column = np.broadcast_to(state[s], (n,))
+                total[k, i] += column.sum()
+                total_sq[k, i] += np.square(column).sum()
+                if kept is not None and part.start < keep:
+                    kept[k, part.start:min(part.stop, keep), i] = column[: keep - part.start]
+            if k == T:
+                continue
+            step = dict(env)
+            step.update(state)
+            step.update({u.name: float(v) for u, v in zip(problem.controls, controls[k])})
+            step.update(noise[b])
+            updates = evaluate_all(dynamics_trees, step, np.sin, np.cos)
+            states[b] = {s: np.broadcast_to(v, (n,)) for s, v in zip(problem.states, updates)}
     reached = 0
     if problem.goal is not None:
-        final = {**_env(problem, T), **state, **params}
-        inside = np.broadcast_to(evaluate(problem.goal.p.tree, final, np.sin, np.cos) <= 0, (size,))
-        reached = int(np.count_nonzero(inside))
+        for b, part in enumerate(parts):
+            final = {**_env(problem, T), **states[b], **params[b]}
+            inside = np.broadcast_to(evaluate(problem.goal.p.tree, final, np.sin, np.cos) <= 0,
+                                     (part.stop - part.start,))
+            reached += int(np.count_nonzero(inside))
     return _ChunkResult(hits, reached, int(np.count_nonzero(any_hit)), total, total_sq, kept)
 
 
