@@ -97,7 +97,7 @@ class CompiledSystem:
         may change). Returns {control index: period}."""
         from riskplan.spec.expressions import evaluate, symbols
 
-        used = {int(f) for f in np.unique(self.transition["feats"])}
+        used = set(self.transition["feats"].tolist())  # (np.unique would import numpy.ma)
         periods: dict[int, float] = {}
         for i, c in enumerate(self.controls):
             name, slope, periodic = c["name"], None, True

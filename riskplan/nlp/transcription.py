@@ -236,19 +236,20 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
             continue
         risk = risks.get(ci, c.risk) if risks else c.risk
         kap = shared[ci] if shared and ci in shared else kappa(risk, c.bound)
-        for r, k in enumerate(c.steps):
-            second_guess = float(c.second[r] @ guess_moments[k])
-            scale = float(np.sqrt(max(second_guess, 1e-12)))
-            m = moments_at(k)
-            mean = ca.dot(ca.sparsify(ca.DM(c.mean[r])), m) / scale
-            second = ca.dot(ca.sparsify(ca.DM(c.second[r])), m) / scale**2
-            row = RiskRow(ci, k, r, kap if isinstance(kap, float) else float("nan"), scale)
-            if quadratic:
-                exprs.append(ca.vertcat(mean**2 - kap**2 * (second + DELTA), mean))
-                rows += [row, row]
-            else:
-                exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA))
-                rows.append(row)
+        # all steps of a constraint at once: column r of M is the moment vector at its step
+        second_guess = np.einsum("rn,rn->r", c.second, guess_moments[c.steps])
+        scale = np.sqrt(np.maximum(second_guess, 1e-12))
+        M = ca.horzcat(*[moments_at(k) for k in c.steps])
+        mean = ca.sum1(ca.sparsify(ca.DM((c.mean / scale[:, None]).T)) * M).T
+        second = ca.sum1(ca.sparsify(ca.DM((c.second / scale[:, None] ** 2).T)) * M).T
+        fixed = kap if isinstance(kap, float) else float("nan")
+        block = [RiskRow(ci, k, r, fixed, float(scale[r])) for r, k in enumerate(c.steps)]
+        if quadratic:
+            exprs += [mean**2 - kap**2 * (second + DELTA), mean]
+            rows += block + block
+        else:
+            exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA))
+            rows += block
     return rows, exprs
 
 

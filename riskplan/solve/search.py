@@ -103,7 +103,6 @@ def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, v
     """Maximise E[q]/sqrt(E[q^2]) of the goal alone from up to ``starts`` points, stopping
     at the first that reaches ``enough``; returns (best ratio, controls, seconds)."""
     goal = next(i for i, c in enumerate(system.constraints) if c.kind == "goal")
-    rng = np.random.default_rng(12345)
     started = time.perf_counter()
     program = nominal_program(system, guess)
     solver, _ = make_solver(program, verbose, max_iter=100)
@@ -117,6 +116,7 @@ def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, v
         # it is the main solve's start (closer to the cost optimum than a ratio maximiser)
         return float(reached), centre, time.perf_counter() - started
     best_ratio, best_controls = -np.inf, centre
+    rng = np.random.default_rng(12345)
     spread = 0.1 * (1.0 + np.abs(centre))
     candidates = [centre] + [clip_to_bounds(system, centre + spread * rng.normal(0.0, 1.0, centre.shape))
                              for _ in range(starts - 1)]
