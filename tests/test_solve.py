@@ -174,3 +174,18 @@ def test_multiple_shooting_on_a_long_horizon():
     assert multiple.status == single.status == "solved"
     assert multiple.iterations < 40
     assert multiple.objective == pytest.approx(single.objective, rel=1e-3)
+
+
+def test_auto_falls_back_to_single_shooting(monkeypatch):
+    """Multiple shooting does not converge on aerial; when ``auto`` chose it (here by
+    lowering the horizon threshold) the planner solves in single shooting instead."""
+    import riskplan.nlp.transcription as transcription
+
+    system = compile_problem(load_problem(PROBLEMS / "aerial.yaml"))
+    monkeypatch.setattr(transcription, "AUTO_SINGLE_STEPS", 5)
+    assert transcription.auto_transcription(system) == "multiple"
+    forced = solve(system, "multiple", max_iter=60)
+    assert forced.status == "solver_failed" and forced.transcription == "multiple"
+    result = solve(system, "auto", max_iter=60)
+    assert result.status == "solved" and result.transcription == "single"
+    assert result.variables == 30

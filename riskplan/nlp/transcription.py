@@ -352,9 +352,17 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, extras)
 
 
+#: ``auto`` takes single shooting up to this many steps. Measured on the shipped problems,
+#: single shooting is the faster of the two there: underwater 4.2 s against 6.5 s at
+#: T = 80 and 18 s against 26 s at T = 160; ground vehicle (155 moments, whose KKT blocks
+#: are costly to factor) 0.7 s against 17 s at T = 40.
+AUTO_SINGLE_STEPS = 160
+
+
 def auto_transcription(system: CompiledSystem) -> str:
-    """Single shooting while the nesting is shallow; multiple shooting for long horizons."""
-    return "single" if system.steps <= 20 else "multiple"
+    """Single shooting unless the horizon is very long; multiple shooting beyond (its cost
+    grows about linearly in T, single shooting's faster than that)."""
+    return "single" if system.steps <= AUTO_SINGLE_STEPS else "multiple"
 
 
 def nominal_program(system: CompiledSystem, guess: np.ndarray, regularization: float = 1e-3) -> Program:

@@ -49,7 +49,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     """Plan: phase 1 on the goal, then the full problem. Never raises for an infeasible or
     failed solve: the result's status says what happened."""
     say = progress or (lambda _msg: None)
-    if transcription == "auto":
+    auto = transcription == "auto"
+    if auto:
         transcription = auto_transcription(system)
     timings = {"nlp_build": 0.0, "solve": 0.0}
     guess = initial_guess(system)
@@ -90,13 +91,12 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
                     f"(ratio >= {needed:.3f})"
                 ),
             )
-    say(f"solving ({transcription} shooting)")
-    started = time.perf_counter()
-    program = build(system, transcription, guess)
-    timings["nlp_build"] += time.perf_counter() - started
-    attempt, build_seconds = solve_program(program, verbose, max_iter)
-    timings["nlp_build"] += build_seconds
-    timings["solve"] += attempt.seconds
+    program, attempt = _main_solve(system, transcription, guess, verbose, max_iter, timings, say)
+    if auto and transcription == "multiple" and STATUS_MAP.get(attempt.solver_status) != "solved":
+        # multiple shooting can fail where single shooting does not (aerial): the long
+        # horizon costs time, not the answer
+        transcription = "single"
+        program, attempt = _main_solve(system, transcription, guess, verbose, max_iter, timings, say)
     controls = attempt.controls
     finite = bool(np.all(np.isfinite(controls)))
     if finite:
@@ -135,6 +135,18 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
         timings=timings, message=message, violations=viol, phase1=phase1,
     )
+
+
+def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
+                timings: dict[str, float], say: Callable[[str], None]):
+    say(f"solving ({transcription} shooting)")
+    started = time.perf_counter()
+    program = build(system, transcription, guess)
+    timings["nlp_build"] += time.perf_counter() - started
+    attempt, build_seconds = solve_program(program, verbose, max_iter)
+    timings["nlp_build"] += build_seconds
+    timings["solve"] += attempt.seconds
+    return program, attempt
 
 
 def _overflow_step(system: CompiledSystem, controls: np.ndarray) -> int | None:
