@@ -117,33 +117,32 @@ def shared_polynomials(transition: dict[str, np.ndarray], n: int) -> SharedPolyn
     pair = rows * n + cols
     starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
     ends = np.r_[starts[1:], len(pair)]
-    index: dict[tuple, int] = {}
-    poly_rows, poly_feats, poly_coefs = [], [], []
-    e_rows, e_cols, e_group, e_scale = [], [], [], []
-    for a, b in zip(starts, ends):
-        f = feats[a:b]
-        c = coefs[a:b]
-        lead = c[np.argmax(np.abs(c))]
-        key = (tuple(f.tolist()), tuple(np.round(c / lead, 12).tolist()))
+    # each entry's polynomial divided by its coefficient of largest magnitude (the first
+    # such), so that entries equal up to a factor get the same key
+    segment = np.repeat(np.arange(len(starts)), ends - starts)
+    size = np.abs(coefs)
+    largest = np.flatnonzero(size == np.maximum.reduceat(size, starts)[segment])
+    _, first = np.unique(segment[largest], return_index=True)
+    lead = coefs[largest[first]]
+    normed = coefs / lead[segment]
+    key_coefs = np.round(normed, 12) + 0.0  # + 0.0: -0.0 and 0.0 are one key
+    index: dict[tuple[bytes, bytes], int] = {}
+    groups = np.empty(len(starts), dtype=np.int64)
+    firsts = []
+    for e, (a, b) in enumerate(zip(starts.tolist(), ends.tolist())):
+        key = (feats[a:b].tobytes(), key_coefs[a:b].tobytes())
         g = index.get(key)
         if g is None:
             g = index[key] = len(index)
-            poly_rows.append(np.full(len(f), g))
-            poly_feats.append(f)
-            poly_coefs.append(c / lead)
-        e_rows.append(rows[a])
-        e_cols.append(cols[a])
-        e_group.append(g)
-        e_scale.append(lead)
-    cat = np.concatenate
-    e_rows, e_cols = np.array(e_rows, dtype=np.int64), np.array(e_cols, dtype=np.int64)
+            firsts.append(e)
+        groups[e] = g
+    firsts = np.array(firsts, dtype=np.int64)
+    take = np.concatenate([np.arange(starts[e], ends[e]) for e in firsts]) if len(firsts) else np.zeros(0, int)
+    e_rows, e_cols = rows[starts].astype(np.int64), cols[starts].astype(np.int64)
     ccs = np.lexsort((e_rows, e_cols))  # column-major, as CasADi stores sparse matrices
     return SharedPolynomials(
-        len(index), cat(poly_rows) if poly_rows else np.zeros(0, int),
-        cat(poly_feats) if poly_feats else np.zeros(0, int),
-        cat(poly_coefs) if poly_coefs else np.zeros(0),
-        e_rows[ccs], e_cols[ccs], np.array(e_group, dtype=np.int64)[ccs],
-        np.array(e_scale, dtype=float)[ccs],
+        len(index), np.repeat(np.arange(len(firsts)), (ends - starts)[firsts]), feats[take], normed[take],
+        e_rows[ccs], e_cols[ccs], groups[ccs], lead[ccs].astype(float),
     )
 
 

@@ -60,7 +60,7 @@ def _record_lines(node: yaml.Node, path: PathKey, lines: dict[PathKey, int]) -> 
             _record_lines(item, path + (index,), lines)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml when built with it
     """SafeLoader that refuses duplicate keys instead of silently keeping the last."""
 
     def construct_mapping(self, node, deep=False):  # type: ignore[override]
