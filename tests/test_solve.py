@@ -189,3 +189,23 @@ def test_auto_falls_back_to_single_shooting(monkeypatch):
     result = solve(system, "auto", max_iter=60)
     assert result.status == "solved" and result.transcription == "single"
     assert result.variables == 30
+
+
+@pytest.mark.parametrize("path", [PROBLEMS / "aerial.yaml", PROBLEMS / "ground_vehicle.yaml",
+                                  PROBLEMS.parent / "tests" / "assets" / "unicycle.yaml"])
+def test_single_shooting_jacobian_matches_automatic_differentiation(path):
+    """The forward-sensitivity Jacobian handed to IPOPT equals CasADi's own, away from the
+    guess it was scaled on, with the same sparsity."""
+    import casadi as ca
+
+    from riskplan.nlp.transcription import build
+    from riskplan.solve.search import initial_guess
+
+    system = compile_problem(load_problem(path))
+    program = build(system, "single", initial_guess(system))
+    x = program.x0 + 0.1 * np.random.default_rng(1).standard_normal(program.x0.shape)
+    g, J = program.extras["jac_g"](x, ca.DM(0, 1))
+    reference = ca.Function("reference", [program.x], [program.g, ca.jacobian(program.g, program.x)])(x)
+    assert np.allclose(np.array(g), np.array(reference[0]), rtol=0, atol=1e-12)
+    assert J.sparsity() == reference[1].sparsity()
+    assert np.allclose(np.array(ca.densify(J)), np.array(ca.densify(reference[1])), rtol=1e-9, atol=1e-12)

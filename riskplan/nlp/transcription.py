@@ -182,6 +182,14 @@ class StepFunctions:
         Y = ca.reshape(ca.mtimes(S_all, mx_m), n, G)
         m_next = ca.mtimes(Y, ca.mtimes(C, self.features(mx_u, mx_t)))
         self.step = ca.Function("step", [mx_m, mx_u, mx_t], [m_next], ["m", "u", "t"], ["m_next"])
+        # d m_next/d m = A(u, t), whose non-zeros are entry_scale * P[entry_group], and
+        # d m_next/d u = Y(m) @ C @ dF/du: explicit, for single shooting's Jacobian
+        dF = ca.Function("features_jacobian", [u, t], [ca.jacobian(F, u)])
+        P = ca.mtimes(C, self.features(mx_u, mx_t))
+        A = ca.MX(ccs_sparsity(groups.entry_rows, groups.entry_cols, (n, n)),
+                  ca.DM(groups.entry_scale) * P[groups.entry_group.tolist()])
+        B = ca.mtimes(Y, ca.mtimes(C, dF(mx_u, mx_t)))
+        self.sensitivity = ca.Function("sensitivity", [mx_m, mx_u, mx_t], [A, B])
         self.n_shared = G
         sc = system.stage_cost
         if len(sc["coefs"]):
@@ -190,6 +198,27 @@ class StepFunctions:
         else:
             stage = ca.SX(0)
         self.stage = ca.Function("stage", [m, u, t], [stage])
+
+
+def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U, g_rows,
+                              risk_rows_of):
+    """The Jacobian of single shooting's chance-constraint rows, by forward sensitivities:
+    S(k+1) = [A_k S(k), B_k] with S(k) = d m(k)/d(u_0..u_{k-1}), and each row's derivative
+    in the moments of its step times S(k). CasADi's own AD sweeps all T steps for every
+    control, at T^2 times the cost of a step; this costs T^2 small products of the moment
+    maps (underwater at T = 80: 1.8 s of a 2.2 s IPOPT run went to the Jacobian)."""
+    T, nu, n = system.steps, len(system.controls), system.size
+    symbols = [ca.MX.sym(f"m{k}", n) for k in range(1, T + 1)]
+    rows = ca.vertcat(*risk_rows_of(lambda k: symbols[k - 1] if k else ca.DM(system.m0)))
+    stacked = ca.vertcat(*symbols)
+    by_moments = ca.Function("rows_by_moments", [stacked], [ca.jacobian(rows, stacked)])
+    S = ca.MX(n, 0)
+    blocks = []
+    for k in range(T):
+        A, B = fns.sensitivity(moments[k], U[:, k], k * system.dt)
+        S = ca.horzcat(ca.mtimes(A, S), B)
+        blocks.append(ca.horzcat(S, ca.MX(n, (T - k - 1) * nu)))
+    return ca.mtimes(by_moments(ca.vertcat(*moments[1:])), ca.vertcat(*blocks))
 
 
 _FUNCTIONS: dict[int, StepFunctions] = {}
@@ -336,6 +365,10 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         ubx = np.concatenate([ubx, [1.0]])
         x0 = np.concatenate([x0, [-1.0]])
         extras["tau"] = True
+    def risk_rows_of(at):
+        return _risk_terms(system, at, guess_moments, constraints, risks, shared,
+                           quadratic=transcription == "multiple")[1]
+
     rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
                                    quadratic=transcription == "multiple")
     if objective.kind == "maxmin":
@@ -348,6 +381,9 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     lbg = np.concatenate([np.zeros(n_dyn), np.zeros(len(rows))])
     ubg = np.concatenate([np.zeros(n_dyn), np.full(len(rows), np.inf)])
     extras["n_dynamics"] = n_dyn
+    if transcription == "single" and risk_exprs and objective.kind != "maxmin":
+        J = _single_shooting_jacobian(system, fns, moments, U, g, risk_rows_of)
+        extras["jac_g"] = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, extras)
 
 

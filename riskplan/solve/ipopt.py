@@ -130,6 +130,8 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
         # 1.2 s instead of 2.9 s)
         options["ipopt.mu_strategy"] = "adaptive"
         options["ipopt.mumps_pivot_order"] = 0
+    if "jac_g" in program.extras:
+        options["jac_g"] = program.extras["jac_g"]
     if warm:
         options.update(WARM_START)
     solver = ca.nlpsol("riskplan", "ipopt", nlp, options)
