@@ -420,4 +420,4 @@ def nominal_program(system: CompiledSystem, guess: np.ndarray, regularization: f
     f = goal / scale + regularization * ca.sumsqr(U - ca.DM(guess.ravel())) / max(T * nu, 1)
     lbx, ubx = control_bounds(system)
     return Program("single", U, f, ca.SX(0, 1), lbx, ubx, np.zeros(0), np.zeros(0), guess.ravel(),
-                   [], nu, T, {"nominal": True})
+                   [], nu, T, {})

@@ -119,8 +119,9 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
     nlp = {"x": program.x, "f": program.f, "g": program.g}
     options = ipopt_options(verbose, max_iter)
     if hessian is None:
-        hessian = "limited-memory" if program.transcription == "single" and not program.extras.get(
-            "nominal") else "exact"  # the nominal program is a small SX problem
+        # also for the deterministic twin (phase 1): its exact Hessian, nested T deep, took
+        # 3.4 s to build at T = 160 and its first step jumped to a worse minimum
+        hessian = "limited-memory" if program.transcription == "single" else "exact"
     if hessian != "exact":
         options["ipopt.hessian_approximation"] = hessian
     if program.transcription == "multiple":
