@@ -388,9 +388,9 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
 
 
 #: ``auto`` takes single shooting up to this many steps. Measured on the shipped problems,
-#: single shooting is the faster of the two there: underwater 4.2 s against 6.5 s at
-#: T = 80 and 18 s against 26 s at T = 160; ground vehicle (155 moments, whose KKT blocks
-#: are costly to factor) 0.7 s against 17 s at T = 40.
+#: single shooting is the faster of the two there: underwater 1.3 s against 6.0 s at
+#: T = 80 and 6.0 s against 26 s at T = 160; ground vehicle (155 moments, whose KKT blocks
+#: are costly to factor) 0.3 s against 17 s at T = 40.
 AUTO_SINGLE_STEPS = 160
 
 
