@@ -176,12 +176,18 @@ def verify(
     from riskplan.report.files import dumps, write_json
     from riskplan.report.tables import verify_table
 
+    # refreshed by each finished chunk, not by a thread of its own: the simulation forks
+    # its workers only from a process without other threads
     progress = Progress(TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                        console=err, transient=True, disable=Settings.quiet)
+                        console=err, transient=True, disable=Settings.quiet, auto_refresh=False)
+
+    def advance(n: int) -> None:
+        progress.advance(task, n)
+        progress.refresh()
+
     with progress:
         task = progress.add_task("samples", total=samples)
-        report = pipeline.verify_file(problem, solution, samples, seed, strict,
-                                      progress=lambda n: progress.advance(task, n))
+        report = pipeline.verify_file(problem, solution, samples, seed, strict, progress=advance)
     if output:
         write_json(output, report)
     if as_json:

@@ -128,12 +128,31 @@ def test_verify_depends_only_on_seed_and_samples(tmp_path):
     c, _ = simulate(problem, controls, 70_000, seed=6)
     assert all(np.array_equal(a.obstacle_hits[k], b.obstacle_hits[k]) for k in a.obstacle_hits)
     assert a.goal_reached == b.goal_reached != c.goal_reached
-    # nor on how many threads share the chunks
+    # nor on how many workers share the chunks, nor on whether they are forked processes
+    # (a process without other threads) or threads (here: while another thread runs)
+    import threading
+
+    from riskplan.verify.montecarlo import _pool
+
+    with _pool(2, 2) as pool:
+        assert type(pool).__name__ == "ProcessPoolExecutor"
     one, _ = simulate(problem, controls, 70_000, seed=5, workers=1)
-    two, _ = simulate(problem, controls, 70_000, seed=5, workers=2)
-    assert one.goal_reached == two.goal_reached == a.goal_reached
-    assert all(np.array_equal(one.obstacle_hits[k], two.obstacle_hits[k]) for k in a.obstacle_hits)
-    assert np.allclose(one.state_mean, two.state_mean, rtol=0, atol=1e-12)
+    two, kept_two = simulate(problem, controls, 70_000, seed=5, workers=2, keep=300)
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        with _pool(2, 2) as pool:
+            assert type(pool).__name__ == "ThreadPoolExecutor"
+        threads, kept_threads = simulate(problem, controls, 70_000, seed=5, workers=2, keep=300)
+    finally:
+        stop.set()
+        other.join()
+    for run in (two, threads):
+        assert one.goal_reached == run.goal_reached == a.goal_reached
+        assert all(np.array_equal(one.obstacle_hits[k], run.obstacle_hits[k]) for k in a.obstacle_hits)
+        assert np.allclose(one.state_mean, run.state_mean, rtol=0, atol=1e-12)
+    assert np.array_equal(kept_two, kept_threads) and kept_two.shape == (11, 300, 2)
 
 
 def test_lbfgs_continues_with_exact_hessians_within_the_iteration_limit():

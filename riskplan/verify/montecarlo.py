@@ -109,17 +109,45 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
     return _ChunkResult(hits, reached, int(np.count_nonzero(any_hit)), total, total_sq, kept)
 
 
+#: (problem, controls) of the running simulation: forked workers inherit it, so the
+#: tasks carry only their chunk's size and stream
+_SHARED: tuple[Problem, np.ndarray] | None = None
+
+
+def _run_chunk(size: int, stream: np.random.SeedSequence, keep: int) -> _ChunkResult:
+    problem, controls = _SHARED
+    return _simulate_chunk(problem, controls, size, stream, keep)
+
+
+def _quiet_worker() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+
+
+def _pool(workers: int, chunks: int):
+    import multiprocessing
+    import threading
+    from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+
+    if (workers > 1 and chunks > 1 and threading.active_count() == 1
+            and "fork" in multiprocessing.get_all_start_methods()):
+        return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=_quiet_worker)
+    return ThreadPoolExecutor(max_workers=workers)
+
+
 def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0,
              progress: Callable[[int], None] | None = None, keep: int = 0,
              workers: int | None = None) -> tuple[Counts, np.ndarray | None]:
     """Count collisions per obstacle and step, goal reach and trajectory collisions.
 
-    Chunks run on a thread pool (numpy releases the GIL in its array loops); each has its
-    own random stream, so the counts do not depend on the number of workers.
+    Chunks run in parallel, each with its own random stream, so the counts do not depend on
+    the number of workers. Where the process can fork safely (Linux, no other Python
+    thread) the workers are forked processes, otherwise threads: the expression walk holds
+    the GIL, so two threads gain only 1.2x on aerial's six balls, two processes 1.8x.
     ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples,
     shape (T+1, keep, n_states), for plots."""
-    from concurrent.futures import ThreadPoolExecutor
-
     problem.require_planning()
     T = problem.steps
     controls = np.asarray(controls, dtype=float).reshape(T, len(problem.controls))
@@ -139,8 +167,10 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     kept_parts = []
     started = time.perf_counter()
     workers = workers or min(os.cpu_count() or 1, 4)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_simulate_chunk, problem, controls, size, stream, want)
+    global _SHARED
+    _SHARED = (problem, controls)
+    with _pool(workers, n_chunks) as pool:
+        futures = [pool.submit(_run_chunk, size, stream, want)
                    for size, stream, want in zip(sizes, streams, wants)]
         try:
             for future, size in zip(futures, sizes):
@@ -159,6 +189,7 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
             for future in futures:
                 future.cancel()
             raise
+    _SHARED = None
     mean = total / samples
     std = np.sqrt(np.maximum(total_sq / samples - mean**2, 0.0))
     counts = Counts(samples, hits, reached if problem.goal is not None else None, trajectory,
