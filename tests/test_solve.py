@@ -160,7 +160,12 @@ def test_lbfgs_continues_with_exact_hessians_within_the_iteration_limit():
     IPOPT continues with exact Hessians from the last iterate; the iteration limit counts
     both runs, and L-BFGS alone from the same start reaches the same plan."""
     from riskplan.nlp.transcription import build
-    from riskplan.solve.ipopt import LBFGS_ITERATIONS, make_solver, run_solver, solve_program
+    from riskplan.solve.ipopt import (
+        LBFGS_ITERATIONS,
+        make_solver,
+        run_solver,
+        solve_program,
+    )
     from riskplan.solve.search import goal_phase1, initial_guess
 
     system = compile_problem(load_problem(PROBLEMS / "aerial.yaml"))
@@ -198,7 +203,7 @@ def test_multiple_shooting_on_a_long_horizon():
 def test_auto_falls_back_to_single_shooting(monkeypatch):
     """Multiple shooting does not converge on aerial; when ``auto`` chose it (here by
     lowering the horizon threshold) the planner solves in single shooting instead."""
-    import riskplan.nlp.transcription as transcription
+    from riskplan.nlp import transcription
 
     system = compile_problem(load_problem(PROBLEMS / "aerial.yaml"))
     monkeypatch.setattr(transcription, "AUTO_SINGLE_STEPS", 5)

@@ -145,7 +145,7 @@ def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000)
     In single shooting, L-BFGS converges in a few dozen iterations on most problems but can
     creep when many constraints are active (aerial: 148 iterations to 1e-6). After
     ``LBFGS_ITERATIONS`` without convergence, IPOPT continues from the last iterate and its
-    multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 7)."""
+    multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 6)."""
     continues = program.transcription == "single" and program.steps <= EXACT_CONTINUATION_STEPS
     first = min(max_iter, LBFGS_ITERATIONS) if continues else max_iter
     solver, built = make_solver(program, verbose, first)
