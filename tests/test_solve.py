@@ -130,12 +130,14 @@ def test_verify_depends_only_on_seed_and_samples(tmp_path):
     assert a.goal_reached == b.goal_reached != c.goal_reached
     # nor on how many workers share the chunks, nor on whether they are forked processes
     # (a process without other threads) or threads (here: while another thread runs)
+    import sys
     import threading
 
     from riskplan.verify.montecarlo import _pool
 
+    forks = sys.platform.startswith("linux")
     with _pool(2, 2) as pool:
-        assert type(pool).__name__ == "ProcessPoolExecutor"
+        assert type(pool).__name__ == ("ProcessPoolExecutor" if forks else "ThreadPoolExecutor")
     one, _ = simulate(problem, controls, 70_000, seed=5, workers=1)
     two, kept_two = simulate(problem, controls, 70_000, seed=5, workers=2, keep=300)
     stop = threading.Event()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -131,7 +132,7 @@ def _pool(workers: int, chunks: int):
     from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
     if (workers > 1 and chunks > 1 and threading.active_count() == 1
-            and "fork" in multiprocessing.get_all_start_methods()):
+            and sys.platform.startswith("linux")):  # macOS frameworks are not fork-safe
         return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
                                    initializer=_quiet_worker)
     return ThreadPoolExecutor(max_workers=workers)
