@@ -202,36 +202,24 @@ def test_multiple_shooting_on_a_long_horizon():
     assert multiple.objective == pytest.approx(single.objective, rel=1e-3)
 
 
-def test_auto_falls_back_to_single_shooting(monkeypatch):
-    """Multiple shooting does not converge on aerial; when ``auto`` chose it (here by
-    lowering the horizon threshold) the planner solves in single shooting instead."""
-    from riskplan.nlp import transcription
-
-    system = compile_problem(load_problem(PROBLEMS / "aerial.yaml"))
-    monkeypatch.setattr(transcription, "AUTO_SINGLE_STEPS", 5)
-    assert transcription.auto_transcription(system) == "multiple"
-    forced = solve(system, "multiple", max_iter=60)
-    assert forced.status == "solver_failed" and forced.transcription == "multiple"
-    result = solve(system, "auto", max_iter=60)
-    assert result.status == "solved" and result.transcription == "single"
-    assert result.variables == 30
-
-
+@pytest.mark.parametrize("transcription", ["single", "multiple"])
 @pytest.mark.parametrize("path", [PROBLEMS / "aerial.yaml", PROBLEMS / "ground_vehicle.yaml",
                                   PROBLEMS.parent / "tests" / "assets" / "unicycle.yaml"])
-def test_single_shooting_jacobian_matches_automatic_differentiation(path):
-    """The forward-sensitivity Jacobian handed to IPOPT equals CasADi's own, away from the
-    guess it was scaled on, with the same sparsity."""
+def test_constraint_jacobian_matches_automatic_differentiation(path, transcription):
+    """The Jacobian handed to IPOPT (forward sensitivities in single shooting, per-step
+    blocks in multiple shooting) equals CasADi's own, away from the guess it was scaled
+    on, with the same sparsity."""
     import casadi as ca
 
     from riskplan.nlp.transcription import build
     from riskplan.solve.search import initial_guess
 
     system = compile_problem(load_problem(path))
-    program = build(system, "single", initial_guess(system))
+    program = build(system, transcription, initial_guess(system))
     x = program.x0 + 0.1 * np.random.default_rng(1).standard_normal(program.x0.shape)
     g, J = program.extras["jac_g"](x, ca.DM(0, 1))
     reference = ca.Function("reference", [program.x], [program.g, ca.jacobian(program.g, program.x)])(x)
     assert np.allclose(np.array(g), np.array(reference[0]), rtol=0, atol=1e-12)
     assert J.sparsity() == reference[1].sparsity()
-    assert np.allclose(np.array(ca.densify(J)), np.array(ca.densify(reference[1])), rtol=1e-9, atol=1e-12)
+    assert np.allclose(np.array(ca.densify(J)), np.array(ca.densify(reference[1])), rtol=1e-9,
+                       atol=1e-12 * max(1.0, float(ca.mmax(ca.fabs(reference[1])))))

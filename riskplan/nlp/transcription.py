@@ -200,25 +200,58 @@ class StepFunctions:
         self.stage = ca.Function("stage", [m, u, t], [stage])
 
 
-def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U, g_rows,
-                              risk_rows_of):
+def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U, risk_rows_of):
     """The Jacobian of single shooting's chance-constraint rows, by forward sensitivities:
     S(k+1) = [A_k S(k), B_k] with S(k) = d m(k)/d(u_0..u_{k-1}), and each row's derivative
     in the moments of its step times S(k). CasADi's own AD sweeps all T steps for every
     control, at T^2 times the cost of a step; this costs T^2 small products of the moment
     maps (underwater at T = 80: 1.8 s of a 2.2 s IPOPT run went to the Jacobian)."""
     T, nu, n = system.steps, len(system.controls), system.size
-    symbols = [ca.MX.sym(f"m{k}", n) for k in range(1, T + 1)]
-    rows = ca.vertcat(*risk_rows_of(lambda k: symbols[k - 1] if k else ca.DM(system.m0)))
-    stacked = ca.vertcat(*symbols)
-    by_moments = ca.Function("rows_by_moments", [stacked], [ca.jacobian(rows, stacked)])
     S = ca.MX(n, 0)
     blocks = []
     for k in range(T):
         A, B = fns.sensitivity(moments[k], U[:, k], k * system.dt)
         S = ca.horzcat(ca.mtimes(A, S), B)
         blocks.append(ca.horzcat(S, ca.MX(n, (T - k - 1) * nu)))
-    return ca.mtimes(by_moments(ca.vertcat(*moments[1:])), ca.vertcat(*blocks))
+    return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), ca.vertcat(*blocks))
+
+
+def _rows_by_moments(system: CompiledSystem, risk_rows_of, moments: list):
+    """The chance-constraint rows' derivative in the moments m(1..T), evaluated at ``moments``
+    (each row depends on the moments of its own step only)."""
+    T, n = system.steps, system.size
+    symbols = [ca.MX.sym(f"m{k}", n) for k in range(1, T + 1)]
+    rows = ca.vertcat(*risk_rows_of(lambda k: symbols[k - 1] if k else ca.DM(system.m0)))
+    stacked = ca.vertcat(*symbols)
+    by_moments = ca.Function("rows_by_moments", [stacked], [ca.jacobian(rows, stacked)])
+    return by_moments(ca.vertcat(*moments[1:]))
+
+
+def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U,
+                                scale: np.ndarray, risk_rows_of, has_rows: bool):
+    """The Jacobian of multiple shooting's constraints from the same per-step maps: the
+    defect d_k = m_next(m_k, u_k)[1:] / s_k+1 - z_k has the blocks B_k / s_k+1 (in u_k),
+    A_k[1:, 1:] scaled (in z_k-1) and -I (in z_k); a chance-constraint row has its
+    derivative in the moments of its step times diag(s). CasADi's AD sweeps the whole
+    mapped step once per colour of the Jacobian instead."""
+    T, nu, n = system.steps, len(system.controls), system.size
+    prev = ca.horzcat(*moments[:T])
+    times = ca.DM(np.arange(T) * system.dt).T
+    A_all, B_all = fns.sensitivity.map(T)(prev, U, times)
+    inv = [ca.diag(ca.DM(1.0 / scale[k])) for k in range(T)]
+    Ju = ca.diagcat(*[ca.mtimes(inv[k], B_all[1:, k * nu:(k + 1) * nu]) for k in range(T)])
+    m = n - 1
+    lower = [ca.mtimes(ca.mtimes(inv[k], A_all[1:, k * n + 1:(k + 1) * n]), ca.diag(ca.DM(scale[k - 1])))
+             for k in range(1, T)]
+    Jz = -ca.DM.eye(m * T)
+    if lower:
+        Jz = Jz + ca.vertcat(ca.MX(m, m * T), ca.horzcat(ca.diagcat(*lower), ca.MX(m * (T - 1), m)))
+    J = ca.horzcat(Ju, Jz)
+    if has_rows:
+        into_z = ca.diagcat(*[ca.vertcat(ca.DM(1, m), ca.diag(ca.DM(scale[k]))) for k in range(T)])
+        risk = ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), into_z)
+        J = ca.vertcat(J, ca.horzcat(ca.MX(risk.shape[0], T * nu), risk))
+    return J
 
 
 _FUNCTIONS: dict[int, StepFunctions] = {}
@@ -381,23 +414,22 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     lbg = np.concatenate([np.zeros(n_dyn), np.zeros(len(rows))])
     ubg = np.concatenate([np.zeros(n_dyn), np.full(len(rows), np.inf)])
     extras["n_dynamics"] = n_dyn
-    if transcription == "single" and risk_exprs and objective.kind != "maxmin":
-        J = _single_shooting_jacobian(system, fns, moments, U, g, risk_rows_of)
+    if objective.kind != "maxmin" and (risk_exprs or transcription == "multiple"):
+        if transcription == "single":
+            J = _single_shooting_jacobian(system, fns, moments, U, risk_rows_of)
+        else:
+            J = _multiple_shooting_jacobian(system, fns, scaled, U, scale, risk_rows_of, bool(risk_exprs))
         extras["jac_g"] = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, extras)
 
 
-#: ``auto`` takes single shooting up to this many steps. Measured on the shipped problems,
-#: single shooting is the faster of the two there: underwater 1.3 s against 6.0 s at
-#: T = 80 and 6.0 s against 26 s at T = 160; ground vehicle (155 moments, whose KKT blocks
-#: are costly to factor) 0.3 s against 17 s at T = 40.
-AUTO_SINGLE_STEPS = 160
-
-
 def auto_transcription(system: CompiledSystem) -> str:
-    """Single shooting unless the horizon is very long; multiple shooting beyond (its cost
-    grows about linearly in T, single shooting's faster than that)."""
-    return "single" if system.steps <= AUTO_SINGLE_STEPS else "multiple"
+    """Single shooting: measured, it is the faster of the two on every shipped problem and
+    horizon tried. Underwater: 1.4 s against 5.0 s at T = 80, 6.0 s against 6.9 s at
+    T = 160, 33 s against 177 s at T = 320 (87 iterations); ground vehicle, whose 155
+    moments make the multiple-shooting KKT blocks costly to factor: 0.3 s against 17 s
+    at T = 40. Multiple shooting stays available on request."""
+    return "single"
 
 
 def nominal_program(system: CompiledSystem, guess: np.ndarray, regularization: float = 1e-3) -> Program:

@@ -49,8 +49,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     """Plan: phase 1 on the goal, then the full problem. Never raises for an infeasible or
     failed solve: the result's status says what happened."""
     say = progress or (lambda _msg: None)
-    auto = transcription == "auto"
-    if auto:
+    if transcription == "auto":
         transcription = auto_transcription(system)
     timings = {"nlp_build": 0.0, "solve": 0.0}
     guess = initial_guess(system)
@@ -92,11 +91,6 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
                 ),
             )
     program, attempt = _main_solve(system, transcription, guess, verbose, max_iter, timings, say)
-    if auto and transcription == "multiple" and STATUS_MAP.get(attempt.solver_status) != "solved":
-        # multiple shooting can fail where single shooting does not (aerial): the long
-        # horizon costs time, not the answer
-        transcription = "single"
-        program, attempt = _main_solve(system, transcription, guess, verbose, max_iter, timings, say)
     controls = attempt.controls
     finite = bool(np.all(np.isfinite(controls)))
     if finite:
