@@ -183,7 +183,7 @@ class StepFunctions:
         m_next = ca.mtimes(Y, ca.mtimes(C, self.features(mx_u, mx_t)))
         self.step = ca.Function("step", [mx_m, mx_u, mx_t], [m_next], ["m", "u", "t"], ["m_next"])
         # d m_next/d m = A(u, t), whose non-zeros are entry_scale * P[entry_group], and
-        # d m_next/d u = Y(m) @ C @ dF/du: explicit, for single shooting's Jacobian
+        # d m_next/d u = Y(m) @ C @ dF/du: explicit, for both transcriptions' Jacobians
         dF = ca.Function("features_jacobian", [u, t], [ca.jacobian(F, u)])
         P = ca.mtimes(C, self.features(mx_u, mx_t))
         A = ca.MX(ccs_sparsity(groups.entry_rows, groups.entry_cols, (n, n)),
