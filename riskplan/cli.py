@@ -89,6 +89,7 @@ def _say(message: str) -> None:
 
 
 ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)]
+Samples = Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples.")]
 
 
 @app.command()
@@ -159,7 +160,7 @@ def solve(
 def verify(
     problem: ProblemArg,
     solution: Annotated[Path, typer.Argument(help="Solution JSON (only 'controls' is needed).")],
-    samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples.")] = 1_000_000,
+    samples: Samples = 1_000_000,
     seed: Annotated[int, typer.Option(min=0, help="Random seed.")] = 0,
     strict: Annotated[bool, typer.Option("--strict", help="Judge by the upper confidence limit.")] = False,
     output: Annotated[Optional[str], typer.Option("-o", "--output", help="Write the report JSON.")] = None,
@@ -248,7 +249,7 @@ def bench(
     problems: Annotated[Optional[list[Path]], typer.Argument(help="Problem files (default: the shipped "
                         "planning problems).")] = None,
     repeat: Annotated[int, typer.Option("--repeat", min=1, help="Runs per measurement.")] = 3,
-    samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples.")] = 1_000_000,
+    samples: Samples = 1_000_000,
     output: Annotated[Path, typer.Option("-o", "--output", help="Results JSON.")] = Path("bench/results.json"),
     horizon: Annotated[Optional[Path], typer.Option("--horizon", help="Problem for the horizon series.")] = None,
     no_horizon: Annotated[bool, typer.Option("--no-horizon", help="Skip the horizon series.")] = False,

@@ -90,7 +90,13 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
                     f"(ratio >= {needed:.3f})"
                 ),
             )
-    program, attempt = _main_solve(system, transcription, guess, verbose, max_iter, timings, say)
+    say(f"solving ({transcription} shooting)")
+    started = time.perf_counter()
+    program = build(system, transcription, guess)
+    timings["nlp_build"] += time.perf_counter() - started
+    attempt, build_seconds = solve_program(program, verbose, max_iter)
+    timings["nlp_build"] += build_seconds
+    timings["solve"] += attempt.seconds
     controls = attempt.controls
     finite = bool(np.all(np.isfinite(controls)))
     if finite:
@@ -129,18 +135,6 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
         timings=timings, message=message, violations=viol, phase1=phase1,
     )
-
-
-def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
-                timings: dict[str, float], say: Callable[[str], None]):
-    say(f"solving ({transcription} shooting)")
-    started = time.perf_counter()
-    program = build(system, transcription, guess)
-    timings["nlp_build"] += time.perf_counter() - started
-    attempt, build_seconds = solve_program(program, verbose, max_iter)
-    timings["nlp_build"] += build_seconds
-    timings["solve"] += attempt.seconds
-    return program, attempt
 
 
 def _overflow_step(system: CompiledSystem, controls: np.ndarray) -> int | None:

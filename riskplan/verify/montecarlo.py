@@ -190,7 +190,8 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
             for future in futures:
                 future.cancel()
             raise
-    _SHARED = None
+        finally:
+            _SHARED = None  # every task still to run was cancelled or has read it
     mean = total / samples
     std = np.sqrt(np.maximum(total_sq / samples - mean**2, 0.0))
     counts = Counts(samples, hits, reached if problem.goal is not None else None, trajectory,
