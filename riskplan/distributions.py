@@ -43,6 +43,18 @@ class Distribution:
     def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
         raise NotImplementedError
 
+    def central_moment(self, p: int) -> float:
+        """E[(w - E[w])^p], computed without expanding raw moments (which cancel
+        catastrophically when the mean is large against the spread)."""
+        if p == 0:
+            return 1.0
+        if p == 1:
+            return 0.0
+        return self._central(p)
+
+    def _central(self, p: int) -> float:
+        raise NotImplementedError
+
     @property
     def mean(self) -> float:
         return self.raw_moment(1)
@@ -71,6 +83,15 @@ def _shifted_mixed(p: int, lam: float, loc: float, scale: float, base_mixed) -> 
         math.comb(p, j) * loc ** (p - j) * scale**j * base_mixed(j, beta) for j in range(p + 1)
     )
     return complex(np.exp(1j * lam * loc) * total)
+
+
+def _from_cumulants(p: int, cumulant) -> float:
+    """Central moment p from cumulants kappa_2..kappa_p: mu_n = sum_{i>=2} C(n-1, i-1)
+    kappa_i mu_{n-i} (no cancellation when the cumulants are non-negative)."""
+    mu = [1.0, 0.0]
+    for n in range(2, p + 1):
+        mu.append(sum(math.comb(n - 1, i - 1) * cumulant(i) * mu[n - i] for i in range(2, n + 1)))
+    return float(mu[p])
 
 
 def _quadrature_mixed(nodes: np.ndarray, weights: np.ndarray, p: int, lam: float) -> complex:
@@ -117,6 +138,15 @@ class Uniform(Distribution):
         a, b = self.low, self.high
         return (b ** (p + 1) - a ** (p + 1)) / ((p + 1) * (b - a))
 
+    @property
+    def mean(self) -> float:
+        # not from raw_moment(1) = (b^2 - a^2) / (2 (b - a)), which cancels far from 0
+        return 0.5 * (self.low + self.high)
+
+    def _central(self, p: int) -> float:
+        half = 0.5 * (self.high - self.low)
+        return half**p / (p + 1) if p % 2 == 0 else 0.0
+
     def _mixed(self, p: int, lam: float) -> complex:
         a, b = self.low, self.high
         x, w = _legendre(_nodes_needed(p, lam, b - a))
@@ -142,6 +172,9 @@ class Normal(Distribution):
         for j in range(0, p + 1, 2):
             base[j] = float(math.prod(range(j - 1, 0, -2))) if j else 1.0
         return _shifted_moment(p, self.mean_, self.std_, base)
+
+    def _central(self, p: int) -> float:
+        return float(self.std_**p * math.prod(range(p - 1, 0, -2))) if p % 2 == 0 else 0.0
 
     def _mixed(self, p: int, lam: float) -> complex:
         # E[Z^j e^{i b Z}] = i^j He_j(b) e^{-b^2/2}  (probabilists' Hermite polynomials)
@@ -182,6 +215,13 @@ class Beta(Distribution):
             base.append(base[-1] * (self.a + r) / (self.a + self.b + r))
         return _shifted_moment(p, self.low, self.high - self.low, base)
 
+    def _central(self, p: int) -> float:
+        # Gauss-Jacobi with the beta weight is exact for the polynomial (x - mean)^p
+        x, w = _jacobi(p + 2, self.b - 1.0, self.a - 1.0)
+        u = (x + 1.0) / 2.0
+        centred = u - self.a / (self.a + self.b)
+        return float((self.high - self.low) ** p * np.sum(w * centred**p))
+
     def _mixed(self, p: int, lam: float) -> complex:
         n = _nodes_needed(p, lam, self.high - self.low)
         x, w = _jacobi(n, self.b - 1.0, self.a - 1.0)
@@ -214,6 +254,10 @@ class Gamma(Distribution):
         for r in range(p):
             base.append(base[-1] * (self.shape + r))
         return _shifted_moment(p, self.loc, self.scale, base)
+
+    def _central(self, p: int) -> float:
+        # cumulants of a gamma: kappa_n = shape * scale^n * (n-1)!
+        return _from_cumulants(p, lambda n: self.shape * self.scale**n * math.factorial(n - 1))
 
     def _mixed(self, p: int, lam: float) -> complex:
         k = self.shape
@@ -259,6 +303,9 @@ class Laplace(Distribution):
     def raw_moment(self, p: int) -> float:
         base = [float(math.factorial(j)) if j % 2 == 0 else 0.0 for j in range(p + 1)]
         return _shifted_moment(p, self.loc, self.scale, base)
+
+    def _central(self, p: int) -> float:
+        return float(math.factorial(p) * self.scale**p) if p % 2 == 0 else 0.0
 
     def _mixed(self, p: int, lam: float) -> complex:
         def base(j: int, b: float) -> complex:
@@ -315,15 +362,24 @@ class TruncNormal(Distribution):
             base.append((j - 1) * prev2 - edge / mass)
         return _shifted_moment(p, self.mean_, self.std_, base)
 
+    def _rule(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Legendre nodes on the support (clipped at 12 std) weighted by the density."""
+        lo = max(self.low, self.mean_ - 12 * self.std_)
+        hi = min(self.high, self.mean_ + 12 * self.std_)
+        x, w = _legendre(n)
+        nodes = 0.5 * (hi - lo) * x + 0.5 * (hi + lo)
+        weights = w * np.exp(-0.5 * ((nodes - self.mean_) / self.std_) ** 2)
+        return nodes, weights / weights.sum()
+
+    def _central(self, p: int) -> float:
+        nodes, weights = self._rule(128 + p)
+        centre = float(np.sum(weights * nodes))
+        return float(np.sum(weights * (nodes - centre) ** p))
+
     def _mixed(self, p: int, lam: float) -> complex:
         lo = max(self.low, self.mean_ - 12 * self.std_)
         hi = min(self.high, self.mean_ + 12 * self.std_)
-        n = _nodes_needed(p, lam, hi - lo) + 64
-        x, w = _legendre(n)
-        nodes = 0.5 * (hi - lo) * x + 0.5 * (hi + lo)
-        dens = np.exp(-0.5 * ((nodes - self.mean_) / self.std_) ** 2)
-        weights = w * dens
-        weights = weights / weights.sum()
+        nodes, weights = self._rule(_nodes_needed(p, lam, hi - lo) + 64)
         return _quadrature_mixed(nodes, weights, p, lam)
 
     def sample(self, rng, size):
@@ -362,10 +418,18 @@ class LogNormal(Distribution):
     def raw_moment(self, p: int) -> float:
         return math.exp(p * self.mu + 0.5 * p * p * self.sigma**2)
 
+    def _central(self, p: int) -> float:
+        m = self.mean
+        if self.sigma >= 0.3:
+            # E[(Y - 1)^p], Y = w/m with E[Y^i] = exp(sigma^2 i (i-1) / 2): the largest term dominates
+            s2 = self.sigma**2
+            total = sum(math.comb(p, i) * (-1) ** (p - i) * math.exp(0.5 * s2 * i * (i - 1)) for i in range(p + 1))
+            return float(m**p * total)
+        z, w = _hermite(120)
+        return float(m**p * np.sum(w * np.expm1(self.sigma * z - 0.5 * self.sigma**2) ** p))
+
     def _mixed(self, p: int, lam: float) -> complex:
-        z, w = _hermite(160)
-        nodes = np.exp(self.mu + self.sigma * z)
-        return _quadrature_mixed(nodes, w, p, lam)
+        return _lognormal_mixed(self.mu, self.sigma, p, lam)
 
     def sample(self, rng, size):
         return rng.lognormal(self.mu, self.sigma, size)
@@ -376,6 +440,47 @@ class LogNormal(Distribution):
         x = np.asarray(x, dtype=float)
         with np.errstate(divide="ignore"):
             return np.where(x > 0, ndtr((np.log(np.maximum(x, 1e-300)) - self.mu) / self.sigma), 0.0)
+
+
+#: relative accuracy (against E[|w|^p]) that the lognormal trigonometric moments must reach
+LOGNORMAL_TOLERANCE = 1e-10
+
+
+class MomentAccuracyError(ArithmeticError):
+    """A trigonometric moment cannot be computed to the stated accuracy."""
+
+
+@lru_cache(maxsize=4096)
+def _lognormal_mixed(mu: float, sigma: float, p: int, lam: float) -> complex:
+    """E[w^p e^{i lam w}] for log w ~ N(mu, sigma^2), on a rotated contour.
+
+    In y = log w the integrand e^{p y} exp(i lam e^y) N(y; mu, sigma) is entire, so the path
+    may move to Im y = phi (the sign of lam): there exp(i lam e^{y + i phi}) decays like
+    exp(-|lam| e^y sin|phi|) instead of oscillating ever faster (on the real line a Gauss
+    rule cannot resolve it: E[cos w] for lognormal(0, 1.5) came out 0.3612 against 0.3686).
+    The Gaussian grows by exp(phi^2 / (2 sigma^2)) on the new path, so phi is capped where
+    that growth would cost accuracy."""
+    amplification_cap = 1e4
+    phi = min(math.pi / 2, sigma * math.sqrt(2 * math.log(amplification_cap))) * (1.0 if lam > 0 else -1.0)
+    centre = mu + p * sigma**2
+    lo, hi = centre - 16 * sigma, centre + 16 * sigma
+    panels, order = 400, 16
+    x, w = _legendre(order)
+    edges = np.linspace(lo, hi, panels + 1)
+    half = 0.5 * (edges[1:] - edges[:-1])
+    y = (edges[:-1, None] + half[:, None] * (x[None, :] + 1.0)).ravel()
+    weights = (half[:, None] * 2.0 * w[None, :]).ravel()  # _legendre's weights sum to 1 on [-1, 1]
+    z = y + 1j * phi
+    log_terms = p * z + 1j * lam * np.exp(z) - (z - mu) ** 2 / (2 * sigma**2)
+    terms = weights * np.exp(log_terms) / (sigma * math.sqrt(2 * math.pi))
+    value = complex(np.sum(terms))
+    scale = math.exp(p * mu + 0.5 * (p * sigma) ** 2)  # E[|w|^p]
+    rounding = 1e-15 * float(np.sum(np.abs(terms))) + 1e-15 * scale
+    if rounding > LOGNORMAL_TOLERANCE * scale:
+        raise MomentAccuracyError(
+            f"E[w^{p} exp(i {lam:g} w)] of lognormal(mu={mu:g}, sigma={sigma:g}) cannot be computed "
+            f"to {LOGNORMAL_TOLERANCE:g} relative accuracy")
+    return value
 
 
 @dataclass(frozen=True, eq=True)
@@ -389,6 +494,9 @@ class Constant(Distribution):
 
     def raw_moment(self, p: int) -> float:
         return self.value**p
+
+    def _central(self, p: int) -> float:
+        return 0.0
 
     def _mixed(self, p: int, lam: float) -> complex:
         return self.value**p * complex(np.exp(1j * lam * self.value))

@@ -46,13 +46,14 @@ def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = Fa
     result = solve(system, transcription, verbose=verbose, progress=progress, max_iter=max_iter)
     timings["nlp_build"] = result.timings.get("nlp_build", 0.0)
     timings["solve"] = result.timings.get("solve", 0.0) + result.timings.get("phase1", 0.0)
-    if "phase1" in result.timings:
-        timings["phase1"] = result.timings["phase1"]
+    for stage in ("phase1", "certify"):
+        if stage in result.timings:
+            timings[stage] = result.timings[stage]
     timings["total"] = time.perf_counter() - started
     cache_hit = timings.pop("cache_hit")
     document = solution_document(problem, system, result, timings)
     document["compile_cache"] = "hit" if cache_hit else ("miss" if use_cache else "off")
-    return SolveRun(problem, system, result, document)
+    return SolveRun(problem, result.system or system, result, document)
 
 
 def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, seed: int = 0) -> dict[str, Any]:

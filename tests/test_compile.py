@@ -9,16 +9,18 @@ import pytest
 
 from conftest import ASSETS, PROBLEMS
 from riskplan.compile import compile_problem
+from riskplan.compile.centre import recentred
 from riskplan.spec import load_problem, problem_from_text
 from riskplan.verify.montecarlo import simulate
 
 
 def _sample_moments(system, trajectories, k):
-    """Sample values of every basis monomial at step k from simulated trajectories."""
+    """Sample values of every basis monomial at step k from simulated trajectories (states
+    that are not angles are carried as deviations from the system's reference)."""
     states = trajectories[k]  # (N, n_states)
     columns = {}
     for j, s in enumerate(system.states):
-        columns[s] = states[:, j]
+        columns[s] = states[:, j] - (system.reference[k, j] if s in system.shifted else 0.0)
         if s in system.angle_states:
             columns[f"cos({s})"] = np.cos(states[:, j])
             columns[f"sin({s})"] = np.sin(states[:, j])
@@ -32,7 +34,7 @@ def _sample_moments(system, trajectories, k):
 
 def _check_against_monte_carlo(path, controls, samples=200_000):
     problem = load_problem(path)
-    system = compile_problem(problem)
+    system = recentred(compile_problem(problem), controls)
     exact = system.propagate(controls)
     _, traj = simulate(problem, controls, samples, seed=11, keep=samples)
     worst = 0.0
@@ -85,7 +87,7 @@ def test_compiled_system_is_plain_data():
     assert system.features[0] == (0,) * len(system.atoms)
     # the propagation map is linear in the moments with control-dependent coefficients
     u = np.array([1.1, 0.7])
-    A = system.transition_matrix(u, 0.0)
+    A = system.transition_matrix(u, 0)
     assert A.shape == (66, 66) and A[0, 0] == 1.0 and np.allclose(A[0, 1:], 0.0)
     names = {c.name for c in system.constraints}
     assert names == {"blob", "disk2", "disk3", "disk4", "goal"}

@@ -49,7 +49,7 @@ def test_example3_moment_maps_equal_the_papers():
     mcs = d.trig_moment(w, 0, [(1.0, 1, 1)])
     ms2 = d.trig_moment(w, 0, [(1.0, 0, 2)])
     v = 0.7
-    A = system.transition_matrix(np.array([v]), 0.0)
+    A = system.transition_matrix(np.array([v]), 0)
 
     def index(mono):
         vec = [0] * len(system.aug_vars)

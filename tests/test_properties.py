@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from conftest import ASSETS, run_cli
 from riskplan.compile import compile_problem
+from riskplan.compile.centre import recentred
 from riskplan.spec import problem_from_text
 from riskplan.verify.montecarlo import simulate
 
@@ -114,13 +115,14 @@ def closing_problems(draw):
 def test_random_closing_dynamics_match_monte_carlo(case):
     text, u = case
     problem = problem_from_text(text)
-    system = compile_problem(problem)
     controls = np.full((problem.steps, 1), u)
+    system = recentred(compile_problem(problem), controls)
     exact = system.propagate(controls)[-1]
     n = 60_000
     _, traj = simulate(problem, controls, n, seed=4, keep=n)
     final = traj[-1]
-    columns = {s: final[:, j] for j, s in enumerate(problem.states)}
+    columns = {s: final[:, j] - (system.reference[-1, j] if s in system.shifted else 0.0)
+               for j, s in enumerate(problem.states)}
     for s in system.angle_states:
         columns[f"cos({s})"] = np.cos(columns[s])
         columns[f"sin({s})"] = np.sin(columns[s])

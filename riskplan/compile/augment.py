@@ -82,6 +82,8 @@ class Augmenter:
         self.atoms = Atoms(noise_freqs={w: [] for w in problem.noise})
         self.calls: dict[sp.Symbol, TrigCall] = {}
         self._call_keys: dict[tuple, sp.Symbol] = {}
+        #: states carried as deviations from a reference trajectory (all but angle states)
+        self.shifted: list[str] = []
 
     # -- pass 1 ------------------------------------------------------------------------
     def sympify(self, e: Expression) -> Any:
@@ -177,6 +179,9 @@ class Augmenter:
         if self.atoms.uses_t:
             known.append("t")
             self.known_trees.append(("sym", "t"))
+        for name in reference_inputs(self.shifted):
+            known.append(name)
+            self.known_trees.append(("sym", name))
         self.pairs_known: list[tuple[str, str]] = []
         self.known_trig_names: dict[Any, tuple[str, str]] = {}
         for g in self.atoms.known_trig:
@@ -272,6 +277,18 @@ class Augmenter:
         return reduce_pythagorean(result, self.pairs)
 
 
+def reference_inputs(shifted: list[str]) -> list[str]:
+    """Names of the per-step numbers of the reference trajectory r: ``ref:x`` is r_k for
+    every shifted state x (it appears only where the dynamics are not translation invariant)."""
+    return [f"ref:{s}" for s in shifted]
+
+
+def centre(aug: Augmenter, expr: Any) -> Any:
+    """``expr`` with every shifted state x replaced by x + ref:x (x is then the deviation)."""
+    table = {aug.sym[s]: aug.sym[s] + aug.sym[f"ref:{s}"] for s in aug.shifted}
+    return expr.xreplace(table) if table else expr
+
+
 def _noise_atom(func: str, noise: str, freq: float) -> str:
     return f"{func}({noise})" if freq == 1.0 else f"{func}({freq:g}*{noise})"
 
@@ -284,6 +301,19 @@ def augment_dynamics(aug: Augmenter) -> dict[str, dict]:
     for state in problem.states:
         source = problem.dynamics[state]
         rewritten[state] = (aug.rewrite(aug.sympify(source), "dynamics", source), source)
+    # every state that is not an angle is carried as its deviation from a reference
+    # trajectory r: x = r_k + d_k, so d_{k+1} = d_k + g(r_k + d_k, ...) + (r_k - r_{k+1}) for
+    # x_{k+1} = x_k + g. The compiled update is d + g(r + d); the constant shift by
+    # r_k - r_{k+1} is a numeric binomial map applied after it (see compile.centre), and a
+    # translation-invariant g never sees r at all
+    aug.shifted = [s for s in problem.states if s not in aug.atoms.angle_states]
+    for name in reference_inputs(aug.shifted):
+        aug.sym[name] = sp.Symbol(name, real=True)
+    for state in aug.shifted:
+        source = problem.dynamics[state]
+        x = aug.sym[state]
+        increment = centre(aug, aug.sympify(source) - x)
+        rewritten[state] = (aug.rewrite(x + increment, "dynamics", source), source)
     # angle states: their own update must be theta + d(u, w, t)
     increments = {}
     for theta in aug.atoms.angle_states:

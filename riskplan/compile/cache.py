@@ -1,5 +1,6 @@
-"""The compile cache: compiled moment systems keyed by the problem's content and the
-riskplan version, in the user's cache directory (``RISKPLAN_CACHE_DIR`` overrides it).
+"""The compile cache: compiled moment systems keyed by the problem's content, the riskplan
+version and a hash of the compiler's own source (so that an edited compiler never reads a
+stale entry), in the user's cache directory (``RISKPLAN_CACHE_DIR`` overrides it).
 
 Entries are written atomically; an unreadable entry is ignored and rebuilt.
 """
@@ -14,7 +15,28 @@ from pathlib import Path
 from riskplan import __version__
 from riskplan.compile.model import CompiledSystem
 
-FORMAT = 1
+FORMAT = 2
+#: the modules whose code decides what a compiled system holds
+COMPILER_SOURCES = ("compile", "distributions.py", "spec/expressions.py", "spec/problem.py")
+
+
+def compiler_hash() -> str:
+    """SHA-256 of the compiler's source files (read once per process, about a millisecond)."""
+    global _COMPILER_HASH
+    if _COMPILER_HASH is None:
+        root = Path(__file__).resolve().parent.parent
+        digest = hashlib.sha256()
+        for entry in COMPILER_SOURCES:
+            path = root / entry
+            files = sorted(path.glob("*.py")) if path.is_dir() else [path]
+            for file in files:
+                digest.update(file.name.encode())
+                digest.update(file.read_bytes())
+        _COMPILER_HASH = digest.hexdigest()
+    return _COMPILER_HASH
+
+
+_COMPILER_HASH: str | None = None
 
 
 def cache_dir() -> Path:
@@ -27,7 +49,7 @@ def cache_dir() -> Path:
 
 
 def cache_key(sha256: str, options: str = "") -> str:
-    text = f"{FORMAT}|{__version__}|{sha256}|{options}"
+    text = f"{FORMAT}|{__version__}|{compiler_hash()}|{sha256}|{options}"
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 

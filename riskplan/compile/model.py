@@ -1,12 +1,15 @@
-"""The compiled moment system (DESIGN sections 3-6): plain data, testable without IPOPT.
+"""The compiled moment system: plain data, testable without IPOPT.
 
-For a basis B of monomials of the augmented state, the moments m(k) = E[B(x_aug(k))] obey
+Every state that is not an angle is carried as its deviation from a reference trajectory
+r (see :mod:`riskplan.compile.centre`). For a basis B of monomials of the augmented state,
+the moments m(k) = E[B(x_aug(k) - r_k)] obey
 
-    m(k+1)[i] = sum over entries (i, j, f, c) of  c * F_f(u_k, t_k) * m(k)[j]
+    m(k+1)[i] = sum over entries (i, j, f, c) of  c * F_f(u_k, p_k) * m(k)[j]
 
-where F_f are monomials of the known atoms (controls, t, cos/sin of control expressions).
-Noise expectations are already numbers in c. Each chance constraint gives, at each of its
-steps, two vectors a, b with E[q] = a . m and E[q^2] = b . m.
+where F_f are monomials of the known atoms (controls, t, cos/sin of control expressions,
+and the reference's per-step numbers p_k = (t_k, r_k, r_k - r_{k+1})). Noise expectations
+are already numbers in c. Each chance constraint gives, at each of its steps, two vectors
+a, b with E[q] = a . m and E[q^2] = b . m.
 
 This module has no sympy: a compiled system loads from the cache without it.
 """
@@ -34,6 +37,10 @@ class ConstraintRows:
     mean: np.ndarray     # (len(steps), n): E[q] = mean[r] . m(steps[r])
     second: np.ndarray   # (len(steps), n): E[q^2] = second[r] . m(steps[r])
     text: str = ""
+    tree: Any = None     # the expression of p, evaluated at the reference when rows are bound
+    sign: float = 1.0    # q = sign * p
+    mean_mag: np.ndarray | None = None    # rounding-error bounds of the row coefficients
+    second_mag: np.ndarray | None = None
 
 
 @dataclass
@@ -58,13 +65,38 @@ class CompiledSystem:
     report: dict[str, tuple[int, int]]      # state -> (index of E[s], index of E[s^2])
     nominal: dict[str, Any] = field(default_factory=dict)  # deterministic twin, for warm starts
     timings: dict[str, float] = field(default_factory=dict)
+    shifted: list[str] = field(default_factory=list)        # states carried as x - r_k
+    known_inputs: list[str] = field(default_factory=lambda: ["t"])  # names of p_k's entries
+    parameters: dict[str, Any] = field(default_factory=dict)        # name -> Distribution
+    initial: dict[str, Any] = field(default_factory=dict)           # state -> Distribution
+    terminal_tree: Any = None
+    reference: np.ndarray | None = None   # (T+1, n_states): r_k (0 for angle states)
+    knowns: np.ndarray | None = None      # (T+1, len(known_inputs)): p_k
+    #: the re-centring map S_k of every step: fixed sparsity, values per step (T, nnz)
+    shift_pattern: dict[str, np.ndarray] = field(default_factory=dict)
+    shifts: np.ndarray | None = None
+    #: relative accuracy of the noise moments in the transition coefficients
+    moment_accuracy: float = 1e-14
+    #: built CasADi functions, shared by every re-centred copy (they do not depend on r)
+    functions: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["functions"] = {}
+        return state
 
     @property
     def size(self) -> int:
         return len(self.basis)
 
     def index(self, monomial: Monomial) -> int:
-        return self.basis.index(tuple(monomial))
+        return self.basis_index[tuple(monomial)]
+
+    @property
+    def basis_index(self) -> dict[Monomial, int]:
+        if "basis_index" not in self.functions:
+            self.functions["basis_index"] = {m: i for i, m in enumerate(self.basis)}
+        return self.functions["basis_index"]
 
     def monomial_name(self, i: int) -> str:
         parts = []
@@ -74,22 +106,61 @@ class CompiledSystem:
         return "*".join(parts) or "1"
 
     # -- numeric evaluation (tests, warm starts, reports) ---------------------------------
-    def feature_values(self, u: np.ndarray, t: float) -> np.ndarray:
+    def step_inputs(self, k: int) -> np.ndarray:
+        """p_k: t_k and the reference's numbers at step k."""
+        if self.knowns is None:
+            out = np.zeros(len(self.known_inputs))
+            out[0] = k * self.dt
+            return out
+        return self.knowns[k]
+
+    def input_matrix(self) -> np.ndarray:
+        """p_k for k = 0..T-1 as columns."""
+        return np.column_stack([self.step_inputs(k) for k in range(self.steps)])
+
+    def guess_controls(self) -> np.ndarray:
+        """From each control's ``guess``; else the middle of its bounds, else 0 clipped to them."""
+        columns = []
+        for c in self.controls:
+            g = c["guess"]
+            if g is None:
+                lo, hi = c["low"], c["high"]
+                if lo is not None and hi is not None:
+                    g = 0.5 * (lo + hi)
+                else:
+                    g = float(np.clip(0.0, -np.inf if lo is None else lo, np.inf if hi is None else hi))
+            columns.append(np.broadcast_to(np.asarray(g, dtype=float), (self.steps,)).copy())
+        return np.column_stack(columns) if columns else np.zeros((self.steps, 0))
+
+    def feature_values(self, u: np.ndarray, k: int, dtype: Any = float) -> np.ndarray:
         from riskplan.spec.expressions import evaluate
 
-        env = {c["name"]: float(v) for c, v in zip(self.controls, u)}
-        env["t"] = t
-        atoms = np.array([float(evaluate(a, env, np.sin, np.cos)) for a in self.atoms])
-        exps = np.array(self.features, dtype=float).reshape(len(self.features), len(self.atoms))
+        env = {c["name"]: dtype(v) for c, v in zip(self.controls, u)}
+        env.update((name, dtype(v)) for name, v in zip(self.known_inputs, self.step_inputs(k).tolist()))
         if len(self.atoms) == 0:
-            return np.ones(len(self.features))
-        return np.prod(np.where(exps > 0, atoms[None, :] ** exps, 1.0), axis=1)
+            return np.ones(len(self.features), dtype=dtype)
+        atoms = np.array([dtype(evaluate(a, env, np.sin, np.cos)) for a in self.atoms], dtype=dtype)
+        exps = np.array(self.features, dtype=np.int64).reshape(len(self.features), len(self.atoms))
+        return np.prod(np.where(exps > 0, atoms[None, :] ** exps, dtype(1)), axis=1)
 
-    def transition_matrix(self, u: np.ndarray, t: float) -> np.ndarray:
-        F = self.feature_values(u, t)
+    def transition_matrix(self, u: np.ndarray, k: int) -> np.ndarray:
+        """The whole step map S_k A(u_k, p_k) as a dense matrix."""
+        A = self.compiled_step(u, k)
+        return np.column_stack([self.shift(k, A[:, j]) for j in range(self.size)])
+
+    def compiled_step(self, u: np.ndarray, k: int) -> np.ndarray:
+        """A(u_k, p_k): moments of d_k + g about r_k (before re-centring), dense."""
+        F = self.feature_values(u, k)
         n = self.size
         tr = self.transition
         return np.bincount(tr["rows"] * n + tr["cols"], weights=tr["coefs"] * F[tr["feats"]], minlength=n * n).reshape(n, n)
+
+    def shift(self, k: int, moments: np.ndarray) -> np.ndarray:
+        """S_k applied to moments about r_k: the same moments about r_{k+1}."""
+        if self.shifts is None:
+            return moments
+        p = self.shift_pattern
+        return np.bincount(p["rows"], weights=self.shifts[k] * moments[p["cols"]], minlength=self.size)
 
     def control_periods(self) -> dict[int, float]:
         """Controls on which the moment dynamics depend only through sin/cos of one affine
@@ -119,8 +190,19 @@ class CompiledSystem:
         m = np.empty((self.steps + 1, self.size))
         m[0] = self.m0
         for k in range(self.steps):
-            m[k + 1] = self.transition_matrix(controls[k], k * self.dt) @ m[k]
+            m[k + 1] = self.shift(k, self.compiled_step(controls[k], k) @ m[k])
         return m
+
+    def state_statistics(self, moments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and standard deviation of every original state at k = 0..T from the moments."""
+        means, stds = [], []
+        for j, s in enumerate(self.states):
+            i1, i2 = self.report[s]
+            deviation = moments[:, i1]
+            offset = self.reference[:, j] if self.reference is not None else 0.0
+            means.append(offset + deviation)
+            stds.append(np.sqrt(np.maximum(moments[:, i2] - deviation**2, 0.0)))
+        return np.column_stack(means), np.column_stack(stds)
 
 
 def _trig_slope(atom, name: str, evaluate) -> float | None:

@@ -173,6 +173,113 @@ class Poly:
         return Poly(self.space, self.space.pack(exps), coefs, mags, self.degree)
 
 
+class BatchPoly:
+    """Polynomials of measured numbers at several points at once: one set of monomials,
+    coefficients of shape (terms, points). No coefficient is dropped as a cancellation (a
+    coefficient small against the numbers behind it is a real value here, for example
+    (r - 30000)^2 at r = 30000.7), and ``errors`` holds a first-order bound on each
+    coefficient's rounding error:
+
+    - a sum of n like terms: the sum of their errors plus (n - 1) u sum |terms|;
+    - a product of terms a, b: |a| err(b) + err(a) |b| + u |a b|.
+
+    Supports what expression trees use: + - * by polynomials and numbers, / by numbers,
+    integer powers, and sin/cos of constants (:meth:`apply`)."""
+
+    __slots__ = ("space", "keys", "coefs", "errors")
+    UNIT = 2.0**-53
+
+    def __init__(self, space: Space, keys: np.ndarray, coefs: np.ndarray, errors: np.ndarray,
+                 canonical: bool = False):
+        self.space, self.keys, self.coefs, self.errors = space, keys, coefs, errors
+        if not canonical:
+            self._canonicalize()
+
+    @classmethod
+    def constant(cls, space: Space, values: np.ndarray) -> BatchPoly:
+        values = np.atleast_1d(np.asarray(values, dtype=float))[None, :]
+        return cls(space, np.zeros((1, space.words), dtype=np.int64), values, np.zeros_like(values), True)
+
+    @classmethod
+    def variable(cls, space: Space, name: str, points: int) -> BatchPoly:
+        keys = space.unit(space.index(name))[None, :]
+        return cls(space, keys, np.ones((1, points)), np.zeros((1, points)), True)
+
+    @property
+    def points(self) -> int:
+        return self.coefs.shape[1]
+
+    def _canonicalize(self) -> None:
+        if not np.all(np.isfinite(self.coefs)):
+            raise CoefficientOverflow("polynomial coefficient is Inf or NaN")
+        unique, inverse = _unique_rows(self.keys)
+        n = len(unique)
+        if n == len(self.keys):
+            order = np.argsort(inverse)
+            self.keys, self.coefs, self.errors = unique, self.coefs[order], self.errors[order]
+            return
+        coefs = np.zeros((n, self.points))
+        errors = np.zeros((n, self.points))
+        absolute = np.zeros((n, self.points))
+        np.add.at(coefs, inverse, self.coefs)
+        np.add.at(errors, inverse, self.errors)
+        np.add.at(absolute, inverse, np.abs(self.coefs))
+        count = np.bincount(inverse, minlength=n)[:, None]
+        self.keys, self.coefs = unique, coefs
+        self.errors = errors + (count - 1) * self.UNIT * absolute
+
+    def _lift(self, other: BatchPoly | float) -> BatchPoly:
+        if isinstance(other, BatchPoly):
+            return other
+        return BatchPoly.constant(self.space, np.full(self.points, float(other)))
+
+    def __add__(self, other: BatchPoly | float) -> BatchPoly:
+        other = self._lift(other)
+        return BatchPoly(self.space, np.vstack([self.keys, other.keys]), np.vstack([self.coefs, other.coefs]),
+                         np.vstack([self.errors, other.errors]))
+
+    __radd__ = __add__
+
+    def __neg__(self) -> BatchPoly:
+        return BatchPoly(self.space, self.keys, -self.coefs, self.errors, True)
+
+    def __sub__(self, other: BatchPoly | float) -> BatchPoly:
+        return self + (-self._lift(other))
+
+    def __rsub__(self, other: float) -> BatchPoly:
+        return (-self) + other
+
+    def __mul__(self, other: BatchPoly | float) -> BatchPoly:
+        if not isinstance(other, BatchPoly):
+            factor = float(other)
+            coefs = self.coefs * factor
+            return BatchPoly(self.space, self.keys, coefs, self.errors * abs(factor) + self.UNIT * np.abs(coefs), True)
+        keys = (self.keys[:, None, :] + other.keys[None, :, :]).reshape(-1, self.space.words)
+        a, b = self.coefs[:, None, :], other.coefs[None, :, :]
+        ea, eb = self.errors[:, None, :], other.errors[None, :, :]
+        with np.errstate(over="ignore", invalid="ignore"):
+            coefs = a * b
+            errors = np.abs(a) * eb + ea * np.abs(b) + self.UNIT * np.abs(coefs)
+        return BatchPoly(self.space, keys, coefs.reshape(-1, self.points), errors.reshape(-1, self.points))
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, other: float) -> BatchPoly:
+        if isinstance(other, BatchPoly):
+            raise TypeError("division by a polynomial")
+        return self * (1.0 / float(other))
+
+    def apply(self, func) -> BatchPoly:
+        """``func`` (sin, cos) of a constant polynomial, pointwise."""
+        if self.keys.shape[0] > 1 or self.keys.any():
+            raise TypeError("sin/cos of a random quantity")
+        values = func(self.coefs[0])
+        return BatchPoly.constant(self.space, values)
+
+    def exponents(self) -> np.ndarray:
+        return self.space.unpack(self.keys)
+
+
 def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if keys.shape[1] == 1:
         unique, inverse = np.unique(keys[:, 0], return_inverse=True)

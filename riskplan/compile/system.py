@@ -8,10 +8,18 @@ import time
 
 import numpy as np
 
-from riskplan.compile.augment import Augmenter, _noise_atom, augment_dynamics, build_updates
+from riskplan.compile.augment import (
+    Augmenter,
+    _noise_atom,
+    augment_dynamics,
+    build_updates,
+    centre,
+    reference_inputs,
+)
+from riskplan.compile.centre import recentred, shift_pattern
 from riskplan.compile.model import CompiledSystem, ConstraintRows, Monomial, ParameterMoments
 from riskplan.compile.poly import CoefficientOverflow, Poly, reduce_pythagorean
-from riskplan.distributions import trig_moment
+from riskplan.distributions import LOGNORMAL_TOLERANCE, LogNormal, MomentAccuracyError, trig_moment
 from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem
 
@@ -27,6 +35,7 @@ class _Closure:
 
     def __init__(self, aug: Augmenter, updates: dict[str, Poly], max_basis: int):
         self.aug = aug
+        self.shifted_cols = [aug.aug_names.index(x) for x in aug.shifted]
         self.space = aug.space
         self.n_aug = len(aug.aug_names)
         self.n_known = len(aug.known_names)
@@ -88,10 +97,21 @@ class _Closure:
         queue: list[Monomial] = []
 
         def add(m: Monomial):
-            if m not in index:
-                index[m] = len(basis)
-                basis.append(m)
-                queue.append(m)
+            # the basis is kept closed under lowering the power of a shifted state, so that
+            # re-centring (a binomial map) stays within it
+            pending = [m]
+            while pending:
+                mono = pending.pop()
+                if mono in index:
+                    continue
+                index[mono] = len(basis)
+                basis.append(mono)
+                queue.append(mono)
+                for c in self.shifted_cols:
+                    if mono[c]:
+                        lower = list(mono)
+                        lower[c] -= 1
+                        pending.append(tuple(lower))
 
         for m in sorted(set(seeds), key=grevlex):
             add(m)
@@ -160,22 +180,6 @@ def grevlex(m: Monomial) -> tuple:
     return (sum(m), tuple(-e for e in m))
 
 
-def _initial_moment(problem: Problem, aug: Augmenter, m: Monomial) -> float:
-    value = 1.0
-    names = aug.aug_names
-    for state in problem.states:
-        dist = problem.initial[state]
-        p = m[names.index(state)]
-        if state in aug.atoms.angle_states:
-            a = m[names.index(f"cos({state})")]
-            b = m[names.index(f"sin({state})")]
-            if p or a or b:
-                value *= trig_moment(dist, p, [(1.0, a, b)])
-        elif p:
-            value *= dist.raw_moment(p)
-    return value
-
-
 def _expect_parameters(problem: Problem, aug: Augmenter, poly: Poly) -> Poly:
     """E over the parameters (drawn once, independent of the state)."""
     space = aug.space
@@ -212,6 +216,13 @@ def _overflow_is_input_error(problem: Problem):
             "large for floating point once powers and products are expanded",
             Location(problem.file),
             "rescale the states or parameters so that their values are moderate",
+        ) from None
+    except MomentAccuracyError as exc:
+        raise InputError(
+            f"{exc}: the exact moments of this noise inside sin/cos are out of reach",
+            Location(problem.file, "noise"),
+            "use a smaller sigma, or a distribution with a closed-form characteristic function "
+            "(normal, gamma, laplace)",
         ) from None
 
 
@@ -255,20 +266,23 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         for name, power in extra.items():
             mono[aug.aug_names.index(name)] = int(power)
         seeds.append(tuple(mono))
-    constraint_polys = []
+    shifted_cols = [aug.aug_names.index(x) for x in aug.shifted]
+
+    def seeds_of(poly: Poly) -> list[Monomial]:
+        # centred at a reference, a monomial brings every lower power of the shifted states
+        return _downward_closure([tuple(int(e) for e in row) for row in poly.exponents()[:, :n_aug]],
+                                 shifted_cols)
+
     for c, expr in constraint_exprs:
         q = aug.to_poly(expr, c.p)
-        mean = _expect_parameters(problem, aug, q)
-        second = _expect_parameters(problem, aug, q * q)
-        constraint_polys.append((c, mean, second))
-        for poly in (mean, second):
-            seeds += [tuple(int(e) for e in row) for row in poly.exponents()[:, :n_aug]]
+        seeds += seeds_of(_expect_parameters(problem, aug, q * q))
+        seeds += seeds_of(_expect_parameters(problem, aug, q))
     cost_polys = {}
-    for key, expr, source in (("stage", stage, problem.cost_stage), ("terminal", terminal, problem.cost_terminal)):
-        if expr is not None:
-            poly = aug.to_poly(expr, source)
-            cost_polys[key] = poly
-            seeds += [tuple(int(e) for e in row) for row in poly.exponents()[:, :n_aug]]
+    if stage is not None:
+        cost_polys["stage"] = aug.to_poly(centre(aug, stage), problem.cost_stage)
+        seeds += seeds_of(cost_polys["stage"])
+    if terminal is not None:
+        seeds += seeds_of(aug.to_poly(terminal, problem.cost_terminal))
     t_parsed = time.perf_counter()
 
     closure = _Closure(aug, updates, max_basis)
@@ -283,40 +297,13 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
     transition["cols"] = remap[transition["cols"]]
     index = {m: i for i, m in enumerate(basis)}
 
-    times = [k * problem.dt for k in range(problem.steps + 1)]
-
-    def known_values(t: float) -> np.ndarray:
-        from riskplan.spec.expressions import evaluate
-
-        env = {"t": t}
-        out = []
-        for tree in aug.known_trees:
-            try:
-                out.append(float(evaluate(tree, env, np.sin, np.cos)))
-            except KeyError:
-                out.append(np.nan)  # a control: may not appear where this is used
-        return np.array(out)
-
-    def vector_at(poly: Poly, t: float) -> np.ndarray:
-        smon, kmon, coefs = state_known_split(poly)
-        values = known_values(t)
-        vec = np.zeros(len(basis))
-        if kmon.shape[1]:
-            factors = np.prod(np.where(kmon > 0, values[None, :] ** kmon, 1.0), axis=1)
-        else:
-            factors = np.ones(len(coefs))
-        for row, c, f in zip(smon, coefs, factors):
-            vec[index[tuple(int(e) for e in row)]] += c * f
-        return vec
-
     constraints: list[ConstraintRows] = []
-    for c, mean, second in constraint_polys:
+    for c in problem.constraints:
         steps = list(range(1, problem.steps + 1)) if c.kind == "obstacle" else [problem.steps]
+        empty = np.zeros((len(steps), len(basis)))
         constraints.append(ConstraintRows(
-            name=c.name, kind=c.kind, bound=c.bound, risk=c.risk, steps=steps,
-            mean=np.array([vector_at(mean, times[k]) for k in steps]),
-            second=np.array([vector_at(second, times[k]) for k in steps]),
-            text=c.p.text,
+            name=c.name, kind=c.kind, bound=c.bound, risk=c.risk, steps=steps, mean=empty,
+            second=empty, text=c.p.text, tree=c.p.tree, sign=-1.0 if c.kind == "goal" else 1.0,
         ))
 
     feature_index = dict(features)
@@ -330,8 +317,6 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
             feats_.append(feature_index.setdefault(tuple(int(e) for e in krow), len(feature_index)))
         stage_cost = {"cols": np.array(cols_, dtype=np.int64), "feats": np.array(feats_, dtype=np.int64),
                       "coefs": np.array(coefs, dtype=float)}
-    terminal_cost = (vector_at(cost_polys["terminal"], times[-1]) if "terminal" in cost_polys
-                     else np.zeros(len(basis)))
     feature_list = [None] * len(feature_index)
     for mono, i in feature_index.items():
         feature_list[i] = mono
@@ -345,7 +330,6 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         two[i] = 2
         report[state] = (index[tuple(one)], index[tuple(two)])
 
-    m0 = np.array([_initial_moment(problem, aug, m) for m in basis])
     nominal = {
         "dynamics": {s: problem.dynamics[s].tree for s in problem.states},
         "initial": {s: problem.initial[s].mean for s in problem.states},
@@ -354,7 +338,7 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         "goal": problem.goal.p.tree if problem.goal is not None else None,
     }
     done = time.perf_counter()
-    return CompiledSystem(
+    template = CompiledSystem(
         name=problem.name,
         sha256=problem.sha256,
         steps=problem.steps,
@@ -368,14 +352,38 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         atom_names=list(aug.known_names),
         features=feature_list,
         transition=transition,
-        m0=m0,
+        m0=np.zeros(len(basis)),
         constraints=constraints,
         stage_cost=stage_cost,
-        terminal_cost=terminal_cost,
+        terminal_cost=np.zeros(len(basis)),
         report=report,
         nominal=nominal,
         timings={"augment": t_parsed - started, "closure": done - t_parsed},
+        shifted=list(aug.shifted),
+        known_inputs=["t"] + reference_inputs(aug.shifted),
+        parameters=dict(problem.parameters),
+        initial=dict(problem.initial),
+        terminal_tree=problem.cost_terminal.tree if problem.cost_terminal else None,
+        shift_pattern=shift_pattern(basis, [aug.aug_names.index(x) for x in aug.shifted]),
+        moment_accuracy=max([1e-14] + [LOGNORMAL_TOLERANCE for d in problem.noise.values()
+                                       if isinstance(d, LogNormal)]),
     )
+    return recentred(template, template.guess_controls())
+
+
+def _downward_closure(monomials: list[Monomial], columns: list[int]) -> list[Monomial]:
+    """Every monomial with the same exponents outside ``columns`` and lower or equal ones in them."""
+    import itertools
+
+    out: set[Monomial] = set()
+    for m in set(monomials):
+        ranges = [range(m[c] + 1) for c in columns]
+        for powers in itertools.product(*ranges):
+            mono = list(m)
+            for c, e in zip(columns, powers):
+                mono[c] = e
+            out.add(tuple(mono))
+    return sorted(out, key=grevlex)
 
 
 def parameter_moments(problem: Problem, name: str, t: float = 0.0) -> ParameterMoments:
@@ -419,7 +427,10 @@ def _parameter_moments(problem: Problem, name: str, t: float) -> ParameterMoment
 def _known_at(aug: Augmenter, t: float) -> dict[int, float]:
     from riskplan.spec.expressions import evaluate
 
+    from riskplan.spec.expressions import symbols
+
     values = {}
     for name, tree in zip(aug.known_names, aug.known_trees):
-        values[aug.space.index(name)] = float(evaluate(tree, {"t": t}, np.sin, np.cos))
+        if symbols(tree) <= {"t"}:  # controls and the reference cannot appear in an obstacle
+            values[aug.space.index(name)] = float(evaluate(tree, {"t": t}, np.sin, np.cos))
     return values

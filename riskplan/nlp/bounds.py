@@ -44,15 +44,23 @@ def risk_of_rho(rho: np.ndarray | float, bound: str) -> np.ndarray | float:
     return rho
 
 
+#: E[q]^2 may exceed E[q^2] by this much (relative) from rounding alone
+HANKEL_TOLERANCE = 1e-12
+
+
 def risk_bound(mean: np.ndarray | float, second: np.ndarray | float, bound: str) -> np.ndarray:
-    """The bound on Prob(q <= 0); 1 where E[q] <= 0 (nothing is certified there)."""
+    """The bound on Prob(q <= 0). It is 1 (nothing certified) where E[q] <= 0, and where the
+    numbers are not the moments of any distribution: NaN, E[q^2] <= 0, or E[q]^2 > E[q^2]
+    beyond rounding (a negative variance)."""
     mean = np.asarray(mean, dtype=float)
     second = np.asarray(second, dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rho = np.where(second > 0, 1.0 - mean**2 / np.where(second > 0, second, 1.0), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        possible = (np.isfinite(mean) & np.isfinite(second) & (second > 0)
+                    & (mean**2 <= second * (1.0 + HANKEL_TOLERANCE)))
+        rho = np.where(possible, 1.0 - mean**2 / np.where(possible, second, 1.0), 1.0)
     rho = np.clip(rho, 0.0, 1.0)
     value = np.asarray(risk_of_rho(rho, bound), dtype=float)
-    return np.where(mean > 0, np.minimum(value, 1.0), 1.0)
+    return np.where(possible & (mean > 0), np.minimum(value, 1.0), 1.0)
 
 
 def risk_of_ratio(ratio: float, bound: str) -> float:
@@ -69,3 +77,20 @@ def paper_inequalities(mean: float, second: float, risk: float, bound: str) -> b
         return (4 / 9 * var <= risk * second + 1e-15 and 4 / 3 * var <= (risk + 1 / 3) * second + 1e-15
                 and mean >= 0)
     return var <= risk / (1 - risk) * mean**2 + 1e-15 and mean >= 0
+
+
+#: IPOPT's constraint-violation tolerance on the scaled rows, at most ...
+CONSTRAINT_TOLERANCE = 1e-8
+#: ... and at most this fraction of the smallest risk in the problem
+CONSTRAINT_TOLERANCE_PER_RISK = 1e-3
+
+
+def constraint_tolerance(risks: list[float]) -> float:
+    return min([CONSTRAINT_TOLERANCE] + [CONSTRAINT_TOLERANCE_PER_RISK * r for r in risks if r > 0])
+
+
+def target_risk(risk: float, tolerance: float, widen: float = 1.0) -> float:
+    """The risk the NLP aims at: below ``risk`` by a margin that covers IPOPT's constraint
+    tolerance (a row violated by v moves the bound by at most about 3 v) and the rounding of
+    the final certification, so that an active constraint still ends certified."""
+    return max(risk - widen * (1e-6 * risk + 3.0 * tolerance), 0.5 * risk)

@@ -23,10 +23,14 @@ import casadi as ca
 import numpy as np
 
 from riskplan.compile.model import CompiledSystem
+from riskplan.nlp import bounds
 from riskplan.nlp.bounds import kappa
 from riskplan.spec.expressions import evaluate
 
 DELTA = 1e-10
+#: weight of the penalty that keeps the NLP from accepting impossible moments
+#: (E[q^2] < E[q]^2, a negative variance), on the scaled rows
+IMPOSSIBLE_MOMENTS = 1e6
 TRANSCRIPTIONS = ("single", "multiple")
 
 
@@ -58,6 +62,7 @@ class Program:
     n_controls: int
     steps: int
     extras: dict[str, Any] = field(default_factory=dict)
+    constraint_tolerance: float = bounds.CONSTRAINT_TOLERANCE
 
     @property
     def size(self) -> tuple[int, int]:
@@ -152,11 +157,12 @@ class StepFunctions:
     def __init__(self, system: CompiledSystem):
         self.system = system
         n, nu = system.size, len(system.controls)
+        n_inputs = len(system.known_inputs)
         m = ca.SX.sym("m", n)
         u = ca.SX.sym("u", nu)
-        t = ca.SX.sym("t")
+        t = ca.SX.sym("p", n_inputs)  # t_k and the reference's numbers at step k
         env = {c["name"]: u[i] for i, c in enumerate(system.controls)}
-        env["t"] = t
+        env.update({name: t[i] for i, name in enumerate(system.known_inputs)})
         atoms = [evaluate(a, env, ca.sin, ca.cos) for a in system.atoms]
         feats = []
         for mono in system.features:
@@ -178,7 +184,7 @@ class StepFunctions:
                           groups.entry_scale, (G * n, n))
         mx_m = ca.MX.sym("m", n)
         mx_u = ca.MX.sym("u", nu)
-        mx_t = ca.MX.sym("t")
+        mx_t = ca.MX.sym("p", n_inputs)
         Y = ca.reshape(ca.mtimes(S_all, mx_m), n, G)
         m_next = ca.mtimes(Y, ca.mtimes(C, self.features(mx_u, mx_t)))
         self.step = ca.Function("step", [mx_m, mx_u, mx_t], [m_next], ["m", "u", "t"], ["m_next"])
@@ -210,7 +216,8 @@ def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moment
     S = ca.MX(n, 0)
     blocks = []
     for k in range(T):
-        A, B = fns.sensitivity(moments[k], U[:, k], k * system.dt)
+        A, B = fns.sensitivity(moments[k], U[:, k], system.step_inputs(k))
+        A, B = shift_at(system, k, A), shift_at(system, k, B)
         S = ca.horzcat(ca.mtimes(A, S), B)
         blocks.append(ca.horzcat(S, ca.MX(n, (T - k - 1) * nu)))
     return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), ca.vertcat(*blocks))
@@ -236,8 +243,10 @@ def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, mome
     mapped step once per colour of the Jacobian instead."""
     T, nu, n = system.steps, len(system.controls), system.size
     prev = ca.horzcat(*moments[:T])
-    times = ca.DM(np.arange(T) * system.dt).T
+    times = ca.DM(system.input_matrix())
     A_all, B_all = fns.sensitivity.map(T)(prev, U, times)
+    A_all = ca.horzcat(*[shift_at(system, k, A_all[:, k * n:(k + 1) * n]) for k in range(T)])
+    B_all = ca.horzcat(*[shift_at(system, k, B_all[:, k * nu:(k + 1) * nu]) for k in range(T)])
     inv = [ca.diag(ca.DM(1.0 / scale[k])) for k in range(T)]
     Ju = ca.diagcat(*[ca.mtimes(inv[k], B_all[1:, k * nu:(k + 1) * nu]) for k in range(T)])
     m = n - 1
@@ -254,15 +263,41 @@ def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, mome
     return J
 
 
-_FUNCTIONS: dict[int, StepFunctions] = {}
+def shift_at(system: CompiledSystem, k: int, value: Any) -> Any:
+    """S_k @ value: moments about r_k moved to r_{k+1} (identity without shifted states)."""
+    if system.shifts is None:
+        return value
+    p = system.shift_pattern
+    n = system.size
+    return ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (n, n)), value)
 
 
 def step_functions(system: CompiledSystem) -> StepFunctions:
-    key = id(system)
-    if key not in _FUNCTIONS:
-        _FUNCTIONS.clear()
-        _FUNCTIONS[key] = StepFunctions(system)
-    return _FUNCTIONS[key]
+    """Built once per compiled system and shared by its re-centred copies (the reference
+    enters the functions as an input)."""
+    if "step" not in system.functions:
+        system.functions["step"] = StepFunctions(system)
+    return system.functions["step"]
+
+
+def moment_scale(system: CompiledSystem, moments: np.ndarray) -> np.ndarray:
+    """A typical size of every moment along ``moments`` (T+1, n): its magnitude, but never
+    below the product of its variables' typical sizes: root mean square plus the distance
+    the reference travels over the horizon (centred odd moments are about 0, and the plan
+    moves the mean by about a path's width)."""
+    basis = np.array(system.basis, dtype=float).reshape(system.size, len(system.aug_vars))
+    rms = np.ones((moments.shape[0], len(system.aug_vars)))
+    for j, name in enumerate(system.aug_vars):
+        two = [0] * len(system.aug_vars)
+        two[j] = 2
+        if tuple(two) in system.basis_index:
+            rms[:, j] = np.sqrt(np.maximum(moments[:, system.basis_index[tuple(two)]], 0.0))
+        if name in system.shifted and system.reference is not None:
+            path = system.reference[:, system.states.index(name)]
+            rms[:, j] += np.ptp(path)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        typical = np.exp(np.log(np.maximum(rms, 1e-12)) @ basis.T)
+    return np.maximum(np.maximum(np.abs(moments), typical), 1e-12)
 
 
 def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:
@@ -286,17 +321,22 @@ class Objective:
 
 def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 selected: list[int] | None, risks: dict[int, float] | None,
-                shared: dict[int, Any] | None = None, quadratic: bool = False):
-    """Rows of the chance constraints. ``quadratic`` writes each as the equivalent smooth
-    pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose iterates
-    do not obey the dynamics, so E[q^2] may be negative there and the sqrt form has a corner)."""
+                shared: dict[int, Any] | None = None, quadratic: bool = False,
+                tolerance: float = bounds.CONSTRAINT_TOLERANCE, widen: float = 1.0):
+    """Rows of the chance constraints, each aiming at its risk less a margin
+    (:func:`~riskplan.nlp.bounds.target_risk`). ``quadratic`` writes each as the equivalent
+    smooth pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose
+    iterates do not obey the dynamics, so E[q^2] may be negative there and the sqrt form has
+    a corner). Moments with E[q^2] < E[q]^2 are no distribution's: a smooth penalty on the
+    negative variance makes the rows reject them."""
     rows: list[RiskRow] = []
     exprs = []
     for ci, c in enumerate(system.constraints):
         if selected is not None and ci not in selected:
             continue
         risk = risks.get(ci, c.risk) if risks else c.risk
-        kap = shared[ci] if shared and ci in shared else kappa(risk, c.bound)
+        kap = shared[ci] if shared and ci in shared else kappa(
+            bounds.target_risk(risk, tolerance, widen), c.bound)
         # all steps of a constraint at once: column r of M is the moment vector at its step
         second_guess = np.einsum("rn,rn->r", c.second, guess_moments[c.steps])
         scale = np.sqrt(np.maximum(second_guess, 1e-12))
@@ -306,10 +346,13 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         fixed = kap if isinstance(kap, float) else float("nan")
         block = [RiskRow(ci, k, r, fixed, float(scale[r])) for r, k in enumerate(c.steps)]
         if quadratic:
+            # iterates off the dynamics carry inconsistent moments until the defects vanish;
+            # there the moments are single shooting's, and the certification checks them
             exprs += [mean**2 - kap**2 * (second + DELTA), mean]
             rows += block + block
         else:
-            exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA))
+            impossible = IMPOSSIBLE_MOMENTS * ca.fmax(mean**2 - second, 0) ** 2
+            exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA) - impossible)
             rows += block
     return rows, exprs
 
@@ -319,7 +362,7 @@ def _objective(system: CompiledSystem, fns: StepFunctions, objective: Objective,
         total = 0
         if len(system.stage_cost["coefs"]):
             for k in range(system.steps):
-                total = total + fns.stage(moments_at(k), U[:, k], k * system.dt)
+                total = total + fns.stage(moments_at(k), U[:, k], system.step_inputs(k))
         if np.any(system.terminal_cost):
             total = total + ca.dot(ca.sparsify(ca.DM(system.terminal_cost)), moments_at(system.steps))
         f = total
@@ -337,9 +380,10 @@ def _objective(system: CompiledSystem, fns: StepFunctions, objective: Objective,
 
 def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
           objective: Objective | None = None, constraints: list[int] | None = None,
-          risks: dict[int, float] | None = None) -> Program:
+          risks: dict[int, float] | None = None, widen: float = 1.0) -> Program:
     """The NLP of ``system``: ``guess`` has shape (T, n_controls); ``constraints`` selects
-    chance constraints by index (default all); ``risks`` overrides their risk levels."""
+    chance constraints by index (default all); ``risks`` overrides their risk levels;
+    ``widen`` multiplies the margin below each risk."""
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(transcription)
     objective = objective or Objective()
@@ -355,7 +399,7 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     if transcription == "single":
         moments = [ca.DM(system.m0)]
         for k in range(T):
-            moments.append(fns.step(moments[-1], U[:, k], k * system.dt))
+            moments.append(shift_at(system, k, fns.step(moments[-1], U[:, k], system.step_inputs(k))))
 
         def moments_at(k):
             return moments[k]
@@ -367,7 +411,10 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         extras: dict[str, Any] = {}
     else:
         # constant monomial (index 0) is not a variable
-        scale = np.maximum(np.abs(guess_moments[1:, 1:]), 1e-12)  # (T, n-1)
+        # the square root of each moment's typical size: measured on the shipped problems,
+        # the full size left the ground vehicle 330 iterations from converging, no scaling
+        # loosened the defect tolerance of the small moments; this takes 18-38 iterations
+        scale = np.sqrt(moment_scale(system, guess_moments)[1:, 1:])  # (T, n-1)
         Z = ca.MX.sym("z", (n - 1) * T)
         Zm = ca.reshape(Z, n - 1, T)
         scaled = [ca.DM(system.m0)] + [
@@ -378,8 +425,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
             return scaled[k]
 
         prev = ca.horzcat(*scaled[:T])
-        times = ca.DM(np.arange(T) * system.dt).T
-        nxt = fns.step.map(T)(prev, U, times)
+        mapped = fns.step.map(T)(prev, U, ca.DM(system.input_matrix()))
+        nxt = ca.horzcat(*[shift_at(system, k, mapped[:, k]) for k in range(T)])
         target = ca.horzcat(*[Zm[:, k] for k in range(T)])
         defect = nxt[1:, :] / ca.DM(scale.T) - target
         g_dyn = [ca.reshape(defect, -1, 1)]
@@ -398,12 +445,16 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         ubx = np.concatenate([ubx, [1.0]])
         x0 = np.concatenate([x0, [-1.0]])
         extras["tau"] = True
+    levels = [risks.get(ci, c.risk) if risks else c.risk for ci, c in enumerate(system.constraints)
+              if constraints is None or ci in constraints]
+    tolerance = bounds.constraint_tolerance(levels)
+
     def risk_rows_of(at):
         return _risk_terms(system, at, guess_moments, constraints, risks, shared,
-                           quadratic=transcription == "multiple")[1]
+                           quadratic=transcription == "multiple", tolerance=tolerance, widen=widen)[1]
 
     rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
-                                   quadratic=transcription == "multiple")
+                                   quadratic=transcription == "multiple", tolerance=tolerance, widen=widen)
     if objective.kind == "maxmin":
         f = -tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
     else:
@@ -420,7 +471,7 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         else:
             J = _multiple_shooting_jacobian(system, fns, scaled, U, scale, risk_rows_of, bool(risk_exprs))
         extras["jac_g"] = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
-    return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, extras)
+    return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, extras, tolerance)
 
 
 def auto_transcription(system: CompiledSystem) -> str:

@@ -104,6 +104,8 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
         certification=certification(problem.constraints, result.status == "solved"),
     ).model_dump(exclude_none=True)
     doc["nlp"]["moments"] = system.size
+    if getattr(result, "bound_check", None):
+        doc["bound_check"] = result.bound_check
     if result.phase1:
         doc["phase1"] = {k: _finite(v) if isinstance(v, float) else v for k, v in result.phase1.items()}
     return doc

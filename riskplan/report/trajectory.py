@@ -12,14 +12,10 @@ import numpy as np
 
 def state_statistics(system: Any, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mean and standard deviation of every original state at k = 0..T, from exact moments."""
-    moments = system.propagate(controls)
-    means, stds = [], []
-    for s in system.states:
-        i1, i2 = system.report[s]
-        mean = moments[:, i1]
-        means.append(mean)
-        stds.append(np.sqrt(np.maximum(moments[:, i2] - mean**2, 0.0)))
-    return np.column_stack(means), np.column_stack(stds)
+    from riskplan.compile.centre import recentred
+
+    system = recentred(system, controls)
+    return system.state_statistics(system.propagate(controls))
 
 
 def trajectory_csv(problem: Any, system: Any, controls: np.ndarray, risk_bounds: dict[str, Any]) -> str:

@@ -118,6 +118,7 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
     started = time.perf_counter()
     nlp = {"x": program.x, "f": program.f, "g": program.g}
     options = ipopt_options(verbose, max_iter)
+    options["ipopt.constr_viol_tol"] = program.constraint_tolerance
     if hessian is None:
         # also for the deterministic twin (phase 1): its exact Hessian, nested T deep, took
         # 3.4 s to build at T = 160 and its first step jumped to a worse minimum

@@ -16,6 +16,8 @@ import numpy as np
 from riskplan.compile.model import CompiledSystem
 from riskplan.nlp import bounds
 from riskplan.nlp.transcription import auto_transcription, build
+from riskplan.compile.centre import recentred
+from riskplan.solve.certify import Certification, certify
 from riskplan.solve.ipopt import STATUS_MAP, solve_program
 from riskplan.solve.search import (
     Violation,
@@ -23,7 +25,6 @@ from riskplan.solve.search import (
     exact_bounds,
     goal_phase1,
     initial_guess,
-    violations,
 )
 
 
@@ -42,6 +43,8 @@ class SolveResult:
     message: str = ""
     violations: list[Violation] = field(default_factory=list)
     phase1: dict[str, Any] = field(default_factory=dict)
+    system: CompiledSystem | None = None           # centred on the returned plan
+    bound_check: dict[str, Any] | None = None      # per constraint: the certified bound and its error
 
 
 def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False,
@@ -52,7 +55,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     if transcription == "auto":
         transcription = auto_transcription(system)
     timings = {"nlp_build": 0.0, "solve": 0.0}
-    guess = initial_guess(system)
+    guess = initial_guess(system)  # the compiled system is centred on its deterministic twin
     phase1: dict[str, Any] = {}
     overflow = _overflow_step(system, guess)
     if overflow is not None:
@@ -90,19 +93,43 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
                     f"(ratio >= {needed:.3f})"
                 ),
             )
+    system = recentred(system, guess)
     say(f"solving ({transcription} shooting)")
+    attempt, program, cert = _main_solve(system, transcription, guess, verbose, max_iter, timings)
+    if cert is not None and not cert.certified and STATUS_MAP.get(attempt.solver_status) == "solved":
+        # IPOPT's point misses a bound by a hair, or the plan moved far from the centre the
+        # NLP was built about: once more about the plan itself, with a wider margin
+        say("polishing: re-centred on the plan, with a wider margin")
+        again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
+                                                       max_iter, timings, widen=100.0)
+        if cert_again is not None and cert_again.certified:
+            attempt, program, cert = again, program_again, cert_again
+    return _judged(system, transcription, attempt, program, cert, guess, verbose, timings, phase1, say)
+
+
+def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
+                timings: dict[str, float], widen: float = 1.0):
+    """Build and solve the full NLP from ``guess``; certify the result (None if not finite)."""
     started = time.perf_counter()
-    program = build(system, transcription, guess)
+    program = build(system, transcription, guess, widen=widen)
     timings["nlp_build"] += time.perf_counter() - started
     attempt, build_seconds = solve_program(program, verbose, max_iter)
     timings["nlp_build"] += build_seconds
     timings["solve"] += attempt.seconds
+    if not np.all(np.isfinite(attempt.controls)):
+        return attempt, program, None
+    started = time.perf_counter()
+    cert = certify(system, attempt.controls)
+    timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - started
+    return attempt, program, cert
+
+
+def _judged(system, transcription, attempt, program, cert, guess, verbose, timings, phase1, say) -> SolveResult:
+    """The status: ``solved`` only if IPOPT succeeded and every bound is certified."""
     controls = attempt.controls
-    finite = bool(np.all(np.isfinite(controls)))
-    if finite:
-        risk_bounds, per_constraint = exact_bounds(system, controls)
-        viol = violations(system, per_constraint)
-        finite = all(np.all(np.isfinite(b)) for b in per_constraint)
+    finite = cert is not None and all(np.all(np.isfinite(c.values)) for c in cert.constraints)
+    if cert is not None:
+        risk_bounds, viol = cert.risk_bounds(), certified_violations(cert)
     else:
         risk_bounds, viol = {"obstacles": {}, "goal": None}, []
     mapped = STATUS_MAP.get(attempt.solver_status, "solver_failed")
@@ -134,7 +161,20 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         objective=attempt.objective, iterations=attempt.iterations, transcription=transcription,
         variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
         timings=timings, message=message, violations=viol, phase1=phase1,
+        system=cert.system if cert is not None else system,
+        bound_check=cert.to_json() if cert is not None else None,
     )
+
+
+def certified_violations(cert: Certification) -> list[Violation]:
+    """Constraints whose certified bound (with its error) exceeds the risk at some step."""
+    out = []
+    for c in cert.constraints:
+        bad = [k for k, v in zip(c.steps, c.upper) if not v <= c.risk]
+        if bad:
+            out.append(Violation(c.name, bad, float(np.max(c.upper)), c.risk,
+                                 next((c.reasons[k] for k in bad if k in c.reasons), None)))
+    return out
 
 
 def _overflow_step(system: CompiledSystem, controls: np.ndarray) -> int | None:
@@ -158,4 +198,14 @@ def _failed_result(system: CompiledSystem, transcription: str, controls: np.ndar
 
 def _describe(v: Violation) -> str:
     steps = ", ".join(str(k) for k in v.steps[:8]) + (" ..." if len(v.steps) > 8 else "")
-    return f"{v.constraint} at step(s) {steps}: best bound {v.best:.4f}, needed <= {v.needed:g}"
+    text = f"{v.constraint} at step(s) {steps}: best bound {_digits(v.best, v.needed)}, needed <= {v.needed:g}"
+    return text + (f" ({v.reason})" if v.reason else "")
+
+
+def _digits(value: float, needed: float) -> str:
+    """``value`` with enough digits to tell it from ``needed`` (0.050008 is not 0.0500)."""
+    for digits in range(4, 16):
+        text = f"{value:.{digits}f}"
+        if float(text) != needed or value == needed:
+            return text
+    return repr(value)

@@ -22,7 +22,8 @@ from riskplan.nlp import bounds
 from riskplan.nlp.transcription import Objective, build, control_bounds, nominal_program
 from riskplan.solve.ipopt import make_solver, run_solver
 
-RISK_TOLERANCE = 1e-6
+#: relative: a bound of risk * (1 + RISK_TOLERANCE) still meets the risk in a search
+RISK_TOLERANCE = 1e-9
 PHASE1_STARTS = 4
 
 
@@ -32,22 +33,12 @@ class Violation:
     steps: list[int]
     best: float
     needed: float
+    reason: str | None = None
 
 
 def initial_guess(system: CompiledSystem) -> np.ndarray:
     """From each control's ``guess``; else the middle of its bounds, else 0 clipped to them."""
-    T = system.steps
-    columns = []
-    for c in system.controls:
-        g = c["guess"]
-        if g is None:
-            lo, hi = c["low"], c["high"]
-            if lo is not None and hi is not None:
-                g = 0.5 * (lo + hi)
-            else:
-                g = float(np.clip(0.0, -np.inf if lo is None else lo, np.inf if hi is None else hi))
-        columns.append(np.broadcast_to(np.asarray(g, dtype=float), (T,)).copy())
-    return np.column_stack(columns) if columns else np.zeros((T, 0))
+    return system.guess_controls()
 
 
 def clip_to_bounds(system: CompiledSystem, controls: np.ndarray) -> np.ndarray:
@@ -92,7 +83,7 @@ def violations(system: CompiledSystem, per_constraint: list[np.ndarray],
     out = []
     for ci, (c, b) in enumerate(zip(system.constraints, per_constraint)):
         risk = (risks or {}).get(ci, c.risk)
-        bad = [k for k, v in zip(c.steps, b) if v > risk + RISK_TOLERANCE]
+        bad = [k for k, v in zip(c.steps, b) if v > risk * (1.0 + RISK_TOLERANCE)]
         if bad:
             out.append(Violation(c.name, bad, float(max(b)), risk))
     return out

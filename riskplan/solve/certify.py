@@ -1,0 +1,207 @@
+"""The final word on a plan: its bounds re-evaluated at the returned controls, with a
+rounding-error bound, and certified only where the bound plus that error is within the risk.
+
+The moments are propagated once more about the plan's own deterministic twin (the best
+conditioned coordinates riskplan has), in double precision as in the NLP and again in
+extended precision; their difference e estimates the rounding error (an a-priori bound
+is useless here: for rotations |A| grows geometrically while A does not). A probe with
+every transition coefficient perturbed by the stated accuracy of the noise moments adds
+their effect. For E[q] = a . m the error is |a| e + g |a| |m| + err(a) |m|, where err(a) is the rounding
+bound of the row coefficients carried through their evaluation at the reference
+(:class:`~riskplan.compile.poly.MeasuredPoly`). A constraint is
+certified at a step only if
+
+- E[q] and E[q^2] are finite, E[q] minus its error is positive, and
+- the moments are moments of some distribution: E[q^2] >= E[q]^2 within the errors (the
+  Hankel matrix [[1, E q], [E q, E q^2]] is positive semidefinite), and
+- the bound at the worst corner of the error box (E[q] lowest, E[q^2] highest) is within
+  the risk.
+
+Anything else certifies nothing at that step (bound 1), with the reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from riskplan.compile.centre import recentred
+from riskplan.compile.model import CompiledSystem
+from riskplan.nlp import bounds
+
+UNIT = 2.0**-53
+
+
+@dataclass
+class ConstraintCertificate:
+    name: str
+    kind: str
+    bound: str
+    risk: float
+    steps: list[int]
+    values: np.ndarray          # the bound from the moments as computed
+    upper: np.ndarray           # the bound at the worst corner of the error box (1 if nothing certified)
+    mean_error: np.ndarray
+    second_error: np.ndarray
+    reasons: dict[int, str] = field(default_factory=dict)  # step -> why nothing is certified there
+
+    @property
+    def certified(self) -> bool:
+        return bool(np.all(self.upper <= self.risk))
+
+    @property
+    def worst_step(self) -> int:
+        return int(self.steps[int(np.argmax(self.upper / max(self.risk, 1e-300)))])
+
+    def to_json(self) -> dict[str, Any]:
+        k = self.worst_step
+        r = self.steps.index(k)
+        out: dict[str, Any] = {
+            "certified": self.certified, "bound": self.bound, "risk": self.risk, "step": k,
+            "value": _finite(self.values[r]), "upper": _finite(self.upper[r]),
+            "error": _finite(float(self.upper[r] - self.values[r])),
+            "moment_error": {"mean": _finite(self.mean_error[r]), "second": _finite(self.second_error[r])},
+        }
+        if self.reasons:
+            out["not_certified"] = {str(step): why for step, why in sorted(self.reasons.items())}
+        return out
+
+
+@dataclass
+class Certification:
+    system: CompiledSystem            # the system centred on the plan
+    moments: np.ndarray
+    errors: np.ndarray
+    constraints: list[ConstraintCertificate]
+
+    @property
+    def certified(self) -> bool:
+        return all(c.certified for c in self.constraints)
+
+    def risk_bounds(self) -> dict[str, Any]:
+        obstacles: dict[str, list[float]] = {}
+        goal = None
+        for c in self.constraints:
+            if c.kind == "goal":
+                goal = float(c.upper[0])
+            else:
+                obstacles[c.name] = [float(v) for v in c.upper]
+        return {"obstacles": obstacles, "goal": goal}
+
+    def to_json(self) -> dict[str, Any]:
+        return {c.name: c.to_json() for c in self.constraints}
+
+
+EXTENDED = np.longdouble
+#: extended precision is usable only where it is wider than double (x86-64: 64-bit mantissa)
+HAS_EXTENDED = float(np.finfo(EXTENDED).eps) < 1e-17
+
+
+def _propagate(system: CompiledSystem, controls: np.ndarray, dtype: Any,
+               perturbation: np.ndarray | None = None) -> np.ndarray:
+    """m(k), k = 0..T, in ``dtype`` arithmetic; ``perturbation`` scales the transition's
+    coefficients (a probe of their own accuracy)."""
+    n = system.size
+    tr = system.transition
+    order = np.argsort(tr["rows"], kind="stable")
+    rows, cols, feats = tr["rows"][order], tr["cols"][order], tr["feats"][order]
+    coefs = tr["coefs"][order].astype(dtype)
+    if perturbation is not None:
+        coefs = coefs * perturbation[order].astype(dtype)
+    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
+    shift = system.shift_pattern
+    if system.shifts is not None:
+        s_order = np.argsort(shift["rows"], kind="stable")
+        s_rows, s_cols = shift["rows"][s_order], shift["cols"][s_order]
+        s_starts = np.flatnonzero(np.r_[True, s_rows[1:] != s_rows[:-1]])
+        r = system.reference[:, [system.states.index(x) for x in system.shifted]].astype(dtype)
+        steps = r[:-1] - r[1:]
+        s_coefs = shift["coefs"][s_order].astype(dtype)
+        s_exps = shift["exps"][s_order]
+    m = np.zeros((system.steps + 1, n), dtype=dtype)
+    m[0] = system.m0.astype(dtype)
+    controls = np.asarray(controls, dtype=float).reshape(system.steps, -1)
+    with np.errstate(all="ignore"):
+        for k in range(system.steps):
+            F = system.feature_values(controls[k], k, dtype)
+            v = np.zeros(n, dtype=dtype)
+            v[rows[starts]] = np.add.reduceat(coefs * F[feats] * m[k][cols], starts)
+            if system.shifts is None:
+                m[k + 1] = v
+                continue
+            values = s_coefs * np.prod(steps[k][None, :] ** s_exps, axis=1)
+            m[k + 1][s_rows[s_starts]] = np.add.reduceat(values * v[s_cols], s_starts)
+    return m
+
+
+def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Moments m(k) in double precision and an estimate of their error, k = 0..T: the
+    difference to the same propagation in extended precision (rounding), plus three times
+    the change that perturbing every transition coefficient by its stated accuracy makes
+    (the noise moments' own error). Where no extended type exists, a second double run
+    with the perturbation alone."""
+    m = system.propagate(controls)
+    wide = EXTENDED if HAS_EXTENDED else np.float64
+    exact = _propagate(system, controls, wide)
+    signs = np.random.default_rng(0).choice([-1.0, 1.0], size=len(system.transition["coefs"]))
+    probe = _propagate(system, controls, wide, 1.0 + system.moment_accuracy * signs)
+    with np.errstate(all="ignore"):
+        error = (np.abs(m - exact) + 3.0 * np.abs(exact - probe)).astype(float)
+        if not HAS_EXTENDED:
+            error += 1e3 * UNIT * np.abs(m)
+    return m, error
+
+
+def certify(system: CompiledSystem, controls: np.ndarray) -> Certification:
+    """Every chance constraint's bound at ``controls``, with its error and verdict."""
+    system = recentred(system, controls)
+    m, e = propagate_with_error(system, controls)
+    out = []
+    for c in system.constraints:
+        mean, mean_err = _row_values(c.mean, c.mean_mag, m, e, c.steps)
+        second, second_err = _row_values(c.second, c.second_mag, m, e, c.steps)
+        values = np.asarray(bounds.risk_bound(mean, second, c.bound), dtype=float)
+        upper, reasons = worst_case_bound(mean, second, mean_err, second_err, c.bound)
+        out.append(ConstraintCertificate(
+            c.name, c.kind, c.bound, c.risk, list(c.steps), values, upper, mean_err, second_err,
+            {c.steps[r]: why for r, why in reasons.items()},
+        ))
+    return Certification(system, m, e, out)
+
+
+def _row_values(rows: np.ndarray, mags: np.ndarray | None, m: np.ndarray, e: np.ndarray,
+                steps: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    ms, es = m[steps], e[steps]
+    with np.errstate(all="ignore"):
+        value = np.einsum("rn,rn->r", rows, ms)
+        absolute = np.einsum("rn,rn->r", np.abs(rows), np.abs(ms))
+        error = (np.einsum("rn,rn->r", np.abs(rows), es) + (rows.shape[1] + 2) * UNIT * absolute
+                 + (np.einsum("rn,rn->r", mags, np.abs(ms)) if mags is not None else 0.0))
+    return value, error
+
+
+def worst_case_bound(mean: np.ndarray, second: np.ndarray, mean_err: np.ndarray, second_err: np.ndarray,
+                     bound: str) -> tuple[np.ndarray, dict[int, str]]:
+    """The bound at the worst corner of the error box, and why it is 1 where it is."""
+    upper = np.ones(len(mean))
+    reasons: dict[int, str] = {}
+    for r, (mu, s, emu, es) in enumerate(zip(mean, second, mean_err, second_err)):
+        if not all(np.isfinite(v) for v in (mu, s, emu, es)):
+            reasons[r] = "moments are not finite"
+        elif s + es <= 0:
+            reasons[r] = f"E[q^2] = {s:.6g} is not positive: not the moments of any distribution"
+        elif s + es < (abs(mu) - emu) ** 2:
+            reasons[r] = (f"E[q^2] = {s:.6g} < E[q]^2 = {mu * mu:.6g}: not the moments of any distribution "
+                          "(a negative variance beyond rounding)")
+        elif mu - emu <= 0:
+            reasons[r] = "E[q] <= 0 within its error: the bound certifies nothing"
+        else:
+            upper[r] = float(bounds.risk_bound(mu - emu, s + es, bound))
+    return upper, reasons
+
+
+def _finite(value: float) -> float | None:
+    value = float(value)
+    return value if np.isfinite(value) else None

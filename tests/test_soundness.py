@@ -1,0 +1,216 @@
+"""Certificates that hold on any user's problem: map coordinates, impossible moments, tiny
+risks. A shifted problem is the same problem (tests/shifting.py), so its bounds and plan
+must be the original's; a certified plan must never be refuted by Monte Carlo."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from conftest import PROBLEMS
+from riskplan.compile import compile_problem
+from riskplan.compile.centre import bind
+from riskplan.nlp.bounds import risk_bound
+from riskplan.solve import solve
+from riskplan.solve.certify import certify
+from riskplan.spec import problem_from_text
+from riskplan.verify.montecarlo import clopper_pearson, simulate
+from shifting import shift_problem
+
+POSITIONS = {
+    "underwater_feasible.yaml": ("x", "y"),
+    "aerial.yaml": ("x", "y", "z"),
+    "ground_vehicle.yaml": ("x", "y"),
+}
+
+INTEGRATOR = """
+name: integrator-2d
+horizon: {steps: 10, dt: 0.1}
+states: [x, y]
+controls: {vx: {}, vy: {}}
+noise:
+  wx: {dist: uniform, low: -0.05, high: 0.05}
+  wy: {dist: uniform, low: -0.05, high: 0.05}
+dynamics:
+  x: x + dt*(vx + wx)
+  y: y + dt*(vy + wy)
+initial:
+  x: {dist: uniform, low: -0.05, high: 0.05}
+  y: {dist: uniform, low: -0.05, high: 0.05}
+risk: 0.1
+bound: cantelli
+obstacles:
+  - {name: rock, p: (x - 0.5)**2 + y**2 - 0.2**2}
+goal: {p: (x - 1)**2 + y**2 - 0.2**2}
+cost: {stage: vx**2 + vy**2}
+"""
+
+# one state, one step, far from the origin (the issue's measurement: E[q^2] came out -512)
+ONE_STATE = """
+name: one-state
+horizon: {steps: 1, dt: 1}
+states: [x]
+controls: {u: {}}
+initial: {x: {dist: constant, value: X0}}
+parameters: {w: {dist: beta, a: 2, b: 5}}
+risk: 0.1
+bound: cantelli
+dynamics: {x: x + u}
+obstacles:
+  - {name: wall, p: (x - X0 + 1)**2 - (w + 1)**2}
+cost: {stage: u**2}
+"""
+
+# travels 100 units in 10 steps past a post beside its straight path
+TRAVEL = """
+name: travel-100
+horizon: {steps: 10, dt: 1}
+states: [x, y]
+controls: {vx: {guess: 10}, vy: {}}
+noise:
+  wx: {dist: normal, mean: 0, std: 0.05}
+  wy: {dist: laplace, loc: 0, scale: 0.04}
+dynamics:
+  x: x + dt*(vx + wx)
+  y: y + dt*(vy + wy)
+initial:
+  x: {dist: uniform, low: -0.1, high: 0.1}
+  y: {dist: uniform, low: -0.1, high: 0.1}
+parameters: {c: {dist: normal, mean: 0.3, std: 0.05}}
+risk: 0.05
+bound: cantelli
+obstacles:
+  - {name: post, p: (x - 50)**2 + (y - c)**2 - 0.5**2}
+goal: {p: (x - 100)**2 + y**2 - 0.8**2, risk: 0.1}
+cost: {stage: vx**2 + vy**2}
+"""
+
+
+def _shipped(name: str) -> str:
+    return (PROBLEMS / name).read_text()
+
+
+def _relative(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-12)))
+
+
+@pytest.fixture(scope="module")
+def original_plans():
+    """Each problem solved once in its own coordinates."""
+    plans = {}
+    for name in POSITIONS:
+        result = solve(compile_problem(problem_from_text(_shipped(name), name)))
+        plans[name] = result
+    plans["integrator"] = solve(compile_problem(problem_from_text(INTEGRATOR)))
+    return plans
+
+
+def _texts():
+    yield from ((name, _shipped(name), POSITIONS[name]) for name in POSITIONS)
+    yield "integrator", INTEGRATOR, ("x", "y")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("offset", [1e1, 1e2, 1e3, 1e4])
+def test_shifted_problems_give_the_same_bounds(original_plans, offset):
+    for name, text, states in _texts():
+        controls = original_plans[name].controls
+        shifted = shift_problem(text, {s: offset * (1 + 0.37 * i) for i, s in enumerate(states)})
+        a = certify(compile_problem(problem_from_text(text)), controls)
+        b = certify(compile_problem(problem_from_text(shifted)), controls)
+        for ca, cb in zip(a.constraints, b.constraints):
+            assert _relative(cb.values, ca.values) < 1e-9, (name, ca.name, offset)
+            assert cb.certified == ca.certified
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("offset", [1e2, 1e4])
+def test_shifted_problems_solve_to_the_same_plan(original_plans, offset):
+    for name, text, states in _texts():
+        original = original_plans[name]
+        shifted = shift_problem(text, {s: -offset * (1 + 0.5 * i) for i, s in enumerate(states)})
+        result = solve(compile_problem(problem_from_text(shifted)))
+        assert result.status == original.status == "solved", (name, result.message)
+        assert abs(result.objective - original.objective) <= 1e-6 * abs(original.objective), name
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(offset=st.floats(-5e4, 5e4), u=st.floats(0.3, 1.5))
+def test_far_coordinates_keep_the_moments_possible(offset, u):
+    """The issue's one-state example at any offset: the same bound as at the origin."""
+    here = certify(compile_problem(problem_from_text(ONE_STATE.replace("X0", "0"))), np.array([[u]]))
+    there = certify(compile_problem(problem_from_text(ONE_STATE.replace("X0", repr(offset)))), np.array([[u]]))
+    assert _relative(there.constraints[0].values, here.constraints[0].values) < 1e-7
+
+
+def test_one_state_far_away_is_solved_and_confirmed():
+    text = ONE_STATE.replace("X0", "30000")
+    problem = problem_from_text(text)
+    result = solve(compile_problem(problem))
+    assert result.status == "solved"
+    assert result.controls[0, 0] == pytest.approx(0.720, abs=2e-3)
+    counts, _ = simulate(problem, result.controls, 400_000, seed=1)
+    _, upper = clopper_pearson(int(counts.obstacle_hits["wall"][1]), 400_000)
+    assert upper <= 0.1
+
+
+def test_raw_coordinates_far_away_certify_nothing():
+    """Without centring (reference 0) the moments at 30000 are garbage: the certificate's
+    error estimate sees it and certifies nothing, instead of the old 'bound 0.0000'."""
+    system = compile_problem(problem_from_text(ONE_STATE.replace("X0", "30000")))
+    raw = bind(system, np.zeros((2, 1)))
+    cert = certify(raw, np.array([[0.72]]))  # certify re-centres: the verdict holds
+    assert cert.constraints[0].upper[0] == pytest.approx(0.1002, abs=1e-3)
+    from riskplan.solve.certify import _row_values, propagate_with_error
+
+    m, e = propagate_with_error(raw, np.array([[0.72]]))
+    c = raw.constraints[0]
+    second, second_err = _row_values(c.second, c.second_mag, m, e, c.steps)
+    assert second_err[0] > abs(second[0])  # the error estimate exposes the lost digits
+
+
+@pytest.mark.slow
+def test_map_frame_underwater_is_solved():
+    text = shift_problem(_shipped("underwater_feasible.yaml"), {"x": 120.0, "y": -45.0})
+    result = solve(compile_problem(problem_from_text(text)))
+    assert result.status == "solved", result.message
+
+
+@pytest.mark.slow
+def test_a_long_journey_is_certified_and_confirmed():
+    problem = problem_from_text(TRAVEL)
+    result = solve(compile_problem(problem))
+    assert result.status == "solved", result.message
+    counts, _ = simulate(problem, result.controls, 400_000, seed=2)
+    hits = counts.obstacle_hits["post"][1:]
+    for k, h in enumerate(hits, start=1):
+        assert clopper_pearson(int(h), 400_000)[1] <= 0.05, k
+    assert clopper_pearson(400_000 - counts.goal_reached, 400_000)[1] <= 0.1
+    shifted = shift_problem(TRAVEL, {"x": 2500.0, "y": -730.0})
+    again = certify(compile_problem(problem_from_text(shifted)), result.controls)
+    for a, b in zip(certify(compile_problem(problem), result.controls).constraints, again.constraints):
+        assert _relative(b.values, a.values) < 1e-9
+
+
+@pytest.mark.parametrize("mean, second", [(1.0, -5.0), (1.0, math.nan), (math.nan, 1.0), (1.0, 0.0),
+                                          (2.0, 1.0), (1.0, 1.0 - 1e-9)])
+def test_impossible_moments_certify_nothing(mean, second):
+    for bound in ("vp", "cantelli"):
+        assert float(risk_bound(mean, second, bound)) == 1.0
+
+
+def test_possible_moments_still_certify():
+    assert float(risk_bound(1.0, 1.0, "cantelli")) == 0.0  # q = 1 surely
+    assert float(risk_bound(1.0, 1.25, "cantelli")) == pytest.approx(0.2)
+
+
+def test_an_active_constraint_ends_certified_with_room_for_its_error():
+    result = solve(compile_problem(problem_from_text(_shipped("underwater_feasible.yaml"))))
+    goal = result.bound_check["goal"]
+    assert goal["certified"] and goal["upper"] <= 0.1 and goal["error"] >= 0
+    assert goal["upper"] > 0.1 * (1 - 1e-4)  # the margin costs (almost) nothing
