@@ -143,6 +143,8 @@ def solve(
             console.print(f"wrote {path}", markup=False)
     for note in run.notes:
         _say(note)
+    for warning in run.document.get("warnings", []):
+        _say(f"warning: {warning}")
     if run.document["status"] == "solved" and not Settings.quiet:
         (err if output == "-" else out).print(run.result.message, markup=False)
     if min_risk:
@@ -199,6 +201,8 @@ def verify(
         _show(console, verify_table(report))
         for warning in report.get("warnings", []):
             console.print(f"[yellow]warning:[/] {warning}")
+        for note in report.get("notes", []):
+            console.print(f"note: {note}", markup=False)
         if output:
             console.print(f"wrote {output}", markup=False)
         if report["passed"]:

@@ -223,10 +223,32 @@ class Beta(Distribution):
         return float((self.high - self.low) ** p * np.sum(w * centred**p))
 
     def _mixed(self, p: int, lam: float) -> complex:
-        n = _nodes_needed(p, lam, self.high - self.low)
+        width = self.high - self.low
+        if abs(lam * width) <= 16.0:
+            return _shifted_mixed(p, lam, self.low, width, self._standard_mixed)
+        # strong oscillation: Gauss-Jacobi with the beta weight (scipy's weights lose
+        # accuracy for exponents near -1 as the rule grows, about 2e-11 at 60 nodes there)
+        n = _nodes_needed(p, lam, width)
         x, w = _jacobi(n, self.b - 1.0, self.a - 1.0)
-        nodes = self.low + (self.high - self.low) * (x + 1.0) / 2.0
+        nodes = self.low + width * (x + 1.0) / 2.0
         return _quadrature_mixed(nodes, w, p, lam)
+
+    def _standard_mixed(self, j: int, beta: float) -> complex:
+        """E[U^j e^{i beta U}] for the standard beta, by the exponential series: the terms
+        (i beta)^n / n! E[U^(n+j)] peak near n = |beta|, so at |beta| <= 16 the sum keeps
+        about 1e-16 e^|beta| of E[U^j]."""
+        moment = 1.0
+        for r in range(j):
+            moment *= (self.a + r) / (self.a + self.b + r)
+        total = 0j
+        term = 1.0 + 0j
+        for n in range(400):
+            total += term * moment
+            term *= 1j * beta / (n + 1)
+            moment *= (self.a + j + n) / (self.a + self.b + j + n)
+            if abs(term) * moment < 1e-18 * abs(total) and n > abs(beta):
+                break
+        return total
 
     def sample(self, rng, size):
         return self.low + (self.high - self.low) * rng.beta(self.a, self.b, size)

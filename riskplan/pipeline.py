@@ -49,11 +49,44 @@ def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = Fa
     for stage in ("phase1", "certify"):
         if stage in result.timings:
             timings[stage] = result.timings[stage]
+    warnings, unimodality = [], []
+    if result.status == "solved" and result.bound_check:
+        checked = time.perf_counter()
+        unimodality = check_unimodality(problem, result.controls, binding_steps(result.bound_check))
+        warnings = [r.warning() for r in unimodality if r.rejected]
+        timings["unimodality"] = time.perf_counter() - checked
     timings["total"] = time.perf_counter() - started
     cache_hit = timings.pop("cache_hit")
     document = solution_document(problem, system, result, timings)
+    document["warnings"] = warnings
+    if unimodality:
+        document["unimodality"] = [r.to_json() for r in unimodality]
     document["compile_cache"] = "hit" if cache_hit else ("miss" if use_cache else "off")
     return SolveRun(problem, result.system or system, result, document)
+
+
+def binding_steps(bound_check: dict[str, Any]) -> dict[str, int]:
+    """Each constraint's binding step: where its bound is largest against its risk."""
+    return {name: int(entry["step"]) for name, entry in bound_check.items() if "step" in entry}
+
+
+def check_unimodality(problem: Problem, controls: Any, steps: dict[str, int], seed: int = 0) -> list[Any]:
+    """The dip test of q at the binding step of every VP-bounded constraint."""
+    from riskplan.verify.unimodality import dip_tests
+
+    return dip_tests(problem, controls, steps, seed=seed)
+
+
+def _steps_from_bounds(problem: Problem, solution: dict[str, Any]) -> dict[str, int]:
+    """Binding steps of a solution that carries no ``bound_check``: from ``risk_bounds``."""
+    bounds = (solution.get("risk_bounds") or {}).get("obstacles") or {}
+    steps = {}
+    for o in problem.obstacles:
+        values = bounds.get(o.name)
+        steps[o.name] = int(max(range(len(values)), key=lambda r: values[r])) + 1 if values else problem.steps
+    if problem.goal is not None:
+        steps[problem.goal.name] = problem.steps
+    return steps
 
 
 def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, seed: int = 0) -> dict[str, Any]:
@@ -175,8 +208,15 @@ def verify_file(problem_path: str | Path, solution_path: str | Path, samples: in
     controls = controls_array(solution, problem)
     counts, _ = simulate(problem, controls, samples, seed, progress=progress)
     report = judge(problem, counts, solution, seed, strict)
+    warnings = report.setdefault("warnings", [])
     if solution.get("_sha_mismatch"):
-        report["warnings"] = ["the solution was computed for a different version of this problem file"]
+        warnings.append("the solution was computed for a different version of this problem file")
+    steps = (binding_steps(solution["bound_check"]) if isinstance(solution.get("bound_check"), dict)
+             else _steps_from_bounds(problem, solution))
+    unimodality = check_unimodality(problem, controls, steps, seed=seed)
+    if unimodality:
+        report["unimodality"] = [r.to_json() for r in unimodality]
+        warnings += [r.warning() for r in unimodality if r.rejected]
     return report
 
 

@@ -153,6 +153,7 @@ class _Evaluator:
         self.index = {m: i for i, m in enumerate(system.basis)}
         self.n_aug = len(system.aug_vars)
         self.central: dict[str, np.ndarray] = {p: np.ones(1) for p in self.params}
+        self.envs: dict[tuple[int, ...], _Env] = {}
 
     def _central(self, p: str, order: int) -> np.ndarray:
         table = self.central[p]
@@ -162,16 +163,10 @@ class _Evaluator:
         return table
 
     def _env(self, steps: list[int]) -> dict[str, Any]:
-        system, space, n = self.system, self.space, len(steps)
-        ks = np.asarray(steps, dtype=float)
-        env: dict[str, Any] = {"t": BatchPoly.constant(space, ks * system.dt), "k": BatchPoly.constant(space, ks),
-                               "dt": system.dt}
-        for j, s in enumerate(system.states):
-            d = BatchPoly.variable(space, s, n)
-            env[s] = d + BatchPoly.constant(space, self.reference[steps, j]) if s in system.shifted else d
-        for p, dist in system.parameters.items():
-            env[p] = BatchPoly.variable(space, p, n) + float(dist.mean)
-        return env
+        key = tuple(steps)
+        if key not in self.envs:
+            self.envs[key] = _Env(self, steps)
+        return self.envs[key]
 
     def _poly(self, tree: Any, steps: list[int], sign: float) -> BatchPoly:
         value = evaluate(tree, self._env(steps), _pointwise(np.sin), _pointwise(np.cos))
@@ -193,10 +188,13 @@ class _Evaluator:
         errors = errors + len(coefs) * BatchPoly.UNIT * np.abs(coefs)  # the sums below
         n = len(self.system.basis)
         cols = np.array([self.index[m] for m in map(tuple, exps[:, : self.n_aug].tolist())], dtype=np.int64)
+        order = np.argsort(cols, kind="stable")
+        starts = np.flatnonzero(np.r_[True, np.diff(cols[order]) != 0])
         rows = np.zeros((poly.points, n))
         mags = np.zeros((poly.points, n))
-        np.add.at(rows.T, cols, coefs)
-        np.add.at(mags.T, cols, errors)
+        if len(cols):
+            rows[:, cols[order][starts]] = np.add.reduceat(coefs[order], starts, axis=0).T
+            mags[:, cols[order][starts]] = np.add.reduceat(errors[order], starts, axis=0).T
         return rows, mags
 
     def row(self, tree: Any, k: int, sign: float) -> tuple[np.ndarray, np.ndarray]:
@@ -208,6 +206,35 @@ class _Evaluator:
         mean, mean_mag = self._expected_rows(q)
         second, second_mag = self._expected_rows(q * q)
         return mean, second, mean_mag, second_mag
+
+
+class _Env(dict):
+    """The values of the names at a set of steps, built when a tree first asks for them:
+    t, k and dt as numbers per step, a shifted state as r_k + d, a parameter as E[P] + e."""
+
+    def __init__(self, evaluator: _Evaluator, steps: list[int]):
+        super().__init__()
+        self.evaluator, self.steps = evaluator, steps
+        ks = np.asarray(steps, dtype=float)
+        space, dt = evaluator.space, evaluator.system.dt
+        self.update(t=BatchPoly.constant(space, ks * dt), k=BatchPoly.constant(space, ks), dt=dt)
+
+    def __missing__(self, name: str) -> Any:
+        ev, n = self.evaluator, len(self.steps)
+        system = ev.system
+        if name in system.states:
+            offset = (ev.reference[self.steps, system.states.index(name)] if name in system.shifted
+                      else np.zeros(n))
+        elif name in system.parameters:
+            offset = np.full(n, float(system.parameters[name].mean))
+        else:
+            raise KeyError(name)
+        value = BatchPoly.variable(ev.space, name, n)
+        if np.any(offset):
+            value = BatchPoly(ev.space, np.vstack([np.zeros_like(value.keys), value.keys]),
+                              np.vstack([offset, value.coefs]), np.zeros((2, n)), canonical=True)
+        self[name] = value
+        return value
 
 
 def _pointwise(func):

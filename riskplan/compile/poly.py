@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -202,8 +203,7 @@ class BatchPoly:
 
     @classmethod
     def variable(cls, space: Space, name: str, points: int) -> BatchPoly:
-        keys = space.unit(space.index(name))[None, :]
-        return cls(space, keys, np.ones((1, points)), np.zeros((1, points)), True)
+        return cls(space, _unit_key(space, name), np.ones((1, points)), np.zeros((1, points)), True)
 
     @property
     def points(self) -> int:
@@ -218,13 +218,12 @@ class BatchPoly:
             order = np.argsort(inverse)
             self.keys, self.coefs, self.errors = unique, self.coefs[order], self.errors[order]
             return
-        coefs = np.zeros((n, self.points))
-        errors = np.zeros((n, self.points))
-        absolute = np.zeros((n, self.points))
-        np.add.at(coefs, inverse, self.coefs)
-        np.add.at(errors, inverse, self.errors)
-        np.add.at(absolute, inverse, np.abs(self.coefs))
-        count = np.bincount(inverse, minlength=n)[:, None]
+        order = np.argsort(inverse, kind="stable")
+        starts = np.flatnonzero(np.r_[True, np.diff(inverse[order]) != 0])
+        coefs = np.add.reduceat(self.coefs[order], starts, axis=0)
+        errors = np.add.reduceat(self.errors[order], starts, axis=0)
+        absolute = np.add.reduceat(np.abs(self.coefs[order]), starts, axis=0)
+        count = np.diff(np.r_[starts, len(order)])[:, None]
         self.keys, self.coefs = unique, coefs
         self.errors = errors + (count - 1) * self.UNIT * absolute
 
@@ -278,6 +277,13 @@ class BatchPoly:
 
     def exponents(self) -> np.ndarray:
         return self.space.unpack(self.keys)
+
+
+@lru_cache(maxsize=1024)
+def _unit_key(space: Space, name: str) -> np.ndarray:
+    key = space.unit(space.index(name))[None, :]
+    key.setflags(write=False)
+    return key
 
 
 def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -59,6 +59,10 @@ class Solution(BaseModel):
     problem: str | None = None
     message: str | None = None
     certification: dict[str, str] | None = None
+    warnings: list[str] = Field(default_factory=list, description="what the user should know about this plan")
+    bound_check: dict[str, Any] | None = Field(
+        None, description="per constraint: the bound re-evaluated at the returned controls (value), its "
+        "error estimate, and the bound with the error (upper) that decides 'certified'")
 
 
 def _finite(value: float | None) -> float | None:

@@ -99,10 +99,10 @@ EXTENDED = np.longdouble
 HAS_EXTENDED = float(np.finfo(EXTENDED).eps) < 1e-17
 
 
-def _propagate(system: CompiledSystem, controls: np.ndarray, dtype: Any,
+def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any,
                perturbation: np.ndarray | None = None) -> np.ndarray:
-    """m(k), k = 0..T, in ``dtype`` arithmetic; ``perturbation`` scales the transition's
-    coefficients (a probe of their own accuracy)."""
+    """m(k), k = 0..T, in ``dtype`` arithmetic from the feature values of every step;
+    ``perturbation`` scales the transition's coefficients (a probe of their accuracy)."""
     n = system.size
     tr = system.transition
     order = np.argsort(tr["rows"], kind="stable")
@@ -122,10 +122,9 @@ def _propagate(system: CompiledSystem, controls: np.ndarray, dtype: Any,
         s_exps = shift["exps"][s_order]
     m = np.zeros((system.steps + 1, n), dtype=dtype)
     m[0] = system.m0.astype(dtype)
-    controls = np.asarray(controls, dtype=float).reshape(system.steps, -1)
     with np.errstate(all="ignore"):
         for k in range(system.steps):
-            F = system.feature_values(controls[k], k, dtype)
+            F = features[k]
             v = np.zeros(n, dtype=dtype)
             v[rows[starts]] = np.add.reduceat(coefs * F[feats] * m[k][cols], starts)
             if system.shifts is None:
@@ -142,11 +141,13 @@ def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[
     the change that perturbing every transition coefficient by its stated accuracy makes
     (the noise moments' own error). Where no extended type exists, a second double run
     with the perturbation alone."""
+    controls = np.asarray(controls, dtype=float).reshape(system.steps, -1)
     m = system.propagate(controls)
     wide = EXTENDED if HAS_EXTENDED else np.float64
-    exact = _propagate(system, controls, wide)
+    features = [system.feature_values(controls[k], k, wide) for k in range(system.steps)]
+    exact = _propagate(system, features, wide)
     signs = np.random.default_rng(0).choice([-1.0, 1.0], size=len(system.transition["coefs"]))
-    probe = _propagate(system, controls, wide, 1.0 + system.moment_accuracy * signs)
+    probe = _propagate(system, features, wide, 1.0 + system.moment_accuracy * signs)
     with np.errstate(all="ignore"):
         error = (np.abs(m - exact) + 3.0 * np.abs(exact - probe)).astype(float)
         if not HAS_EXTENDED:

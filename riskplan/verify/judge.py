@@ -8,13 +8,38 @@ import numpy as np
 
 from riskplan import __version__
 from riskplan.spec.problem import Problem
-from riskplan.verify.montecarlo import CONFIDENCE, Counts, clopper_pearson
+from riskplan.verify.montecarlo import CONFIDENCE, Counts, clopper_pearson, resolution, samples_needed
 
 
 def _ratio(bound: float | None, measured: float) -> float | None:
     if bound is None or measured == 0:
         return None
     return bound / measured
+
+
+def _failure(what: str, measured: float, upper: float, risk: float, n: int, strict: bool) -> str:
+    """An exceedance, or under --strict a risk the samples cannot confirm (measured within
+    the risk, its upper confidence limit above it)."""
+    if strict and measured <= risk:
+        need = samples_needed(risk, measured)
+        return (f"{what}: too few samples to confirm the risk {risk:g} (measured {measured:.3g}, upper "
+                f"{upper:.3g} with {n:,} samples; needs about {need:,})")
+    return f"{what}: measured {measured:.5f}{f' (upper {upper:.5f})' if strict else ''} > bound {risk:g}"
+
+
+def _resolution_notes(problem: Problem, obstacles: dict[str, Any], goal: dict[str, Any] | None,
+                      n: int) -> list[str]:
+    """Risks below what N samples resolve: 0 hits there confirm nothing by themselves."""
+    smallest = resolution(n)
+    notes = []
+    risks = [(name, o["risk"]) for name, o in obstacles.items()]
+    if goal is not None:
+        risks.append(("goal", goal["risk"]))
+    for name, risk in risks:
+        if risk < smallest:
+            notes.append(f"{name}: the risk {risk:g} is below the resolution of {n:,} samples ({smallest:.2g}); "
+                         f"confirming it needs about {samples_needed(risk):,} samples")
+    return notes
 
 
 def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
@@ -45,13 +70,12 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
             if k >= 1:
                 judged = hi if strict else measured
                 if judged > o.risk:
-                    failures.append(
-                        f"{o.name} at step {k}: measured {measured:.5f}"
-                        f"{f' (upper {hi:.5f})' if strict else ''} > bound {o.risk:g}")
+                    failures.append(_failure(f"{o.name} at step {k}", measured, hi, o.risk, n, strict))
         constrained = [r for r in rows if r["constrained"]]
         worst = max(constrained, key=lambda r: r["measured"])
         obstacles[o.name] = {"risk": o.risk, "bound_kind": o.bound, "steps": rows,
                              "max_measured": worst["measured"], "max_step": worst["k"],
+                             "samples_needed": samples_needed(o.risk, worst["measured"]),
                              "max_moment_bound": max((r["moment_bound"] or 0.0) for r in constrained)
                              if bounds is not None else None}
     goal = None
@@ -66,12 +90,17 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
             "reach": reached / n, "reach_ci": [lo, hi], "required_reach": 1 - problem.goal.risk,
             "miss": missed / n, "miss_ci": [mlo, mhi], "moment_bound": mb,
             "ratio": _ratio(mb, missed / n),
+            "samples_needed": samples_needed(problem.goal.risk, missed / n),
         }
         judged = mhi if strict else missed / n
         if judged > problem.goal.risk:
-            failures.append(
-                f"goal: reached {reached / n:.5f}{f' (lower {lo:.5f})' if strict else ''} "
-                f"< required {1 - problem.goal.risk:g}")
+            if strict and missed / n <= problem.goal.risk:
+                failures.append(_failure("goal miss", missed / n, mhi, problem.goal.risk, n, strict))
+            else:
+                failures.append(
+                    f"goal: reached {reached / n:.5f}{f' (lower {lo:.5f})' if strict else ''} "
+                    f"< required {1 - problem.goal.risk:g}")
+    notes = _resolution_notes(problem, obstacles, goal, n)
     tlo, thi = clopper_pearson(counts.trajectory_hits, n)
     status = solution.get("status", "solved")
     solved = status == "solved"
@@ -92,7 +121,9 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
                             "ci": [tlo, thi]},
         "state_mean": np.asarray(counts.state_mean).tolist(),
         "state_std": np.asarray(counts.state_std).tolist(),
+        "resolution": resolution(n),
         "passed": not failures,
         "failures": failures,
+        "notes": notes,
         "timings_s": {"simulate": counts.seconds},
     }

@@ -208,3 +208,26 @@ def clopper_pearson(hits: int, n: int, confidence: float = CONFIDENCE) -> tuple[
     lower = 0.0 if hits == 0 else float(betaincinv(hits, n - hits + 1, alpha / 2))
     upper = 1.0 if hits == n else float(betaincinv(hits + 1, n - hits, 1 - alpha / 2))
     return lower, upper
+
+
+def resolution(n: int, confidence: float = CONFIDENCE) -> float:
+    """The smallest risk that ``n`` samples can tell from 0: the upper confidence limit of
+    0 hits, 1 - (alpha/2)^(1/n), about 7.6/n at 99.9%."""
+    return -math.expm1(math.log((1.0 - confidence) / 2) / n)
+
+
+def samples_needed(risk: float, measured: float = 0.0, confidence: float = CONFIDENCE) -> int:
+    """About how many samples confirm a frequency ``measured`` below ``risk``: the upper
+    confidence limit must fall under ``risk`` (0 hits: ln(alpha/2)/ln(1 - risk); else the
+    normal approximation z^2 p (1 - p) / (risk - p)^2)."""
+    from scipy.special import ndtri
+
+    if risk >= 1.0:
+        return 1
+    zero = math.log((1.0 - confidence) / 2) / math.log1p(-risk)
+    if measured <= 0:
+        return int(math.ceil(zero))
+    if measured >= risk:
+        return -1  # no number of samples confirms an exceedance away
+    z = float(ndtri(1 - (1 - confidence) / 2))
+    return int(math.ceil(max(zero, z * z * measured * (1 - measured) / (risk - measured) ** 2)))
