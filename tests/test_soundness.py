@@ -214,3 +214,140 @@ def test_an_active_constraint_ends_certified_with_room_for_its_error():
     goal = result.bound_check["goal"]
     assert goal["certified"] and goal["upper"] <= 0.1 and goal["error"] >= 0
     assert goal["upper"] > 0.1 * (1 - 1e-4)  # the margin costs (almost) nothing
+
+
+# a family of Cantelli problems away from the paper's: map frames, heavy tails, bimodal
+FAMILY = {
+    "map-frame": shift_problem(INTEGRATOR, {"x": 1234.5, "y": -678.9}),
+    "heavy-tails": INTEGRATOR.replace("wx: {dist: uniform, low: -0.05, high: 0.05}",
+                                      "wx: {dist: laplace, loc: 0, scale: 0.06}").replace(
+        "wy: {dist: uniform, low: -0.05, high: 0.05}", "wy: {dist: gamma, shape: 0.5, scale: 0.08, loc: -0.04}"),
+    "bimodal-rock": INTEGRATOR.replace("states: [x, y]", "states: [x, y]\nparameters:\n  b: {dist: beta, a: 0.3, b: 0.3, "
+                                       "low: -0.1, high: 0.1}").replace(
+        "(x - 0.5)**2 + y**2 - 0.2**2", "(x - 0.5)**2 + (y - b)**2 - 0.2**2"),
+    "travel": TRAVEL,
+}
+
+
+@pytest.mark.slow
+def test_cantelli_certificates_are_never_refuted():
+    samples = 1_000_000
+    plans = {}
+    for name, text in FAMILY.items():
+        problem = problem_from_text(text, name)
+        result = solve(compile_problem(problem))
+        assert result.status == "solved", (name, result.message)
+        plans[name] = (problem, result)
+    comparisons = sum(len(p.obstacles) * p.steps + (p.goal is not None) for p, _ in plans.values())
+    confidence = 1 - 0.001 / comparisons  # Bonferroni over the family
+    for seed, (name, (problem, result)) in enumerate(plans.items()):
+        counts, _ = simulate(problem, result.controls, samples, seed=100 + seed)
+        for o in problem.obstacles:
+            for k in range(1, problem.steps + 1):
+                lower, _ = clopper_pearson(int(counts.obstacle_hits[o.name][k]), samples, confidence)
+                assert lower <= o.risk, (name, o.name, k)
+        if problem.goal is not None:
+            lower, _ = clopper_pearson(samples - counts.goal_reached, samples, confidence)
+            assert lower <= problem.goal.risk, (name, "goal")
+
+
+WALL = """
+name: u-shaped-wall
+horizon: {steps: 1, dt: 1}
+states: [x]
+controls: {u: {}}
+initial: {x: {dist: constant, value: 0}}
+parameters: {w: {dist: beta, a: 0.02, b: 0.08}}
+risk: 0.1
+bound: vp
+dynamics: {x: x + u}
+obstacles:
+  - {name: wall, p: x - w}
+cost: {stage: u**2}
+"""
+
+
+def test_vp_on_a_bimodal_q_warns(cli, tmp_path):
+    """The issue's measurement: VP certifies u = 0.908, Monte Carlo measures 0.167."""
+    path = tmp_path / "wall.yaml"
+    path.write_text(WALL)
+    out = tmp_path / "wall.json"
+    result = cli("solve", path, "-o", out)
+    assert result.code == 0
+    assert "wall at step 1: q is not unimodal" in result.stderr and "bound: cantelli" in result.stderr
+    import json
+
+    doc = json.loads(out.read_text())
+    assert any("not unimodal" in w for w in doc["warnings"])
+    assert doc["unimodality"][0]["unimodal_rejected"] is True
+    verified = cli("verify", path, out, "-n", "200000", "--json")
+    report = json.loads(verified.stdout)
+    assert verified.code == 1 and report["unimodality"][0]["unimodal_rejected"] is True
+    cantelli = tmp_path / "wall_cantelli.yaml"
+    cantelli.write_text(WALL.replace("bound: vp", "bound: cantelli"))
+    assert cli("solve", cantelli, "-o", tmp_path / "c.json").code == 0
+    assert cli("verify", cantelli, tmp_path / "c.json", "-n", "200000").code == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["underwater_feasible.yaml", "aerial.yaml", "ground_vehicle.yaml"])
+def test_shipped_vp_plans_pass_the_dip_test(name):
+    from riskplan.pipeline import binding_steps, check_unimodality
+
+    problem = problem_from_text(_shipped(name), name)
+    result = solve(compile_problem(problem))
+    tested = check_unimodality(problem, result.controls, binding_steps(result.bound_check))
+    assert tested and not any(r.rejected for r in tested)
+
+
+TINY = """
+name: tiny-risk
+horizon: {steps: 5, dt: 0.2}
+states: [x, y]
+controls: {vx: {}, vy: {}}
+noise:
+  wx: {dist: normal, mean: 0, std: 0.02}
+  wy: {dist: normal, mean: 0, std: 0.02}
+dynamics:
+  x: x + dt*(vx + wx)
+  y: y + dt*(vy + wy)
+initial:
+  x: {dist: uniform, low: -0.02, high: 0.02}
+  y: {dist: uniform, low: -0.02, high: 0.02}
+risk: 1.0e-5
+bound: cantelli
+obstacles:
+  - {name: rock, p: (x - 0.5)**2 + (y - 30)**2 - 0.1**2}
+goal: {p: (x - 1)**2 + y**2 - 0.3**2, risk: 0.1}
+cost: {stage: vx**2 + vy**2}
+"""
+
+
+def test_tiny_risks_report_their_resolution(cli, tmp_path):
+    import json
+
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    out = tmp_path / "tiny.json"
+    assert cli("solve", path, "-o", out, "--quiet").code == 0
+    plain = cli("verify", path, out, "-n", "100000", "--json")
+    report = json.loads(plain.stdout)
+    assert plain.code == 0 and report["resolution"] == pytest.approx(7.6e-5, rel=0.01)
+    from riskplan.verify.montecarlo import samples_needed
+
+    needed = samples_needed(1e-5)
+    assert needed == pytest.approx(7.6 / 1e-5, rel=0.01)
+    assert any("below the resolution" in n and f"{needed:,}" in n for n in report["notes"])
+    assert report["obstacles"]["rock"]["samples_needed"] == needed
+    strict = cli("verify", path, out, "-n", "100000", "--strict")
+    assert strict.code == 1
+    assert "too few samples to confirm the risk 1e-05" in strict.stderr.replace("\n", " ")
+
+
+def test_risk_tolerance_is_relative():
+    from riskplan.solve.search import Violation, violations  # noqa: F401
+
+    system = compile_problem(problem_from_text(TINY))
+    rock = [np.full(5, 2e-5), np.array([0.05])]
+    assert violations(system, rock)  # twice the risk, though within an absolute 1e-5
+    assert not violations(system, [np.full(5, 1e-5), np.array([0.05])])
