@@ -190,3 +190,14 @@ def test_shipped_angle_controls_are_periodic():
     assert periods["underwater_feasible"] == {"theta": pytest.approx(2 * math.pi)}
     assert periods["aerial"] == {"theta": pytest.approx(2 * math.pi), "phi": pytest.approx(2 * math.pi)}
     assert periods["ground_vehicle"] == {}  # u also enters theta's dynamics directly
+
+
+def test_lognormal_heading_noise_moments_match_monte_carlo(tmp_path):
+    """The issue's measurement: with wth lognormal(0, 1.5), 62 of 65 moments at k = 10 were
+    more than 5 standard errors off (a Gauss-Hermite rule cannot resolve cos(w) there)."""
+    text = (PROBLEMS / "underwater_feasible.yaml").read_text().replace(
+        "wth: {dist: uniform, low: -0.1, high: 0.1}", "wth: {dist: lognormal, mu: 0, sigma: 1.5}")
+    path = tmp_path / "lognormal.yaml"
+    path.write_text(text)
+    controls = np.column_stack([np.linspace(0.8, 1.3, 10), np.linspace(0.2, 1.4, 10)])
+    _check_against_monte_carlo(path, controls)

@@ -351,3 +351,32 @@ def test_risk_tolerance_is_relative():
     rock = [np.full(5, 2e-5), np.array([0.05])]
     assert violations(system, rock)  # twice the risk, though within an absolute 1e-5
     assert not violations(system, [np.full(5, 1e-5), np.array([0.05])])
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                 HealthCheck.function_scoped_fixture])
+@given(name=st.sampled_from(sorted(POSITIONS)), exponent=st.floats(1.0, 4.0), sign=st.sampled_from([-1.0, 1.0]))
+def test_any_offset_gives_the_same_bounds(original_plans, name, exponent, sign):
+    offset = sign * 10.0**exponent
+    text = _shipped(name)
+    controls = original_plans[name].controls
+    shifted = shift_problem(text, {s: offset * (1 - 0.3 * i) for i, s in enumerate(POSITIONS[name])})
+    a = certify(compile_problem(problem_from_text(text)), controls)
+    b = certify(compile_problem(problem_from_text(shifted)), controls)
+    for ca, cb in zip(a.constraints, b.constraints):
+        assert _relative(cb.values, ca.values) < 1e-9, (name, ca.name, offset)
+
+
+def test_unreachable_noise_accuracy_is_an_input_error(cli, tmp_path, monkeypatch):
+    from riskplan import distributions
+
+    monkeypatch.setattr(distributions, "LOGNORMAL_TOLERANCE", 1e-18)
+    distributions._lognormal_mixed.cache_clear()
+    text = _shipped("underwater_feasible.yaml").replace(
+        "wth: {dist: uniform, low: -0.1, high: 0.1}", "wth: {dist: lognormal, mu: 0, sigma: 1.5}")
+    assert "lognormal" in text
+    path = tmp_path / "lognormal.yaml"
+    path.write_text(text)
+    result = cli("check", path, "--quiet")
+    distributions._lognormal_mixed.cache_clear()
+    assert result.code == 2 and "cannot be computed" in result.stderr

@@ -210,7 +210,7 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS, pythag
 def _overflow_is_input_error(problem: Problem):
     try:
         yield
-    except CoefficientOverflow:
+    except (CoefficientOverflow, OverflowError):
         raise InputError(
             "the moment system's coefficients overflow (Inf or NaN): numbers in the file are too "
             "large for floating point once powers and products are expanded",
