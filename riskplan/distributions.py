@@ -216,11 +216,17 @@ class Beta(Distribution):
         return _shifted_moment(p, self.low, self.high - self.low, base)
 
     def _central(self, p: int) -> float:
-        # Gauss-Jacobi with the beta weight is exact for the polynomial (x - mean)^p
-        x, w = _jacobi(p + 2, self.b - 1.0, self.a - 1.0)
-        u = (x + 1.0) / 2.0
-        centred = u - self.a / (self.a + self.b)
-        return float((self.high - self.low) ** p * np.sum(w * centred**p))
+        # in exact rational arithmetic (the floats a, b are exact binary fractions): the
+        # binomial sum over raw moments cancels for a concentrated beta, fractions do not
+        from fractions import Fraction
+
+        a, b = Fraction(self.a), Fraction(self.b)
+        mean = a / (a + b)
+        raw, total = Fraction(1), Fraction(0)
+        for j in range(p + 1):
+            total += math.comb(p, j) * raw * (-mean) ** (p - j)
+            raw *= (a + j) / (a + b + j)
+        return float(total) * (self.high - self.low) ** p
 
     def _mixed(self, p: int, lam: float) -> complex:
         width = self.high - self.low

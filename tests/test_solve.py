@@ -24,9 +24,8 @@ def test_transcriptions_agree(underwater_system):
     single = solve(underwater_system, "single")
     multiple = solve(underwater_system, "multiple")
     assert single.status == multiple.status == "solved"
-    # centred moments: multiple shooting lands in a neighbouring minimum (19.2227 against
-    # 19.1513, both certified)
-    assert single.objective == pytest.approx(multiple.objective, rel=5e-3)
+    assert single.objective == pytest.approx(multiple.objective, rel=1e-5)
+    assert np.allclose(single.controls, multiple.controls, atol=1e-3)
     # with v >= 0 the optimum is a straight line at constant speed, cost about 19.15
     assert single.objective == pytest.approx(19.15, abs=0.01)
     assert single.variables == 20 and single.constraints == 41

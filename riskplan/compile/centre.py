@@ -4,9 +4,9 @@ Raw moments lose every digit when a state's mean is large against its spread: in
 frame (x near 30000, spread 0.1) E[x^2] is 9e8 and the variance hides in its last bits.
 The compiler therefore carries every state x that is not an angle as its deviation
 d = x - r_k from a reference trajectory r (the deterministic twin of a control sequence),
-and the moment system is that of d. The compiled data holds r only as per-step inputs
-(``ref:x`` = r_k, ``step:x`` = r_k - r_{k+1}); :func:`bind` fills them in and computes
-what depends on their values:
+and the moment system is that of d. The compiled data holds r only as a per-step input
+(``ref:x`` = r_k, where the dynamics are not translation invariant); :func:`bind` fills
+it in and computes what depends on r's values:
 
 - the initial moments E[(x_0 - r_0)^a] from central moments of the initial distributions;
 - every chance-constraint row: q is evaluated from its expression tree with polynomial
@@ -70,9 +70,10 @@ def bind(system: Any, reference: np.ndarray) -> Any:
     knowns = np.hstack([times, r])
     pattern = system.shift_pattern
     steps = r[:-1] - r[1:]  # (T, n_shifted)
-    with np.errstate(over="ignore", invalid="ignore"):
-        shifts = pattern["coefs"][None, :] * np.prod(
-            steps[:, None, :] ** pattern["exps"][None, :, :], axis=2) if len(columns) else None
+    shifts = None
+    if len(columns) and np.any(steps):
+        with np.errstate(over="ignore", invalid="ignore"):
+            shifts = pattern["coefs"][None, :] * np.prod(steps[:, None, :] ** pattern["exps"][None, :, :], axis=2)
     evaluator = _Evaluator(system, reference)
     constraints = [
         dataclasses.replace(c, mean=rows[0], second=rows[1], mean_mag=rows[2], second_mag=rows[3])

@@ -263,6 +263,19 @@ def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, mome
     return J
 
 
+def about_the_start(system: CompiledSystem) -> CompiledSystem:
+    """``system`` centred on its start at every step (r_k = r_0). Multiple shooting's
+    variables are moments: about the start their magnitudes change smoothly along the
+    path, as raw moments near the origin do, and IPOPT converges as it did on those
+    (measured: underwater T = 20 in 23 iterations against 117 about the twin, the ground
+    vehicle in 10 against 38 or more); far from the origin they stay well conditioned
+    while the plan travels a few spreads per step. The returned plan is certified about
+    its own twin like any other."""
+    from riskplan.compile.centre import bind
+
+    return bind(system, np.repeat(system.reference[:1], system.steps + 1, axis=0))
+
+
 def shift_at(system: CompiledSystem, k: int, value: Any) -> Any:
     """S_k @ value: moments about r_k moved to r_{k+1} (identity without shifted states)."""
     if system.shifts is None:
@@ -278,26 +291,6 @@ def step_functions(system: CompiledSystem) -> StepFunctions:
     if "step" not in system.functions:
         system.functions["step"] = StepFunctions(system)
     return system.functions["step"]
-
-
-def moment_scale(system: CompiledSystem, moments: np.ndarray) -> np.ndarray:
-    """A typical size of every moment along ``moments`` (T+1, n): its magnitude, but never
-    below the product of its variables' typical sizes: root mean square plus the distance
-    the reference travels over the horizon (centred odd moments are about 0, and the plan
-    moves the mean by about a path's width)."""
-    basis = np.array(system.basis, dtype=float).reshape(system.size, len(system.aug_vars))
-    rms = np.ones((moments.shape[0], len(system.aug_vars)))
-    for j, name in enumerate(system.aug_vars):
-        two = [0] * len(system.aug_vars)
-        two[j] = 2
-        if tuple(two) in system.basis_index:
-            rms[:, j] = np.sqrt(np.maximum(moments[:, system.basis_index[tuple(two)]], 0.0))
-        if name in system.shifted and system.reference is not None:
-            path = system.reference[:, system.states.index(name)]
-            rms[:, j] += np.ptp(path)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        typical = np.exp(np.log(np.maximum(rms, 1e-12)) @ basis.T)
-    return np.maximum(np.maximum(np.abs(moments), typical), 1e-12)
 
 
 def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:
@@ -387,6 +380,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(transcription)
     objective = objective or Objective()
+    if transcription == "multiple":
+        system = about_the_start(system)
     fns = step_functions(system)
     T, nu, n = system.steps, len(system.controls), system.size
     guess = np.asarray(guess, dtype=float).reshape(T, nu)
@@ -411,10 +406,7 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         extras: dict[str, Any] = {}
     else:
         # constant monomial (index 0) is not a variable
-        # the square root of each moment's typical size: measured on the shipped problems,
-        # the full size left the ground vehicle 330 iterations from converging, no scaling
-        # loosened the defect tolerance of the small moments; this takes 18-38 iterations
-        scale = np.sqrt(moment_scale(system, guess_moments)[1:, 1:])  # (T, n-1)
+        scale = np.maximum(np.abs(guess_moments[1:, 1:]), 1e-12)  # (T, n-1)
         Z = ca.MX.sym("z", (n - 1) * T)
         Zm = ca.reshape(Z, n - 1, T)
         scaled = [ca.DM(system.m0)] + [

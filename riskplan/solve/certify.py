@@ -8,7 +8,7 @@ is useless here: for rotations |A| grows geometrically while A does not). A prob
 every transition coefficient perturbed by the stated accuracy of the noise moments adds
 their effect. For E[q] = a . m the error is |a| e + g |a| |m| + err(a) |m|, where err(a) is the rounding
 bound of the row coefficients carried through their evaluation at the reference
-(:class:`~riskplan.compile.poly.MeasuredPoly`). A constraint is
+(:class:`~riskplan.compile.poly.BatchPoly`). A constraint is
 certified at a step only if
 
 - E[q] and E[q^2] are finite, E[q] minus its error is positive, and
