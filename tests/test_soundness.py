@@ -191,10 +191,14 @@ def test_a_long_journey_is_certified_and_confirmed():
     for k, h in enumerate(hits, start=1):
         assert clopper_pearson(int(h), 400_000)[1] <= 0.05, k
     assert clopper_pearson(400_000 - counts.goal_reached, 400_000)[1] <= 0.1
+    # ten units a step against a spread of 0.05: the re-centring from step to step costs
+    # digits (about 1e-8 of E[q^2] here), and the error estimate says so; the shifted
+    # problem agrees within it
     shifted = shift_problem(TRAVEL, {"x": 2500.0, "y": -730.0})
     again = certify(compile_problem(problem_from_text(shifted)), result.controls)
     for a, b in zip(certify(compile_problem(problem), result.controls).constraints, again.constraints):
-        assert _relative(b.values, a.values) < 1e-9
+        assert np.all(np.abs(b.values - a.values) <= 1e-9 * a.values + (a.upper - a.values) + (b.upper - b.values))
+        assert np.all(a.upper - a.values < 1e-6)
 
 
 @pytest.mark.parametrize("mean, second", [(1.0, -5.0), (1.0, math.nan), (math.nan, 1.0), (1.0, 0.0),

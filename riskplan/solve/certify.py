@@ -46,6 +46,14 @@ class ConstraintCertificate:
     mean_error: np.ndarray
     second_error: np.ndarray
     reasons: dict[int, str] = field(default_factory=dict)  # step -> why nothing is certified there
+    mean: np.ndarray | None = None      # E[q] and E[q^2] at each step
+    second: np.ndarray | None = None
+
+    @property
+    def well_conditioned(self) -> bool:
+        """Moments known to WELL_CONDITIONED relative accuracy at every step."""
+        return bool(np.all(self.mean_error <= WELL_CONDITIONED * np.abs(self.mean))
+                    and np.all(self.second_error <= WELL_CONDITIONED * np.abs(self.second)))
 
     @property
     def certified(self) -> bool:
@@ -146,7 +154,10 @@ def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[
     wide = EXTENDED if HAS_EXTENDED else np.float64
     features = [system.feature_values(controls[k], k, wide) for k in range(system.steps)]
     exact = _propagate(system, features, wide)
-    signs = np.random.default_rng(0).choice([-1.0, 1.0], size=len(system.transition["coefs"]))
+    # a fixed pseudo-random sign per coefficient (Knuth's multiplicative hash; numpy.random
+    # costs 13 ms to import)
+    hashed = (np.arange(len(system.transition["coefs"]), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2**32)
+    signs = np.where(hashed < 2**31, 1.0, -1.0)
     probe = _propagate(system, features, wide, 1.0 + system.moment_accuracy * signs)
     with np.errstate(all="ignore"):
         error = (np.abs(m - exact) + 3.0 * np.abs(exact - probe)).astype(float)
@@ -155,9 +166,21 @@ def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[
     return m, error
 
 
+#: below this relative error the coordinates the NLP was built in are good enough to certify in
+WELL_CONDITIONED = 1e-8
+
+
 def certify(system: CompiledSystem, controls: np.ndarray) -> Certification:
-    """Every chance constraint's bound at ``controls``, with its error and verdict."""
-    system = recentred(system, controls)
+    """Every chance constraint's bound at ``controls``, with its error and verdict: in the
+    coordinates ``system`` is centred in when the error estimate there is small (the plan
+    stayed near its reference), else about the plan's own twin."""
+    first = _certify_in(system, controls)
+    if all(c.well_conditioned for c in first.constraints):
+        return first
+    return _certify_in(recentred(system, controls), controls)
+
+
+def _certify_in(system: CompiledSystem, controls: np.ndarray) -> Certification:
     m, e = propagate_with_error(system, controls)
     out = []
     for c in system.constraints:
@@ -167,7 +190,7 @@ def certify(system: CompiledSystem, controls: np.ndarray) -> Certification:
         upper, reasons = worst_case_bound(mean, second, mean_err, second_err, c.bound)
         out.append(ConstraintCertificate(
             c.name, c.kind, c.bound, c.risk, list(c.steps), values, upper, mean_err, second_err,
-            {c.steps[r]: why for r, why in reasons.items()},
+            {c.steps[r]: why for r, why in reasons.items()}, mean, second,
         ))
     return Certification(system, m, e, out)
 
