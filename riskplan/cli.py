@@ -108,12 +108,10 @@ def solve(
     debug: Debug = False,
 ) -> None:
     """Plan: validate, compile the moment NLP, solve it with IPOPT, write the solution."""
-    import time
-
-    started = time.perf_counter()
     _globals(quiet, verbose, debug)
     if transcription not in ("auto", "single", "multiple"):
         raise InputError(f"--transcription must be auto, single or multiple (got '{transcription}')")
+    import riskplan
     from riskplan import pipeline
     from riskplan.report.files import dumps
     from riskplan.report.tables import solve_table
@@ -122,16 +120,13 @@ def solve(
     if status is not None:
         status.start()
     try:
-        run = pipeline.solve_file(problem, transcription, verbose=Settings.verbose,
-                                  progress=(lambda m: status.update(m)) if status else None,
-                                  use_cache=not no_cache, started=started, max_iter=max_iter)
-        if min_risk:
-            if status is not None:
-                status.update("finding the smallest certifiable risks")
-            pipeline.add_min_risk(run, Settings.verbose)
+        solution = riskplan.solve(riskplan.load_problem(problem), transcription=transcription, min_risk=min_risk,
+                                  max_iter=max_iter, cache=not no_cache, verbose=Settings.verbose,
+                                  progress=(lambda m: status.update(m)) if status else None)
     finally:
         if status is not None:
             status.stop()
+    run = solution.run
     pipeline.write_solve_outputs(run, output, csv)
     if output == "-":
         sys.stdout.write(dumps(run.document))
@@ -188,9 +183,14 @@ def verify(
         progress.advance(task, n)
         progress.refresh()
 
+    import riskplan
+    from riskplan.report.solution import read_json
+
+    plan = riskplan.load_problem(problem)
+    document = read_json(solution)
     with progress:
         task = progress.add_task("samples", total=samples)
-        report = pipeline.verify_file(problem, solution, samples, seed, strict, progress=advance)
+        report = pipeline.verify_problem(plan, document, samples, seed, strict, advance, str(solution))
     if output:
         write_json(output, report)
     if as_json:

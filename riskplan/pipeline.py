@@ -39,10 +39,22 @@ def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = Fa
                progress: Callable[[str], None] | None = None, use_cache: bool = True,
                started: float | None = None, max_iter: int = 1000) -> SolveRun:
     started = time.perf_counter() if started is None else started
-    problem, system, timings = compile_file(path, use_cache)
+    return solve_problem(load_problem(path), transcription, verbose, progress, use_cache, started, max_iter)
+
+
+def solve_problem(problem: Problem, transcription: str = "auto", verbose: bool = False,
+                  progress: Callable[[str], None] | None = None, use_cache: bool = True,
+                  started: float | None = None, max_iter: int = 1000) -> SolveRun:
+    """Compile (or load from the cache), solve, certify, and check VP's assumption."""
+    started = time.perf_counter() - problem.parse_seconds if started is None else started
+    problem.require_planning()
+    from riskplan.compile.cache import compiled
     from riskplan.report.solution import solution_document
     from riskplan.solve import solve
 
+    compiling = time.perf_counter()
+    system, cache_hit = compiled(problem, use_cache)
+    timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
     result = solve(system, transcription, verbose=verbose, progress=progress, max_iter=max_iter)
     timings["nlp_build"] = result.timings.get("nlp_build", 0.0)
     timings["solve"] = result.timings.get("solve", 0.0) + result.timings.get("phase1", 0.0)
@@ -56,7 +68,6 @@ def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = Fa
         warnings = [r.warning() for r in unimodality if r.rejected]
         timings["unimodality"] = time.perf_counter() - checked
     timings["total"] = time.perf_counter() - started
-    cache_hit = timings.pop("cache_hit")
     document = solution_document(problem, system, result, timings)
     document["warnings"] = warnings
     if unimodality:
@@ -198,13 +209,22 @@ def raise_for_status(run: SolveRun) -> None:
 
 def verify_file(problem_path: str | Path, solution_path: str | Path, samples: int, seed: int,
                 strict: bool, progress: Callable[[int], None] | None = None) -> dict[str, Any]:
-    from riskplan.report.solution import controls_array, read_solution
-    from riskplan.verify.judge import judge
-    from riskplan.verify.montecarlo import simulate
+    from riskplan.report.solution import read_json
 
     problem = load_problem(problem_path)
     problem.require_planning()
-    solution = read_solution(solution_path, problem)
+    return verify_problem(problem, read_json(solution_path), samples, seed, strict, progress, str(solution_path))
+
+
+def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, strict: bool,
+                   progress: Callable[[int], None] | None = None, source: str = "<solution>") -> dict[str, Any]:
+    """Monte Carlo of the plan in ``solution`` (a document with ``controls``), judged."""
+    from riskplan.report.solution import check_solution, controls_array
+    from riskplan.verify.judge import judge
+    from riskplan.verify.montecarlo import simulate
+
+    problem.require_planning()
+    solution = check_solution(solution, problem, source)
     controls = controls_array(solution, problem)
     counts, _ = simulate(problem, controls, samples, seed, progress=progress)
     report = judge(problem, counts, solution, seed, strict)

@@ -118,14 +118,22 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
 def read_solution(path: str | Path, problem: Any) -> dict[str, Any]:
     """Read a solution (or any file with ``controls``) for ``problem``; only the controls are
     required, so plans from elsewhere can be checked."""
+    return check_solution(read_json(path), problem, str(path))
+
+
+def read_json(path: str | Path) -> Any:
     path = Path(path)
-    loc = Location(str(path))
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise InputError("solution file not found", loc) from None
+        raise InputError("solution file not found", Location(str(path))) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not a JSON file: {exc}", loc) from None
+        raise InputError(f"not a JSON file: {exc}", Location(str(path))) from None
+
+
+def check_solution(data: Any, problem: Any, source: str) -> dict[str, Any]:
+    """``data`` as a solution for ``problem``: T finite numbers per control, no others."""
+    loc = Location(source)
     if not isinstance(data, dict) or not isinstance(data.get("controls"), dict):
         raise InputError("a solution needs 'controls': {name: [T numbers]}", loc)
     controls = data["controls"]
@@ -134,15 +142,15 @@ def read_solution(path: str | Path, problem: Any) -> dict[str, Any]:
         values = controls.get(c.name)
         if not isinstance(values, list) or len(values) != T:
             raise InputError(f"controls.{c.name} must be a list of {T} numbers (one per step)",
-                             Location(str(path), f"controls.{c.name}"))
+                             Location(source, f"controls.{c.name}"))
         if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
             raise InputError(f"controls.{c.name} has a value that is not a finite number",
-                             Location(str(path), f"controls.{c.name}"))
+                             Location(source, f"controls.{c.name}"))
     extra = set(controls) - set(problem.control_names)
     if extra:
-        raise InputError(f"controls for unknown names: {', '.join(sorted(extra))}", Location(str(path), "controls"))
+        raise InputError(f"controls for unknown names: {', '.join(sorted(extra))}", Location(source, "controls"))
     if data.get("problem_sha256") not in (None, problem.sha256):
-        data["_sha_mismatch"] = True
+        data = {**data, "_sha_mismatch": True}
     return data
 
 

@@ -6,6 +6,8 @@ path and what to do; all independent mistakes of a file are reported together.
 
 from __future__ import annotations
 
+import time
+
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -84,6 +86,7 @@ class Problem:
     cost_terminal: Expression | None
     bound: str
     document: Document = field(repr=False)
+    parse_seconds: float = field(default=0.0, repr=False, compare=False)
 
     @property
     def control_names(self) -> list[str]:
@@ -335,8 +338,14 @@ def from_document(doc: Document) -> Problem:
 
 
 def load_problem(path: str | Path) -> Problem:
-    return from_document(load_file(path))
+    started = time.perf_counter()
+    problem = from_document(load_file(path))
+    problem.parse_seconds = time.perf_counter() - started
+    return problem
 
 
 def problem_from_text(text: str, file: str = "<problem>") -> Problem:
-    return from_document(load_text(text, file))
+    started = time.perf_counter()
+    problem = from_document(load_text(text, file))
+    problem.parse_seconds = time.perf_counter() - started
+    return problem

@@ -1,0 +1,185 @@
+"""The public Python API: what the CLI stands on, for scripts and notebooks.
+
+>>> import riskplan
+>>> problem = riskplan.load_problem("problems/underwater_feasible.yaml")
+>>> solution = riskplan.solve(problem)
+>>> solution.status, round(solution.objective, 2)
+(<Status.SOLVED: 'solved'>, 19.15)
+>>> report = riskplan.verify(problem, solution, samples=100_000)
+>>> report.passed
+True
+
+Results are typed: :class:`Solution` and :class:`Report` carry the fields of the JSON
+documents (``to_json()`` writes exactly what the CLI writes), and controls come as a numpy
+array of shape (T, n_controls) and by name.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from riskplan.errors import InputError, Location
+from riskplan.spec import Problem
+from riskplan.spec import load_problem as _load_problem
+from riskplan.spec import problem_from_text
+
+
+class Status(str, Enum):
+    """The outcome of a solve (the solution JSON's ``status``)."""
+
+    SOLVED = "solved"
+    INFEASIBLE = "infeasible"
+    SOLVER_FAILED = "solver_failed"
+
+    @property
+    def exit_code(self) -> int:
+        return {Status.SOLVED: 0, Status.INFEASIBLE: 3, Status.SOLVER_FAILED: 4}[self]
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read and validate a problem file; errors name the file, line and YAML path."""
+    return _load_problem(path)
+
+
+def parse_problem(text: str, name: str = "<string>") -> Problem:
+    """Validate a problem given as YAML text; errors name ``<string>:line``."""
+    return problem_from_text(text, name)
+
+
+@dataclass
+class Solution:
+    """A plan and what riskplan says of it: the solution JSON as an object."""
+
+    status: Status
+    solver_status: str
+    objective: float | None
+    controls: np.ndarray                  # (T, n_controls), k = 0..T-1
+    control_names: list[str]
+    risk_bounds: dict[str, Any]           # {"obstacles": {name: [T bounds]}, "goal": bound}
+    message: str = ""
+    warnings: list[str] = field(default_factory=list)
+    bound_check: dict[str, Any] | None = None
+    document: dict[str, Any] = field(default_factory=dict, repr=False)
+    run: Any = field(default=None, repr=False, compare=False)   # the pipeline's run, for writing outputs
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED
+
+    @property
+    def controls_by_name(self) -> dict[str, np.ndarray]:
+        return {name: self.controls[:, i] for i, name in enumerate(self.control_names)}
+
+    def control(self, name: str) -> np.ndarray:
+        return self.controls_by_name[name]
+
+    def to_json(self) -> str:
+        from riskplan.report.files import dumps
+
+        return dumps(self.document)
+
+    @classmethod
+    def from_document(cls, document: dict[str, Any]) -> Solution:
+        if not isinstance(document, dict) or not isinstance(document.get("controls"), dict):
+            raise InputError("a solution needs 'controls': {name: [T numbers]}", Location("<solution>"))
+        names = list(document["controls"])
+        columns = [np.asarray(document["controls"][n], dtype=float) for n in names]
+        controls = np.column_stack(columns) if columns else np.zeros((0, 0))
+        return cls(
+            status=Status(document.get("status", "solved")), solver_status=str(document.get("solver_status", "")),
+            objective=document.get("objective"), controls=controls, control_names=names,
+            risk_bounds=document.get("risk_bounds") or {}, message=document.get("message") or "",
+            warnings=list(document.get("warnings") or []), bound_check=document.get("bound_check"),
+            document=document,
+        )
+
+    @classmethod
+    def from_json(cls, text: str | bytes) -> Solution:
+        try:
+            document = json.loads(text)
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise InputError(f"not a JSON document: {exc}", Location("<solution>")) from None
+        return cls.from_document(document)
+
+
+@dataclass
+class Report:
+    """What Monte Carlo measured against every bound: the verify report as an object."""
+
+    passed: bool
+    failures: list[str]
+    samples: int
+    seed: int
+    obstacles: dict[str, Any]
+    goal: dict[str, Any] | None
+    trajectory_risk: dict[str, Any]
+    resolution: float
+    warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    document: dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def worst_measured(self, obstacle: str) -> float:
+        return float(self.obstacles[obstacle]["max_measured"])
+
+    def to_json(self) -> str:
+        from riskplan.report.files import dumps
+
+        return dumps(self.document)
+
+    @classmethod
+    def from_document(cls, document: dict[str, Any]) -> Report:
+        return cls(
+            passed=bool(document["passed"]), failures=list(document["failures"]), samples=int(document["samples"]),
+            seed=int(document["seed"]), obstacles=document["obstacles"], goal=document.get("goal"),
+            trajectory_risk=document["trajectory_risk"], resolution=float(document["resolution"]),
+            warnings=list(document.get("warnings") or []), notes=list(document.get("notes") or []),
+            document=document,
+        )
+
+
+def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = False, max_iter: int = 1000,
+          cache: bool = True, progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
+    """Compile ``problem`` into its moment NLP, solve it and certify the result. Never raises
+    for an infeasible or failed solve: ``status`` says what happened (``run`` keeps what the
+    CLI needs to write its outputs)."""
+    from riskplan import pipeline
+
+    if transcription not in ("auto", "single", "multiple"):
+        raise InputError(f"transcription must be auto, single or multiple (got '{transcription}')")
+    run = pipeline.solve_problem(problem, transcription, verbose=verbose, progress=progress,
+                                 use_cache=cache, max_iter=max_iter)
+    if min_risk:
+        if progress is not None:
+            progress("finding the smallest certifiable risks")
+        pipeline.add_min_risk(run, verbose)
+    solution = Solution.from_document(run.document)
+    solution.message = run.result.message
+    solution.run = run
+    return solution
+
+
+def verify(problem: Problem, solution: Solution | dict[str, Any] | np.ndarray, *, samples: int = 1_000_000,
+           seed: int = 0, strict: bool = False, progress: Callable[[int], None] | None = None) -> Report:
+    """Simulate the true stochastic system under the plan and judge every risk. ``solution``
+    is a :class:`Solution`, a solution document, or a control array of shape (T, n_controls)
+    (a plan from elsewhere: judged as solved)."""
+    from riskplan import pipeline
+
+    document = _solution_document(problem, solution)
+    return Report.from_document(pipeline.verify_problem(problem, document, samples, seed, strict, progress))
+
+
+def _solution_document(problem: Problem, solution: Solution | dict[str, Any] | np.ndarray) -> dict[str, Any]:
+    if isinstance(solution, Solution):
+        return solution.document
+    if isinstance(solution, dict):
+        return solution
+    controls = np.asarray(solution, dtype=float).reshape(problem.steps, len(problem.controls))
+    return {"status": "solved", "controls": {c.name: controls[:, i].tolist() for i, c in enumerate(problem.controls)}}
