@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 SAMPLES ?= 1000000
 OUT ?= out
 
-.PHONY: demo demo-all test bench schemas clean
+.PHONY: demo demo-all test test-fast lint bench schemas clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,12 @@ demo: $(BIN)/.installed
 
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest -q
+
+test-fast: $(BIN)/.installed
+	$(BIN)/python -m pytest -q -m "not slow"
+
+lint: $(BIN)/.installed
+	$(BIN)/ruff check riskplan tests
 
 bench: $(BIN)/.installed
 	$(BIN)/riskplan bench -o bench/results.json

@@ -3,8 +3,8 @@
 >>> import riskplan
 >>> problem = riskplan.load_problem("problems/underwater_feasible.yaml")
 >>> solution = riskplan.solve(problem)
->>> solution.status, round(solution.objective, 2)
-(<Status.SOLVED: 'solved'>, 19.15)
+>>> print(solution.status, round(solution.objective, 2))
+solved 19.15
 >>> report = riskplan.verify(problem, solution, samples=100_000)
 >>> report.passed
 True
@@ -19,19 +19,18 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from riskplan.errors import InputError, Location
-from riskplan.spec import Problem
+from riskplan.spec import Problem, problem_from_text
 from riskplan.spec import load_problem as _load_problem
-from riskplan.spec import problem_from_text
 
 
-class Status(str, Enum):
+class Status(StrEnum):
     """The outcome of a solve (the solution JSON's ``status``)."""
 
     SOLVED = "solved"

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -95,9 +95,9 @@ Samples = Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carl
 @app.command()
 def solve(
     problem: ProblemArg,
-    output: Annotated[Optional[str], typer.Option("-o", "--output", help="Solution JSON; '-' for stdout. "
+    output: Annotated[str | None, typer.Option("-o", "--output", help="Solution JSON; '-' for stdout. "
                       "Default: <problem stem>.solution.json here.")] = None,
-    csv: Annotated[Optional[str], typer.Option("--csv", help="Also write the trajectory CSV.")] = None,
+    csv: Annotated[str | None, typer.Option("--csv", help="Also write the trajectory CSV.")] = None,
     transcription: Annotated[str, typer.Option(help="auto | single | multiple")] = "auto",
     min_risk: Annotated[bool, typer.Option("--min-risk", help="Find the smallest certifiable risk levels "
                         "instead of failing.")] = False,
@@ -160,7 +160,7 @@ def verify(
     samples: Samples = 1_000_000,
     seed: Annotated[int, typer.Option(min=0, help="Random seed.")] = 0,
     strict: Annotated[bool, typer.Option("--strict", help="Judge by the upper confidence limit.")] = False,
-    output: Annotated[Optional[str], typer.Option("-o", "--output", help="Write the report JSON.")] = None,
+    output: Annotated[str | None, typer.Option("-o", "--output", help="Write the report JSON.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the report JSON to stdout.")] = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
@@ -250,12 +250,12 @@ def plot(
 
 @app.command()
 def bench(
-    problems: Annotated[Optional[list[Path]], typer.Argument(help="Problem files (default: the shipped "
+    problems: Annotated[list[Path] | None, typer.Argument(help="Problem files (default: the shipped "
                         "planning problems).")] = None,
     repeat: Annotated[int, typer.Option("--repeat", min=1, help="Runs per measurement.")] = 3,
     samples: Samples = 1_000_000,
     output: Annotated[Path, typer.Option("-o", "--output", help="Results JSON.")] = Path("bench/results.json"),
-    horizon: Annotated[Optional[Path], typer.Option("--horizon", help="Problem for the horizon series.")] = None,
+    horizon: Annotated[Path | None, typer.Option("--horizon", help="Problem for the horizon series.")] = None,
     no_horizon: Annotated[bool, typer.Option("--no-horizon", help="Skip the horizon series.")] = False,
     quiet: Quiet = False,
     verbose: Verbose = False,
@@ -303,11 +303,11 @@ def contour(
     problem: ProblemArg,
     risk: Annotated[str, typer.Option("--risk", help="Risk levels, comma-separated.")] = "0.05,0.1,0.2",
     output: Annotated[str, typer.Option("-o", "--output", help="Image file.")] = "contour.png",
-    axes: Annotated[Optional[str], typer.Option("--axes", help="Two states 'x1,x2' (default: the first two).")] = None,
+    axes: Annotated[str | None, typer.Option("--axes", help="Two states 'x1,x2' (default: the first two).")] = None,
     xlim: Annotated[str, typer.Option("--xlim", help="low,high of the first axis.")] = "-1,1",
     ylim: Annotated[str, typer.Option("--ylim", help="low,high of the second axis.")] = "-1,1",
     resolution: Annotated[int, typer.Option("--resolution", min=10, max=2000, help="Grid points per axis.")] = 200,
-    obstacle: Annotated[Optional[str], typer.Option("--obstacle", help="Obstacle name (default: the first).")] = None,
+    obstacle: Annotated[str | None, typer.Option("--obstacle", help="Obstacle name (default: the first).")] = None,
     time: Annotated[float, typer.Option("--t", help="Time t for moving obstacles.")] = 0.0,
     quiet: Quiet = False,
     verbose: Verbose = False,

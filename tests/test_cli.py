@@ -6,7 +6,6 @@ import json
 import os
 
 import pytest
-
 from conftest import ASSETS, PROBLEMS
 
 BROKEN = ASSETS / "broken"

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import ASSETS, PROBLEMS
+
 from riskplan.compile import compile_problem
 from riskplan.compile.centre import recentred
 from riskplan.spec import load_problem, problem_from_text

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
-pytestmark = pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
-
 from riskplan import distributions as d
+
+pytestmark = pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
 
 CASES = [
     (d.Uniform(-0.1, 0.2), stats.uniform(-0.1, 0.3)),

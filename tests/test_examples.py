@@ -6,8 +6,8 @@ import itertools
 
 import numpy as np
 import pytest
-
 from conftest import PROBLEMS
+
 from riskplan import distributions as d
 from riskplan.compile import compile_problem
 from riskplan.spec import load_problem, problem_from_text

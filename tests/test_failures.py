@@ -11,7 +11,6 @@ import sys
 import time
 
 import pytest
-
 from conftest import ASSETS, PROBLEMS, ROOT
 
 pytestmark = pytest.mark.slow

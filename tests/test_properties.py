@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 import yaml
+from conftest import ASSETS, run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import ASSETS, run_cli
 from riskplan.compile import compile_problem
 from riskplan.compile.centre import recentred
 from riskplan.spec import problem_from_text

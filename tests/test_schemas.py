@@ -6,8 +6,8 @@ import json
 
 import jsonschema
 import yaml
-
 from conftest import PROBLEMS, ROOT
+
 from riskplan.report.schemas import SCHEMA_FILES, render, schemas
 
 
@@ -22,3 +22,19 @@ def test_shipped_problems_validate_against_schema():
     schema = json.loads((ROOT / "schemas" / "problem.schema.json").read_text())
     for path in PROBLEMS.glob("*.yaml"):
         jsonschema.validate(yaml.safe_load(path.read_text()), schema)
+
+
+def test_every_status_validates_against_the_solution_schema(cli, tmp_path):
+    """solved, infeasible after phase 1 (which has no objective), and solver_failed."""
+    from conftest import ASSETS
+
+    schema = json.loads((ROOT / "schemas" / "solution.schema.json").read_text())
+    cases = {"solved": (PROBLEMS / "underwater_feasible.yaml", 0), "infeasible": (PROBLEMS / "underwater.yaml", 3),
+             "solver_failed": (ASSETS / "exploding.yaml", 4)}
+    for status, (path, code) in cases.items():
+        out = tmp_path / f"{status}.json"
+        assert cli("solve", path, "-o", out, "--quiet").code == code
+        document = json.loads(out.read_text())
+        assert document["status"] == status
+        jsonschema.validate(document, schema)
+        assert "objective" in document

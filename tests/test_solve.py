@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-
 from conftest import PROBLEMS
+
 from riskplan.compile import compile_problem
 from riskplan.solve import solve
 from riskplan.spec import load_problem

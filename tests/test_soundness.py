@@ -8,10 +8,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import PROBLEMS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from shifting import shift_problem
 
-from conftest import PROBLEMS
 from riskplan.compile import compile_problem
 from riskplan.compile.centre import bind
 from riskplan.nlp.bounds import risk_bound
@@ -19,7 +20,6 @@ from riskplan.solve import solve
 from riskplan.solve.certify import certify
 from riskplan.spec import problem_from_text
 from riskplan.verify.montecarlo import clopper_pearson, simulate
-from shifting import shift_problem
 
 POSITIONS = {
     "underwater_feasible.yaml": ("x", "y"),
@@ -226,9 +226,9 @@ FAMILY = {
     "heavy-tails": INTEGRATOR.replace("wx: {dist: uniform, low: -0.05, high: 0.05}",
                                       "wx: {dist: laplace, loc: 0, scale: 0.06}").replace(
         "wy: {dist: uniform, low: -0.05, high: 0.05}", "wy: {dist: gamma, shape: 0.5, scale: 0.08, loc: -0.04}"),
-    "bimodal-rock": INTEGRATOR.replace("states: [x, y]", "states: [x, y]\nparameters:\n  b: {dist: beta, a: 0.3, b: 0.3, "
-                                       "low: -0.1, high: 0.1}").replace(
-        "(x - 0.5)**2 + y**2 - 0.2**2", "(x - 0.5)**2 + (y - b)**2 - 0.2**2"),
+    "bimodal-rock": INTEGRATOR.replace(
+        "states: [x, y]", "states: [x, y]\nparameters:\n  b: {dist: beta, a: 0.3, b: 0.3, low: -0.1, high: 0.1}",
+    ).replace("(x - 0.5)**2 + y**2 - 0.2**2", "(x - 0.5)**2 + (y - b)**2 - 0.2**2"),
     "travel": TRAVEL,
 }
 

@@ -153,7 +153,8 @@ class CompiledSystem:
         F = self.feature_values(u, k)
         n = self.size
         tr = self.transition
-        return np.bincount(tr["rows"] * n + tr["cols"], weights=tr["coefs"] * F[tr["feats"]], minlength=n * n).reshape(n, n)
+        flat = np.bincount(tr["rows"] * n + tr["cols"], weights=tr["coefs"] * F[tr["feats"]], minlength=n * n)
+        return flat.reshape(n, n)
 
     def shift(self, k: int, moments: np.ndarray) -> np.ndarray:
         """S_k applied to moments about r_k: the same moments about r_{k+1}."""

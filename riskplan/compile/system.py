@@ -425,9 +425,7 @@ def _parameter_moments(problem: Problem, name: str, t: float) -> ParameterMoment
 
 
 def _known_at(aug: Augmenter, t: float) -> dict[int, float]:
-    from riskplan.spec.expressions import evaluate
-
-    from riskplan.spec.expressions import symbols
+    from riskplan.spec.expressions import evaluate, symbols
 
     values = {}
     for name, tree in zip(aug.known_names, aug.known_trees):

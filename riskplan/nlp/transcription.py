@@ -302,7 +302,8 @@ def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:
 @dataclass
 class Objective:
     """What to minimise: the problem's cost (``cost``), or for phase 1 minus the ratio
-    E[q]/sqrt(E[q^2]) of one constraint row (``ratio``: what the bound needs); or (``maxmin``) minus a variable tau that replaces kappa in every row of
+    E[q]/sqrt(E[q^2]) of one constraint row (``ratio``: what the bound needs); or
+    (``maxmin``) minus a variable tau that replaces kappa in every row of
     the constraints ``shared``: the largest ratio that all of them reach at once."""
 
     kind: str = "cost"

@@ -107,6 +107,7 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
         message=result.message,
         certification=certification(problem.constraints, result.status == "solved"),
     ).model_dump(exclude_none=True)
+    doc["objective"] = _finite(result.objective)  # required, null when there is none (a phase-1 failure)
     doc["nlp"]["moments"] = system.size
     if getattr(result, "bound_check", None):
         doc["bound_check"] = result.bound_check

@@ -7,7 +7,6 @@ path and what to do; all independent mistakes of a file are reported together.
 from __future__ import annotations
 
 import time
-
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -233,7 +232,7 @@ class _Builder:
                           f"declared states: {', '.join(states)}")
         planning = bool(spec.dynamics) or spec.horizon is not None
         if planning:
-            for index, name in enumerate(states):
+            for name in states:
                 if name not in spec.dynamics:
                     self.fail(f"state '{name}' has no dynamics", ("dynamics",),
                               f"add 'dynamics: {{{name}: ...}}'")

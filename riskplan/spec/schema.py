@@ -9,7 +9,7 @@ from __future__ import annotations
 import keyword
 import math
 import re
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -187,10 +187,8 @@ class ConstantSpec(_Strict):
 
 
 DistSpec = Annotated[
-    Union[
-        UniformSpec, NormalSpec, BetaSpec, GammaSpec, LaplaceSpec, ExponentialSpec,
-        TruncNormalSpec, LogNormalSpec, ConstantSpec,
-    ],
+    UniformSpec | NormalSpec | BetaSpec | GammaSpec | LaplaceSpec | ExponentialSpec | TruncNormalSpec
+    | LogNormalSpec | ConstantSpec,
     Field(discriminator="dist"),
 ]
 
