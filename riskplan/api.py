@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -28,18 +27,7 @@ import numpy as np
 from riskplan.errors import InputError, Location
 from riskplan.spec import Problem, problem_from_text
 from riskplan.spec import load_problem as _load_problem
-
-
-class Status(StrEnum):
-    """The outcome of a solve (the solution JSON's ``status``)."""
-
-    SOLVED = "solved"
-    INFEASIBLE = "infeasible"
-    SOLVER_FAILED = "solver_failed"
-
-    @property
-    def exit_code(self) -> int:
-        return {Status.SOLVED: 0, Status.INFEASIBLE: 3, Status.SOLVER_FAILED: 4}[self]
+from riskplan.status import Status
 
 
 def load_problem(path: str | Path) -> Problem:
@@ -92,7 +80,7 @@ class Solution:
         columns = [np.asarray(document["controls"][n], dtype=float) for n in names]
         controls = np.column_stack(columns) if columns else np.zeros((0, 0))
         return cls(
-            status=Status(document.get("status", "solved")), solver_status=str(document.get("solver_status", "")),
+            status=Status(document.get("status", Status.SOLVED)), solver_status=str(document.get("solver_status", "")),
             objective=document.get("objective"), controls=controls, control_names=names,
             risk_bounds=document.get("risk_bounds") or {}, message=document.get("message") or "",
             warnings=list(document.get("warnings") or []), bound_check=document.get("bound_check"),
@@ -181,4 +169,5 @@ def _solution_document(problem: Problem, solution: Solution | dict[str, Any] | n
     if isinstance(solution, dict):
         return solution
     controls = np.asarray(solution, dtype=float).reshape(problem.steps, len(problem.controls))
-    return {"status": "solved", "controls": {c.name: controls[:, i].tolist() for i, c in enumerate(problem.controls)}}
+    by_name = {c.name: controls[:, i].tolist() for i, c in enumerate(problem.controls)}
+    return {"status": Status.SOLVED.value, "controls": by_name}

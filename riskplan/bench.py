@@ -21,6 +21,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from riskplan.status import Status
+
 #: seconds the paper reports (MATLAB + CasADi + IPOPT, i7 2.6 GHz)
 PAPER_SECONDS = {"underwater_feasible": 158.0, "underwater": 158.0, "aerial": 7.0, "ground_vehicle": 300.0}
 HORIZONS = (10, 20, 40, 80)
@@ -99,7 +101,7 @@ def bench_problem(path: Path, repeat: int, samples: int, work: Path) -> dict[str
     result["solve_process_s"] = {"cold": _stats(cold), "warm": _stats(warm)}
     result["stages_s"] = {key: _stats(values) for key, values in stages.items()}
     result["peak_memory_mib"] = max(peaks) / 1024
-    if doc["status"] == "solved":
+    if doc["status"] == Status.SOLVED:
         report = work / f"{name}.report.json"
         sims, walls = [], []
         for _ in range(repeat):

@@ -21,6 +21,7 @@ from rich.console import Console
 
 from riskplan import __version__
 from riskplan.errors import InputError, RiskplanError, VerificationFailed
+from riskplan.status import Status
 
 app = typer.Typer(
     name="riskplan",
@@ -140,12 +141,12 @@ def solve(
         _say(note)
     for warning in run.document.get("warnings", []):
         _say(f"warning: {warning}")
-    if run.document["status"] == "solved" and not Settings.quiet:
+    if run.document["status"] == Status.SOLVED and not Settings.quiet:
         (err if output == "-" else out).print(run.result.message, markup=False)
     if min_risk:
         if not Settings.quiet:
             console = err if output == "-" else out
-            if run.document["status"] != "solved":
+            if run.document["status"] != Status.SOLVED:
                 console.print(run.result.message, markup=False)
             for line in pipeline.describe_min_risk(run.document["min_risk"]):
                 console.print(line, markup=False)

@@ -10,6 +10,7 @@ from typing import Any
 
 from riskplan.errors import InfeasibleError, SolverFailure
 from riskplan.spec import Problem, load_problem
+from riskplan.status import Status
 
 
 @dataclass
@@ -62,7 +63,7 @@ def solve_problem(problem: Problem, transcription: str = "auto", verbose: bool =
         if stage in result.timings:
             timings[stage] = result.timings[stage]
     warnings, unimodality = [], []
-    if result.status == "solved" and result.bound_check:
+    if result.status is Status.SOLVED and result.bound_check:
         checked = time.perf_counter()
         unimodality = check_unimodality(problem, result.controls, binding_steps(result.bound_check))
         warnings = [r.warning() for r in unimodality if r.rejected]
@@ -108,7 +109,7 @@ def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, s
     from riskplan.verify.montecarlo import simulate
 
     started = time.perf_counter()
-    solved = run.document["status"] == "solved"
+    solved = run.document["status"] == Status.SOLVED
     found = min_risk(run.system, run.result.transcription, verbose,
                      start=run.result.controls if solved else None)
     problem = run.problem
@@ -170,7 +171,7 @@ def _is_solved_file(path: Path) -> bool:
     import json
 
     try:
-        return json.loads(path.read_text(encoding="utf-8")).get("status") == "solved"
+        return json.loads(path.read_text(encoding="utf-8")).get("status") == Status.SOLVED
     except (OSError, ValueError, AttributeError):
         return False
 
@@ -181,7 +182,7 @@ def write_solve_outputs(run: SolveRun, output: str | None, csv_path: str | None)
     from riskplan.report.files import write_atomic, write_json
     from riskplan.report.trajectory import trajectory_csv
 
-    solved = run.document["status"] == "solved"
+    solved = run.document["status"] == Status.SOLVED
     if output != "-":
         target = Path(output) if output else Path(f"{Path(run.problem.file).stem}.solution.json")
         if not solved and target.exists() and _is_solved_file(target):
@@ -201,9 +202,9 @@ def write_solve_outputs(run: SolveRun, output: str | None, csv_path: str | None)
 
 def raise_for_status(run: SolveRun) -> None:
     status = run.document["status"]
-    if status == "infeasible":
+    if status == Status.INFEASIBLE:
         raise InfeasibleError(run.result.message)
-    if status == "solver_failed":
+    if status == Status.SOLVER_FAILED:
         raise SolverFailure(run.result.message)
 
 

@@ -11,6 +11,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from riskplan import __version__
 from riskplan.errors import InputError, Location
+from riskplan.status import Status
 
 
 class RiskBounds(BaseModel):
@@ -105,7 +106,7 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
         riskplan_version=__version__,
         problem=problem.name,
         message=result.message,
-        certification=certification(problem.constraints, result.status == "solved"),
+        certification=certification(problem.constraints, result.status == Status.SOLVED),
     ).model_dump(exclude_none=True)
     doc["objective"] = _finite(result.objective)  # required, null when there is none (a phase-1 failure)
     doc["nlp"]["moments"] = system.size

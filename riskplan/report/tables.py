@@ -6,6 +6,8 @@ from typing import Any
 
 from rich.table import Table
 
+from riskplan.status import Status
+
 
 def _fmt(value: float | None, digits: int = 4) -> str:
     if value is None:
@@ -15,7 +17,7 @@ def _fmt(value: float | None, digits: int = 4) -> str:
 
 def solve_table(doc: dict[str, Any], problem: Any) -> Table:
     status = doc["status"]
-    colour = {"solved": "green", "infeasible": "yellow"}.get(status, "red")
+    colour = {Status.SOLVED: "green", Status.INFEASIBLE: "yellow"}.get(status, "red")
     table = Table(title=f"riskplan solve: {problem.name}", title_justify="left", show_header=True)
     table.add_column("item")
     table.add_column("value", justify="right")

@@ -21,25 +21,26 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from riskplan.errors import INTERRUPTED
 from riskplan.nlp.transcription import Program
+from riskplan.status import Status
 
 #: IPOPT's return statuses mapped to riskplan's
 STATUS_MAP = {
-    "Solve_Succeeded": "solved",
-    "Solved_To_Acceptable_Level": "solved",
-    "Feasible_Point_Found": "solved",
-    "Infeasible_Problem_Detected": "infeasible",
-    "Maximum_Iterations_Exceeded": "solver_failed",
-    "Maximum_CpuTime_Exceeded": "solver_failed",
-    "Restoration_Failed": "solver_failed",
-    "Error_In_Step_Computation": "solver_failed",
-    "Search_Direction_Becomes_Too_Small": "solver_failed",
-    "Diverging_Iterates": "solver_failed",
-    "Invalid_Number_Detected": "solver_failed",
-    "User_Requested_Stop": "solver_failed",
-    "Not_Enough_Degrees_Of_Freedom": "solver_failed",
-    "Invalid_Problem_Definition": "solver_failed",
-    "Insufficient_Memory": "solver_failed",
-    "Internal_Error": "solver_failed",
+    "Solve_Succeeded": Status.SOLVED,
+    "Solved_To_Acceptable_Level": Status.SOLVED,
+    "Feasible_Point_Found": Status.SOLVED,
+    "Infeasible_Problem_Detected": Status.INFEASIBLE,
+    "Maximum_Iterations_Exceeded": Status.SOLVER_FAILED,
+    "Maximum_CpuTime_Exceeded": Status.SOLVER_FAILED,
+    "Restoration_Failed": Status.SOLVER_FAILED,
+    "Error_In_Step_Computation": Status.SOLVER_FAILED,
+    "Search_Direction_Becomes_Too_Small": Status.SOLVER_FAILED,
+    "Diverging_Iterates": Status.SOLVER_FAILED,
+    "Invalid_Number_Detected": Status.SOLVER_FAILED,
+    "User_Requested_Stop": Status.SOLVER_FAILED,
+    "Not_Enough_Degrees_Of_Freedom": Status.SOLVER_FAILED,
+    "Invalid_Problem_Definition": Status.SOLVER_FAILED,
+    "Insufficient_Memory": Status.SOLVER_FAILED,
+    "Internal_Error": Status.SOLVER_FAILED,
 }
 
 

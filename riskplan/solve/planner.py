@@ -26,11 +26,12 @@ from riskplan.solve.search import (
     goal_phase1,
     initial_guess,
 )
+from riskplan.status import Status
 
 
 @dataclass
 class SolveResult:
-    status: str
+    status: Status
     solver_status: str
     controls: np.ndarray
     objective: float
@@ -82,7 +83,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
             program = build(system, transcription, guess)
             v = Violation("goal", [system.steps], best_risk, goal.risk)
             return SolveResult(
-                status="infeasible", solver_status="phase1_goal_unreachable", controls=guess,
+                status=Status.INFEASIBLE, solver_status="phase1_goal_unreachable", controls=guess,
                 objective=float("nan"), iterations=0, transcription=transcription,
                 variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
                 timings=timings, violations=[v], phase1=phase1,
@@ -96,7 +97,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     system = recentred(system, guess)
     say(f"solving ({transcription} shooting)")
     attempt, program, cert = _main_solve(system, transcription, guess, verbose, max_iter, timings)
-    if cert is not None and not cert.certified and STATUS_MAP.get(attempt.solver_status) == "solved":
+    if cert is not None and not cert.certified and STATUS_MAP.get(attempt.solver_status) is Status.SOLVED:
         # IPOPT's point misses a bound by a hair, or the plan moved far from the centre the
         # NLP was built about: once more about the plan itself, with a wider margin
         say("polishing: re-centred on the plan, with a wider margin")
@@ -132,29 +133,29 @@ def _judged(system, transcription, attempt, program, cert, guess, verbose, timin
         risk_bounds, viol = cert.risk_bounds(), certified_violations(cert)
     else:
         risk_bounds, viol = {"obstacles": {}, "goal": None}, []
-    mapped = STATUS_MAP.get(attempt.solver_status, "solver_failed")
+    mapped = STATUS_MAP.get(attempt.solver_status, Status.SOLVER_FAILED)
     if not finite:
-        status, message = "solver_failed", (
+        status, message = Status.SOLVER_FAILED, (
             f"solver failed ({attempt.solver_status}): the moment system produced NaN or Inf")
-    elif mapped == "solved" and not viol:
-        status, message = "solved", "solved: every chance constraint is certified by the bound"
-    elif mapped == "solved" or mapped == "infeasible":
-        status = "infeasible"
+    elif mapped is Status.SOLVED and not viol:
+        status, message = Status.SOLVED, "solved: every chance constraint is certified by the bound"
+    elif mapped in (Status.SOLVED, Status.INFEASIBLE):
+        status = Status.INFEASIBLE
         message = "no plan found that the bound certifies: " + "; ".join(
             _describe(v) for v in viol) if viol else (
             f"no plan found that the bound certifies (IPOPT: {attempt.solver_status})")
     else:
-        status = "solver_failed"
+        status = Status.SOLVER_FAILED
         message = f"solver failed: IPOPT returned {attempt.solver_status} after {attempt.iterations} iterations"
         if viol:
             message += "; at the last iterate " + "; ".join(_describe(v) for v in viol)
     has_obstacles = any(c.kind == "obstacle" for c in system.constraints)
-    if status != "solved" and finite and viol and has_obstacles:
+    if status is not Status.SOLVED and finite and viol and has_obstacles:
         say("diagnosing: can the obstacles be certified together with the goal?")
         # the search runs in single shooting, whose iterates always carry consistent moments
         diagnosis = _diagnose_obstacles(system, "single", guess, verbose)
         if diagnosis is not None:
-            status, message = "infeasible", diagnosis + "; at the last iterate " + "; ".join(
+            status, message = Status.INFEASIBLE, diagnosis + "; at the last iterate " + "; ".join(
                 _describe(v) for v in viol)
     return SolveResult(
         status=status, solver_status=attempt.solver_status, controls=controls,
@@ -187,7 +188,7 @@ def _overflow_step(system: CompiledSystem, controls: np.ndarray) -> int | None:
 def _failed_result(system: CompiledSystem, transcription: str, controls: np.ndarray,
                    timings: dict[str, float], solver_status: str, message: str) -> SolveResult:
     return SolveResult(
-        status="solver_failed", solver_status=solver_status, controls=controls, objective=float("nan"),
+        status=Status.SOLVER_FAILED, solver_status=solver_status, controls=controls, objective=float("nan"),
         iterations=0, transcription=transcription, variables=int(controls.size), constraints=0,
         risk_bounds={"obstacles": {c.name: [1.0] * len(c.steps) for c in system.constraints
                                    if c.kind == "obstacle"}, "goal": 1.0 if any(

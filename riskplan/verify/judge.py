@@ -8,6 +8,7 @@ import numpy as np
 
 from riskplan import __version__
 from riskplan.spec.problem import Problem
+from riskplan.status import Status
 from riskplan.verify.montecarlo import CONFIDENCE, Counts, clopper_pearson, resolution, samples_needed
 
 
@@ -102,8 +103,8 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
                     f"< required {1 - problem.goal.risk:g}")
     notes = _resolution_notes(problem, obstacles, goal, n)
     tlo, thi = clopper_pearson(counts.trajectory_hits, n)
-    status = solution.get("status", "solved")
-    solved = status == "solved"
+    status = solution.get("status", Status.SOLVED.value)
+    solved = status == Status.SOLVED
     if not solved:
         failures.insert(0, f"plan not solved (status {status})")
     return {
