@@ -7,9 +7,11 @@ import io
 import os
 import re
 
+import pytest
 from conftest import ROOT
 
 
+@pytest.mark.slow
 def test_python_example_runs_as_written():
     text = (ROOT / "README.md").read_text()
     section = text.split("## Python", 1)[1]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import jsonschema
+import pytest
 import yaml
 from conftest import PROBLEMS, ROOT
 
@@ -24,6 +25,7 @@ def test_shipped_problems_validate_against_schema():
         jsonschema.validate(yaml.safe_load(path.read_text()), schema)
 
 
+@pytest.mark.slow
 def test_every_status_validates_against_the_solution_schema(cli, tmp_path):
     """solved, infeasible after phase 1 (which has no objective), and solver_failed."""
     from conftest import ASSETS

@@ -357,6 +357,7 @@ def test_risk_tolerance_is_relative():
     assert not violations(system, [np.full(5, 1e-5), np.array([0.05])])
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                  HealthCheck.function_scoped_fixture])
 @given(name=st.sampled_from(sorted(POSITIONS)), exponent=st.floats(1.0, 4.0), sign=st.sampled_from([-1.0, 1.0]))
