@@ -9,7 +9,7 @@ from __future__ import annotations
 import keyword
 import math
 import re
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Union
 
 from pydantic import (
     BaseModel,
@@ -99,6 +99,17 @@ def _ordered(kind: str, low: float | None, high: float | None, strict: bool = Tr
 # --- distributions -----------------------------------------------------------------------
 
 
+#: the distribution registry: file name -> spec class; the schema's union, the list of
+#: supported names and the did-you-mean vocabulary are all generated from it
+DISTRIBUTIONS: dict[str, type[_Strict]] = {}
+
+
+def _registered(cls):
+    DISTRIBUTIONS[cls.model_fields["dist"].annotation.__args__[0]] = cls
+    return cls
+
+
+@_registered
 class UniformSpec(_Strict):
     dist: Literal["uniform"]
     low: Number
@@ -109,13 +120,25 @@ class UniformSpec(_Strict):
         _ordered("uniform", self.low, self.high)
         return self
 
+    def build(self):
+        from riskplan.distributions import Uniform
 
+        return Uniform(self.low, self.high)
+
+
+@_registered
 class NormalSpec(_Strict):
     dist: Literal["normal"]
     mean: Number = 0.0
     std: Annotated[Number, Field(gt=0, description="standard deviation (not variance)")]
 
+    def build(self):
+        from riskplan.distributions import Normal
 
+        return Normal(self.mean, self.std)
+
+
+@_registered
 class BetaSpec(_Strict):
     dist: Literal["beta"]
     a: Annotated[Number, Field(gt=0)]
@@ -128,20 +151,38 @@ class BetaSpec(_Strict):
         _ordered("beta", self.low, self.high)
         return self
 
+    def build(self):
+        from riskplan.distributions import Beta
 
+        return Beta(self.a, self.b, self.low, self.high)
+
+
+@_registered
 class GammaSpec(_Strict):
     dist: Literal["gamma"]
     shape: Annotated[Number, Field(gt=0)]
     scale: Annotated[Number, Field(gt=0)]
     loc: Number = 0.0
 
+    def build(self):
+        from riskplan.distributions import Gamma
 
+        return Gamma(self.shape, self.scale, self.loc)
+
+
+@_registered
 class LaplaceSpec(_Strict):
     dist: Literal["laplace"]
     loc: Number = 0.0
     scale: Annotated[Number, Field(gt=0)]
 
+    def build(self):
+        from riskplan.distributions import Laplace
 
+        return Laplace(self.loc, self.scale)
+
+
+@_registered
 class ExponentialSpec(_Strict):
     dist: Literal["exponential"]
     rate: Annotated[Number, Field(gt=0)] | None = None
@@ -154,7 +195,13 @@ class ExponentialSpec(_Strict):
             raise ValueError("exponential needs exactly one of rate and scale")
         return self
 
+    def build(self):
+        from riskplan.distributions import Exponential
 
+        return Exponential(self.scale if self.scale is not None else 1.0 / self.rate, self.loc)
+
+
+@_registered
 class TruncNormalSpec(_Strict):
     dist: Literal["truncnormal"]
     mean: Number = 0.0
@@ -174,28 +221,38 @@ class TruncNormalSpec(_Strict):
             )
         return self
 
+    def build(self):
+        from riskplan.distributions import TruncNormal
 
+        return TruncNormal(self.mean, self.std, self.low, self.high)
+
+
+@_registered
 class LogNormalSpec(_Strict):
     dist: Literal["lognormal"]
     mu: Number = 0.0
     sigma: Annotated[Number, Field(gt=0, description="std of log w")]
 
+    def build(self):
+        from riskplan.distributions import LogNormal
 
+        return LogNormal(self.mu, self.sigma)
+
+
+@_registered
 class ConstantSpec(_Strict):
     dist: Literal["constant"]
     value: Number
 
+    def build(self):
+        from riskplan.distributions import Constant
 
-DistSpec = Annotated[
-    UniformSpec | NormalSpec | BetaSpec | GammaSpec | LaplaceSpec | ExponentialSpec | TruncNormalSpec
-    | LogNormalSpec | ConstantSpec,
-    Field(discriminator="dist"),
-]
+        return Constant(self.value)
 
-SUPPORTED_DISTRIBUTIONS = (
-    "uniform", "normal", "beta", "gamma", "laplace", "exponential", "truncnormal", "lognormal",
-    "constant",
-)
+
+DistSpec = Annotated[Union[tuple(DISTRIBUTIONS.values())], Field(discriminator="dist")]  # noqa: UP007
+
+SUPPORTED_DISTRIBUTIONS = tuple(DISTRIBUTIONS)
 NO_MOMENTS = {
     "cauchy": "it has no mean or variance",
     "levy": "it has no mean or variance",
@@ -207,27 +264,7 @@ NO_MOMENTS = {
 
 def make_distribution(spec: Any):
     """The :mod:`riskplan.distributions` object of a validated spec."""
-    from riskplan import distributions as d
-
-    kind = spec.dist
-    if kind == "uniform":
-        return d.Uniform(spec.low, spec.high)
-    if kind == "normal":
-        return d.Normal(spec.mean, spec.std)
-    if kind == "beta":
-        return d.Beta(spec.a, spec.b, spec.low, spec.high)
-    if kind == "gamma":
-        return d.Gamma(spec.shape, spec.scale, spec.loc)
-    if kind == "laplace":
-        return d.Laplace(spec.loc, spec.scale)
-    if kind == "exponential":
-        scale = spec.scale if spec.scale is not None else 1.0 / spec.rate
-        return d.Exponential(scale, spec.loc)
-    if kind == "truncnormal":
-        return d.TruncNormal(spec.mean, spec.std, spec.low, spec.high)
-    if kind == "lognormal":
-        return d.LogNormal(spec.mu, spec.sigma)
-    return d.Constant(spec.value)
+    return spec.build()
 
 
 # --- the rest of the file ------------------------------------------------------------------
@@ -292,9 +329,7 @@ class ProblemFile(_Strict):
 def field_vocabulary() -> set[str]:
     """Every key the schema knows, for did-you-mean suggestions."""
     words: set[str] = set()
-    models = [ProblemFile, Horizon, ControlSpec, ObstacleSpec, GoalSpec, CostSpec, UniformSpec,
-              NormalSpec, BetaSpec, GammaSpec, LaplaceSpec, ExponentialSpec, TruncNormalSpec,
-              LogNormalSpec, ConstantSpec]
+    models = [ProblemFile, Horizon, ControlSpec, ObstacleSpec, GoalSpec, CostSpec, *DISTRIBUTIONS.values()]
     for model in models:
         words |= set(model.model_fields)
     return words
