@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from riskplan.nlp import bounds
+from riskplan import bounds
 
 
 def test_vp_known_numbers():

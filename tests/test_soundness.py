@@ -13,9 +13,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shifting import shift_problem
 
+from riskplan.bounds import risk_bound
 from riskplan.compile import compile_problem
 from riskplan.compile.centre import bind
-from riskplan.nlp.bounds import risk_bound
 from riskplan.solve import solve
 from riskplan.solve.certify import certify
 from riskplan.spec import problem_from_text

@@ -10,7 +10,7 @@ the compiled sparse data as ``M @ kron(F(u, t), m)``:
   with T).
 
 A chance constraint at a step is the row ``E[q]/s - kappa*sqrt(E[q^2]/s^2 + delta) >= 0``
-(see :mod:`riskplan.nlp.bounds`), with s the root mean square of q along the initial
+(see :mod:`riskplan.bounds`), with s the root mean square of q along the initial
 guess: the probability is unchanged by a positive scale, but IPOPT's tolerances are absolute.
 """
 
@@ -22,9 +22,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp import bounds
-from riskplan.nlp.bounds import kappa
 from riskplan.spec.expressions import evaluate
 
 DELTA = 1e-10
@@ -318,7 +317,7 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 shared: dict[int, Any] | None = None, quadratic: bool = False,
                 tolerance: float = bounds.CONSTRAINT_TOLERANCE, widen: float = 1.0):
     """Rows of the chance constraints, each aiming at its risk less a margin
-    (:func:`~riskplan.nlp.bounds.target_risk`). ``quadratic`` writes each as the equivalent
+    (:func:`~riskplan.bounds.target_risk`). ``quadratic`` writes each as the equivalent
     smooth pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose
     iterates do not obey the dynamics, so E[q^2] may be negative there and the sqrt form has
     a corner). Moments with E[q^2] < E[q]^2 are no distribution's: a smooth penalty on the
@@ -329,7 +328,7 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         if selected is not None and ci not in selected:
             continue
         risk = risks.get(ci, c.risk) if risks else c.risk
-        kap = shared[ci] if shared and ci in shared else kappa(
+        kap = shared[ci] if shared and ci in shared else bounds.kappa(
             bounds.target_risk(risk, tolerance, widen), c.bound)
         # all steps of a constraint at once: column r of M is the moment vector at its step
         second_guess = np.einsum("rn,rn->r", c.second, guess_moments[c.steps])
@@ -339,15 +338,11 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         second = ca.sum1(ca.sparsify(ca.DM((c.second / scale[:, None] ** 2).T)) * M).T
         fixed = kap if isinstance(kap, float) else float("nan")
         block = [RiskRow(ci, k, r, fixed, float(scale[r])) for r, k in enumerate(c.steps)]
-        if quadratic:
-            # iterates off the dynamics carry inconsistent moments until the defects vanish;
-            # there the moments are single shooting's, and the certification checks them
-            exprs += [mean**2 - kap**2 * (second + DELTA), mean]
-            rows += block + block
-        else:
-            impossible = IMPOSSIBLE_MOMENTS * ca.fmax(mean**2 - second, 0) ** 2
-            exprs.append(mean - kap * ca.sqrt(ca.fmax(second, 0) + DELTA) - impossible)
-            rows += block
+        # multiple shooting's iterates off the dynamics carry inconsistent moments until the
+        # defects vanish; there the moments are single shooting's, and the certification checks them
+        parts = bounds.get(c.bound).rows(mean, second, kap, quadratic, DELTA, IMPOSSIBLE_MOMENTS)
+        exprs += parts
+        rows += block * len(parts)
     return rows, exprs
 
 

@@ -10,6 +10,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from riskplan import __version__
+from riskplan.bounds import get as get_bound
 from riskplan.errors import InputError, Location
 from riskplan.status import Status
 
@@ -77,10 +78,8 @@ def certification(constraints: list[Any], solved: bool) -> dict[str, str]:
     for c in constraints:
         if not solved:
             out[c.name] = "not certified"
-        elif c.bound == "vp":
-            out[c.name] = "certified under the unimodality assumption (VP)"
         else:
-            out[c.name] = "certified (Cantelli, distribution-free)"
+            out[c.name] = get_bound(c.bound).certification
     return out
 
 

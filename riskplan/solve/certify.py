@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from riskplan import bounds
 from riskplan.compile.centre import recentred
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp import bounds
 
 UNIT = 2.0**-53
 

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from riskplan import bounds
 from riskplan.compile.centre import recentred
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp import bounds
 from riskplan.nlp.transcription import auto_transcription, build
 from riskplan.solve.certify import Certification, certify
 from riskplan.solve.ipopt import STATUS_MAP, solve_program

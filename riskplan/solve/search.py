@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp import bounds
 from riskplan.nlp.transcription import Objective, build, control_bounds, nominal_program
 from riskplan.solve.ipopt import make_solver, run_solver
 

@@ -20,6 +20,7 @@ from pydantic import (
     model_validator,
 )
 
+from riskplan.bounds import BOUNDS
 from riskplan.spec.expressions import RESERVED, ExpressionError, parse_number
 
 
@@ -82,7 +83,7 @@ Expr = Annotated[
 ]
 
 Risk = Annotated[float, Field(gt=0.0, lt=1.0, description="acceptable probability, in (0, 1)")]
-BoundName = Literal["vp", "cantelli"]
+BoundName = Literal[BOUNDS]  # the bound registry's names
 
 
 class _Strict(BaseModel):

@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from riskplan.bounds import risk_bound
 from riskplan.compile.model import ParameterMoments
 from riskplan.compile.system import parameter_moments
 from riskplan.errors import InputError, Location
-from riskplan.nlp.bounds import risk_bound
 from riskplan.spec.expressions import evaluate
 from riskplan.spec.problem import Problem
 

@@ -1,0 +1,67 @@
+"""The interface every bound on Prob(q <= 0) implements, and the registry of bounds.
+
+A bound here depends on the moments of q only through rho = Var(q) / E[q^2] (when
+E[q] > 0): ``risk_of_rho`` is the bound as a function of rho, increasing, and ``rho_max``
+its inverse at a risk. With E[q] >= 0, "bound <= risk" is rho <= rho_max(risk), that is
+
+    E[q] >= kappa * sqrt(E[q^2]),   kappa = sqrt(1 - rho_max(risk)),
+
+the form of the NLP rows: homogeneous of degree one in q and division-free.
+
+Adding a bound: one module with a subclass, and one line in the registry
+(``riskplan/bounds/__init__.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+#: E[q]^2 may exceed E[q^2] by this much (relative) from rounding alone
+HANKEL_TOLERANCE = 1e-12
+
+
+class Bound:
+    name = ""
+    #: what "certified" means with this bound (the solution JSON's ``certification``)
+    certification = ""
+
+    def rho_max(self, risk: float) -> float:
+        """The largest Var/E[q^2] that the bound certifies at ``risk``."""
+        raise NotImplementedError
+
+    def risk_of_rho(self, rho: np.ndarray | float) -> np.ndarray | float:
+        raise NotImplementedError
+
+    def kappa(self, risk: float) -> float:
+        return math.sqrt(max(1.0 - self.rho_max(risk), 0.0))
+
+    def value(self, mean: np.ndarray | float, second: np.ndarray | float) -> np.ndarray:
+        """The bound on Prob(q <= 0). It is 1 (nothing certified) where E[q] <= 0, and
+        where the numbers are not the moments of any distribution: NaN, E[q^2] <= 0, or
+        E[q]^2 > E[q^2] beyond rounding (a negative variance)."""
+        mean = np.asarray(mean, dtype=float)
+        second = np.asarray(second, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            possible = (np.isfinite(mean) & np.isfinite(second) & (second > 0)
+                        & (mean**2 <= second * (1.0 + HANKEL_TOLERANCE)))
+            rho = np.where(possible, 1.0 - mean**2 / np.where(possible, second, 1.0), 1.0)
+        rho = np.clip(rho, 0.0, 1.0)
+        value = np.asarray(self.risk_of_rho(rho), dtype=float)
+        return np.where(possible & (mean > 0), np.minimum(value, 1.0), 1.0)
+
+    def rows(self, mean: Any, second: Any, kappa: Any, quadratic: bool, delta: float,
+             impossible_weight: float) -> list[Any]:
+        """The NLP rows (>= 0) of "bound <= risk" on the scaled moments (CasADi
+        expressions). ``quadratic`` is the smooth pair E[q]^2 - kappa^2 E[q^2] >= 0,
+        E[q] >= 0 (for iterates whose moments need not be consistent); otherwise one row,
+        with a penalty on a negative variance so that no impossible moments pass."""
+        import casadi as ca
+
+        if quadratic:
+            return [mean**2 - kappa**2 * (second + delta), mean]
+        impossible = impossible_weight * ca.fmax(mean**2 - second, 0) ** 2
+        return [mean - kappa * ca.sqrt(ca.fmax(second, 0) + delta) - impossible]
+
