@@ -1,6 +1,6 @@
 """The ``riskplan`` command: thin over :mod:`riskplan.pipeline`.
 
-Exit codes (CONTRACT section 3) are guaranteed by :func:`main`, the only entry point: 0
+Exit codes are guaranteed by :func:`main`, the only entry point: 0
 success, 1 verification failed, 2 invalid input or usage, 3 nothing certifiable, 4 solver
 failure, 5 internal error, 130 interrupted.
 """

@@ -242,7 +242,8 @@ def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, str
 
 
 def check_file(path: str | Path) -> dict[str, Any]:
-    from riskplan.nlp.transcription import auto_transcription, build, step_functions
+    from riskplan.nlp.steps import step_functions
+    from riskplan.nlp.transcription import auto_transcription, build
     from riskplan.solve import initial_guess
 
     problem, system, timings = compile_file(path, use_cache=False)

@@ -1,4 +1,4 @@
-"""The augmented state: problem expressions rewritten as polynomials (DESIGN section 2).
+"""The augmented state: problem expressions rewritten as polynomials.
 
 A state that appears inside ``sin``/``cos`` of the dynamics is an *angle state*; it is
 replaced by the pair c = cos(theta), s = sin(theta) (and kept itself, for its own mean and

@@ -1,4 +1,4 @@
-"""The moment compiler (DESIGN sections 3-6): closure, exact noise and initial moments,
+"""The moment compiler: closure, exact noise and initial moments,
 constraint rows and cost, producing a :class:`~riskplan.compile.model.CompiledSystem`."""
 
 from __future__ import annotations

@@ -1,13 +1,12 @@
-"""CasADi transcriptions of a compiled moment system (DESIGN section 7).
+"""CasADi transcriptions of a compiled moment system.
 
-Both transcriptions share one CasADi step function m(k+1) = A(u_k, t_k) m(k), built from
-the compiled sparse data as ``M @ kron(F(u, t), m)``:
+Both transcriptions share one CasADi step function (:mod:`riskplan.nlp.steps`):
 
-- :class:`SingleShooting`: the controls are the only variables; the moments are
-  expressions of them (few variables, nests T deep);
-- :class:`MultipleShooting`: the moments of every step are variables too, scaled by their
-  magnitude along the initial guess, tied by the step function (sparse, grows linearly
-  with T).
+- single shooting: the controls are the only variables; the moments are expressions of
+  them (few variables, nests T deep);
+- multiple shooting: the moments of every step (about the start) are variables too, scaled
+  by their magnitude along the initial guess, tied by the step function (sparse, grows
+  linearly with T).
 
 A chance constraint at a step is the row ``E[q]/s - kappa*sqrt(E[q^2]/s^2 + delta) >= 0``
 (see :mod:`riskplan.bounds`), with s the root mean square of q along the initial
@@ -24,6 +23,7 @@ import numpy as np
 
 from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
+from riskplan.nlp.steps import StepFunctions, about_the_start, shift_at, step_functions
 from riskplan.spec.expressions import evaluate
 
 DELTA = 1e-10
@@ -81,130 +81,6 @@ class Program:
             self.steps, self.n_controls)
 
 
-def ccs_sparsity(rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]) -> ca.Sparsity:
-    """Sparsity of distinct (row, col) pairs given in column-major order."""
-    colind = np.searchsorted(np.asarray(cols), np.arange(shape[1] + 1))
-    return ca.Sparsity(shape[0], shape[1], colind.tolist(), np.asarray(rows).tolist())
-
-
-def sparse_dm(rows: np.ndarray, cols: np.ndarray, values: np.ndarray, shape: tuple[int, int]) -> ca.DM:
-    """A CasADi sparse matrix from triplets (duplicates are summed)."""
-    nrow, ncol = shape
-    key = np.asarray(cols, dtype=np.int64) * nrow + np.asarray(rows, dtype=np.int64)
-    unique, inverse = np.unique(key, return_inverse=True)
-    data = np.bincount(inverse.ravel(), weights=values, minlength=len(unique))
-    c, r = np.divmod(unique, nrow)
-    return ca.DM(ccs_sparsity(r, c, shape), data)
-
-
-@dataclass
-class SharedPolynomials:
-    """A(u)[i, j] = entry_scale * P_g(u) with g = entry_group: entries whose polynomials in the
-    features agree up to a factor share one P_g (for additive dynamics, P_g are the moments of
-    the increment, and there are far fewer of them than entries)."""
-
-    count: int
-    poly_rows: np.ndarray
-    poly_feats: np.ndarray
-    poly_coefs: np.ndarray
-    entry_rows: np.ndarray
-    entry_cols: np.ndarray
-    entry_group: np.ndarray
-    entry_scale: np.ndarray
-
-
-def shared_polynomials(transition: dict[str, np.ndarray], n: int) -> SharedPolynomials:
-    rows, cols = transition["rows"], transition["cols"]
-    feats, coefs = transition["feats"], transition["coefs"]
-    order = np.lexsort((feats, cols, rows))
-    rows, cols, feats, coefs = rows[order], cols[order], feats[order], coefs[order]
-    pair = rows * n + cols
-    starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
-    ends = np.r_[starts[1:], len(pair)]
-    # each entry's polynomial divided by its coefficient of largest magnitude (the first
-    # such), so that entries equal up to a factor get the same key
-    segment = np.repeat(np.arange(len(starts)), ends - starts)
-    size = np.abs(coefs)
-    largest = np.flatnonzero(size == np.maximum.reduceat(size, starts)[segment])
-    _, first = np.unique(segment[largest], return_index=True)
-    lead = coefs[largest[first]]
-    normed = coefs / lead[segment]
-    key_coefs = np.round(normed, 12) + 0.0  # + 0.0: -0.0 and 0.0 are one key
-    index: dict[tuple[bytes, bytes], int] = {}
-    groups = np.empty(len(starts), dtype=np.int64)
-    firsts = []
-    for e, (a, b) in enumerate(zip(starts.tolist(), ends.tolist())):
-        key = (feats[a:b].tobytes(), key_coefs[a:b].tobytes())
-        g = index.get(key)
-        if g is None:
-            g = index[key] = len(index)
-            firsts.append(e)
-        groups[e] = g
-    firsts = np.array(firsts, dtype=np.int64)
-    take = np.concatenate([np.arange(starts[e], ends[e]) for e in firsts]) if len(firsts) else np.zeros(0, int)
-    e_rows, e_cols = rows[starts].astype(np.int64), cols[starts].astype(np.int64)
-    ccs = np.lexsort((e_rows, e_cols))  # column-major, as CasADi stores sparse matrices
-    return SharedPolynomials(
-        len(index), np.repeat(np.arange(len(firsts)), (ends - starts)[firsts]), feats[take], normed[take],
-        e_rows[ccs], e_cols[ccs], groups[ccs], lead[ccs].astype(float),
-    )
-
-
-class StepFunctions:
-    """The CasADi functions of one compiled system, built once and shared."""
-
-    def __init__(self, system: CompiledSystem):
-        self.system = system
-        n, nu = system.size, len(system.controls)
-        n_inputs = len(system.known_inputs)
-        m = ca.SX.sym("m", n)
-        u = ca.SX.sym("u", nu)
-        t = ca.SX.sym("p", n_inputs)  # t_k and the reference's numbers at step k
-        env = {c["name"]: u[i] for i, c in enumerate(system.controls)}
-        env.update({name: t[i] for i, name in enumerate(system.known_inputs)})
-        atoms = [evaluate(a, env, ca.sin, ca.cos) for a in system.atoms]
-        feats = []
-        for mono in system.features:
-            value = ca.SX(1)
-            for a, e in zip(atoms, mono):
-                if e:
-                    value = value * a**e
-            feats.append(value)
-        F = ca.vertcat(*feats) if feats else ca.SX(1, 1)
-        nf = len(feats)
-        groups = shared_polynomials(system.transition, n)
-        G = groups.count
-        # m_next = sum_g P_g(u, t) * (S_g @ m) with P = C @ F(u, t): the only nonlinear part
-        # is the small function F of the controls (the features); the rest are two numeric
-        # sparse products, so derivatives are cheap to build and to evaluate
-        self.features = ca.Function("features", [u, t], [F], ["u", "t"], ["F"])
-        C = sparse_dm(groups.poly_rows, groups.poly_feats, groups.poly_coefs, (G, nf))
-        S_all = sparse_dm(groups.entry_group * n + groups.entry_rows, groups.entry_cols,
-                          groups.entry_scale, (G * n, n))
-        mx_m = ca.MX.sym("m", n)
-        mx_u = ca.MX.sym("u", nu)
-        mx_t = ca.MX.sym("p", n_inputs)
-        Y = ca.reshape(ca.mtimes(S_all, mx_m), n, G)
-        m_next = ca.mtimes(Y, ca.mtimes(C, self.features(mx_u, mx_t)))
-        self.step = ca.Function("step", [mx_m, mx_u, mx_t], [m_next], ["m", "u", "t"], ["m_next"])
-        # d m_next/d m = A(u, t), whose non-zeros are entry_scale * P[entry_group], and
-        # d m_next/d u = Y(m) @ C @ dF/du: explicit, for both transcriptions' Jacobians
-        dF = ca.Function("features_jacobian", [u, t], [ca.jacobian(F, u)])
-        P = ca.mtimes(C, self.features(mx_u, mx_t))
-        A = ca.MX(ccs_sparsity(groups.entry_rows, groups.entry_cols, (n, n)),
-                  ca.DM(groups.entry_scale) * P[groups.entry_group.tolist()])
-        B = ca.mtimes(Y, ca.mtimes(C, dF(mx_u, mx_t)))
-        self.sensitivity = ca.Function("sensitivity", [mx_m, mx_u, mx_t], [A, B])
-        self.n_shared = G
-        sc = system.stage_cost
-        if len(sc["coefs"]):
-            C = sparse_dm(sc["feats"], sc["cols"], sc["coefs"], (nf, n))
-            stage = ca.dot(F, ca.mtimes(C, m))
-        else:
-            stage = ca.SX(0)
-        self.stage = ca.Function("stage", [m, u, t], [stage])
-
-
 def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U, risk_rows_of):
     """The Jacobian of single shooting's chance-constraint rows, by forward sensitivities:
     S(k+1) = [A_k S(k), B_k] with S(k) = d m(k)/d(u_0..u_{k-1}), and each row's derivative
@@ -260,36 +136,6 @@ def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, mome
         risk = ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), into_z)
         J = ca.vertcat(J, ca.horzcat(ca.MX(risk.shape[0], T * nu), risk))
     return J
-
-
-def about_the_start(system: CompiledSystem) -> CompiledSystem:
-    """``system`` centred on its start at every step (r_k = r_0). Multiple shooting's
-    variables are moments: about the start their magnitudes change smoothly along the
-    path, as raw moments near the origin do, and IPOPT converges as it did on those
-    (measured: underwater T = 20 in 23 iterations against 117 about the twin, the ground
-    vehicle in 10 against 38 or more); far from the origin they stay well conditioned
-    while the plan travels a few spreads per step. The returned plan is certified about
-    its own twin like any other."""
-    from riskplan.compile.centre import bind
-
-    return bind(system, np.repeat(system.reference[:1], system.steps + 1, axis=0))
-
-
-def shift_at(system: CompiledSystem, k: int, value: Any) -> Any:
-    """S_k @ value: moments about r_k moved to r_{k+1} (identity without shifted states)."""
-    if system.shifts is None:
-        return value
-    p = system.shift_pattern
-    n = system.size
-    return ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (n, n)), value)
-
-
-def step_functions(system: CompiledSystem) -> StepFunctions:
-    """Built once per compiled system and shared by its re-centred copies (the reference
-    enters the functions as an input)."""
-    if "step" not in system.functions:
-        system.functions["step"] = StepFunctions(system)
-    return system.functions["step"]
 
 
 def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,4 @@
-"""The solution JSON (CONTRACT section 4): its schema and how it is assembled."""
+"""The solution JSON: its schema and how it is assembled."""
 
 from __future__ import annotations
 

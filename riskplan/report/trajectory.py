@@ -1,4 +1,4 @@
-"""The trajectory CSV (CONTRACT section 5): T+1 rows of controls, state mean and spread,
+"""The trajectory CSV: T+1 rows of controls, state mean and spread,
 and the moment bound of every obstacle."""
 
 from __future__ import annotations

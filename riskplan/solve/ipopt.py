@@ -13,12 +13,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-# IPOPT's linear solver (MUMPS) calls the OpenBLAS bundled with CasADi, which is loaded
-# with the IPOPT plugin at the first solve and by default keeps a spinning thread per core:
-# on the multiple-shooting KKT systems here it burns a second core (1.9 s of system time in
-# a 3.4 s solve) for no gain in wall time. One thread, unless the user says otherwise.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
 from riskplan.errors import INTERRUPTED
 from riskplan.nlp.transcription import Program
 from riskplan.status import Status
@@ -110,6 +104,15 @@ WARM_START = {
 }
 
 
+def _one_blas_thread() -> None:
+    """IPOPT's linear solver (MUMPS) calls the OpenBLAS bundled with CasADi, which is loaded
+    with the IPOPT plugin at the first solve and by default keeps a spinning thread per core:
+    on the multiple-shooting KKT systems here it burns a second core (1.9 s of system time in
+    a 3.4 s solve) for no gain in wall time. One thread, unless the user says otherwise; set
+    before the first solver is made (the variable is read when the plugin loads)."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
 def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
                 hessian: str | None = None, warm: bool = False) -> tuple[Any, float]:
     """Single shooting: few variables, a deep graph: L-BFGS by default (exact Hessians cost
@@ -117,6 +120,7 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
     shallow graph: the exact Hessian, on the MX graph (expanding it to SX costs seconds to
     build). ``hessian`` ('exact' or 'limited-memory') overrides the choice."""
     started = time.perf_counter()
+    _one_blas_thread()
     nlp = {"x": program.x, "f": program.f, "g": program.g}
     options = ipopt_options(verbose, max_iter)
     options["ipopt.constr_viol_tol"] = program.constraint_tolerance

@@ -1,4 +1,4 @@
-"""Measured risks against their bounds: the verify report (CONTRACT section 6)."""
+"""Measured risks against their bounds: the verify report."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Monte Carlo of the true stochastic system (DESIGN section 8).
+"""Monte Carlo of the true stochastic system.
 
 The original dynamics (not the augmented moment system) are simulated with numpy,
 vectorized over samples, in chunks of a fixed size. Chunk c draws from its own stream,
