@@ -1,0 +1,50 @@
+"""The planner's status decision, as a table: IPOPT's word and the certificate together."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import PROBLEMS
+
+from riskplan.compile import compile_problem
+from riskplan.solve import planner
+from riskplan.spec import load_problem
+from riskplan.status import Status
+
+
+@pytest.fixture(scope="module")
+def system():
+    return compile_problem(load_problem(PROBLEMS / "underwater_feasible.yaml"))
+
+
+@pytest.mark.parametrize("ipopt_status, certified, expected", [
+    ("Solve_Succeeded", True, Status.SOLVED),
+    ("Solved_To_Acceptable_Level", True, Status.SOLVED),
+    ("Feasible_Point_Found", True, Status.SOLVED),
+    ("Infeasible_Problem_Detected", True, Status.INFEASIBLE),   # IPOPT's word is needed too
+    ("Restoration_Failed", True, Status.SOLVER_FAILED),
+    ("Maximum_Iterations_Exceeded", True, Status.SOLVER_FAILED),
+    ("Invalid_Number_Detected", True, Status.SOLVER_FAILED),
+    ("Some_Future_Status", True, Status.SOLVER_FAILED),         # unknown: never "solved"
+    ("Solve_Succeeded", False, Status.INFEASIBLE),              # the certificate is needed too
+])
+def test_status_table(monkeypatch, system, ipopt_status, certified, expected):
+    real = planner.solve_program
+
+    def reported(program, verbose=False, max_iter=1000):
+        attempt, built = real(program, verbose, max_iter)
+        attempt.solver_status = ipopt_status
+        if not certified:  # a point that misses the goal: stop where the vehicle starts
+            attempt.controls = np.zeros_like(attempt.controls)
+        return attempt, built
+
+    monkeypatch.setattr(planner, "solve_program", reported)
+    result = planner.solve(system)
+    assert result.status is expected, result.message
+    assert result.solver_status == ipopt_status
+    if expected is Status.SOLVED:
+        assert result.message.startswith("solved")
+    elif certified:
+        assert ipopt_status in result.message
+    else:
+        assert "goal at step(s) 10" in result.message
