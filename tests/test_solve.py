@@ -9,6 +9,7 @@ import pytest
 from conftest import PROBLEMS
 
 from riskplan.compile import compile_problem
+from riskplan.nlp.shooting import TRANSCRIPTIONS
 from riskplan.solve import solve
 from riskplan.spec import load_problem
 
@@ -202,7 +203,7 @@ def test_multiple_shooting_on_a_long_horizon():
     assert multiple.objective == pytest.approx(single.objective, rel=1e-3)
 
 
-@pytest.mark.parametrize("transcription", ["single", "multiple"])
+@pytest.mark.parametrize("transcription", list(TRANSCRIPTIONS))
 @pytest.mark.parametrize("path", [PROBLEMS / "aerial.yaml", PROBLEMS / "ground_vehicle.yaml",
                                   PROBLEMS.parent / "tests" / "assets" / "unicycle.yaml"])
 def test_constraint_jacobian_matches_automatic_differentiation(path, transcription):
@@ -217,7 +218,7 @@ def test_constraint_jacobian_matches_automatic_differentiation(path, transcripti
     system = compile_problem(load_problem(path))
     program = build(system, transcription, initial_guess(system))
     x = program.x0 + 0.1 * np.random.default_rng(1).standard_normal(program.x0.shape)
-    g, J = program.extras["jac_g"](x, ca.DM(0, 1))
+    g, J = program.jac_g(x, ca.DM(0, 1))
     reference = ca.Function("reference", [program.x], [program.g, ca.jacobian(program.g, program.x)])(x)
     assert np.allclose(np.array(g), np.array(reference[0]), rtol=0, atol=1e-12)
     assert J.sparsity() == reference[1].sparsity()

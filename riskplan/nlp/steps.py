@@ -165,3 +165,9 @@ def step_functions(system: CompiledSystem) -> StepFunctions:
     if "step" not in system.functions:
         system.functions["step"] = StepFunctions(system)
     return system.functions["step"]
+
+
+def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.array([-np.inf if c["low"] is None else c["low"] for c in system.controls])
+    hi = np.array([np.inf if c["high"] is None else c["high"] for c in system.controls])
+    return np.tile(lo, system.steps), np.tile(hi, system.steps)

@@ -15,7 +15,7 @@ guess: the probability is unchanged by a positive scale, but IPOPT's tolerances 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -23,14 +23,14 @@ import numpy as np
 
 from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp.steps import StepFunctions, about_the_start, shift_at, step_functions
+from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
+from riskplan.nlp.steps import StepFunctions, control_bounds, step_functions
 from riskplan.spec.expressions import evaluate
 
 DELTA = 1e-10
 #: weight of the penalty that keeps the NLP from accepting impossible moments
 #: (E[q^2] < E[q]^2, a negative variance), on the scaled rows
 IMPOSSIBLE_MOMENTS = 1e6
-TRANSCRIPTIONS = ("single", "multiple")
 
 
 @dataclass
@@ -60,8 +60,15 @@ class Program:
     risk_rows: list[RiskRow]
     n_controls: int
     steps: int
-    extras: dict[str, Any] = field(default_factory=dict)
     constraint_tolerance: float = bounds.CONSTRAINT_TOLERANCE
+    moment_scale: np.ndarray | None = None   # multiple shooting: z = m / scale
+    tau: bool = False                        # a trailing max-min variable
+    n_dynamics: int = 0                      # leading rows of g that are dynamics defects
+    jac_g: Any = None                        # the hand-written constraint Jacobian, if any
+
+    @property
+    def method(self) -> Transcription:
+        return TRANSCRIPTIONS[self.transcription]
 
     @property
     def size(self) -> tuple[int, int]:
@@ -70,78 +77,12 @@ class Program:
     def start(self, system: CompiledSystem, controls: np.ndarray) -> np.ndarray:
         """The NLP's initial point for a control sequence (moments propagated exactly)."""
         controls = np.asarray(controls, dtype=float).reshape(self.steps, self.n_controls)
-        tail = [-1.0] if self.extras.get("tau") else []
-        if self.transcription == "single":
-            return np.concatenate([controls.ravel(), tail])
-        moments = system.propagate(controls)
-        return np.concatenate([controls.ravel(), (moments[1:, 1:] / self.extras["moment_scale"]).ravel(), tail])
+        tail = [-1.0] if self.tau else []
+        return np.concatenate([self.method.start(system, self, controls), tail])
 
     def controls_of(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, dtype=float).ravel()[: self.steps * self.n_controls].reshape(
             self.steps, self.n_controls)
-
-
-def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U, risk_rows_of):
-    """The Jacobian of single shooting's chance-constraint rows, by forward sensitivities:
-    S(k+1) = [A_k S(k), B_k] with S(k) = d m(k)/d(u_0..u_{k-1}), and each row's derivative
-    in the moments of its step times S(k). CasADi's own AD sweeps all T steps for every
-    control, at T^2 times the cost of a step; this costs T^2 small products of the moment
-    maps (underwater at T = 80: 1.8 s of a 2.2 s IPOPT run went to the Jacobian)."""
-    T, nu, n = system.steps, len(system.controls), system.size
-    S = ca.MX(n, 0)
-    blocks = []
-    for k in range(T):
-        A, B = fns.sensitivity(moments[k], U[:, k], system.step_inputs(k))
-        A, B = shift_at(system, k, A), shift_at(system, k, B)
-        S = ca.horzcat(ca.mtimes(A, S), B)
-        blocks.append(ca.horzcat(S, ca.MX(n, (T - k - 1) * nu)))
-    return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), ca.vertcat(*blocks))
-
-
-def _rows_by_moments(system: CompiledSystem, risk_rows_of, moments: list):
-    """The chance-constraint rows' derivative in the moments m(1..T), evaluated at ``moments``
-    (each row depends on the moments of its own step only)."""
-    T, n = system.steps, system.size
-    symbols = [ca.MX.sym(f"m{k}", n) for k in range(1, T + 1)]
-    rows = ca.vertcat(*risk_rows_of(lambda k: symbols[k - 1] if k else ca.DM(system.m0)))
-    stacked = ca.vertcat(*symbols)
-    by_moments = ca.Function("rows_by_moments", [stacked], [ca.jacobian(rows, stacked)])
-    return by_moments(ca.vertcat(*moments[1:]))
-
-
-def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U,
-                                scale: np.ndarray, risk_rows_of, has_rows: bool):
-    """The Jacobian of multiple shooting's constraints from the same per-step maps: the
-    defect d_k = m_next(m_k, u_k)[1:] / s_k+1 - z_k has the blocks B_k / s_k+1 (in u_k),
-    A_k[1:, 1:] scaled (in z_k-1) and -I (in z_k); a chance-constraint row has its
-    derivative in the moments of its step times diag(s). CasADi's AD sweeps the whole
-    mapped step once per colour of the Jacobian instead."""
-    T, nu, n = system.steps, len(system.controls), system.size
-    prev = ca.horzcat(*moments[:T])
-    times = ca.DM(system.input_matrix())
-    A_all, B_all = fns.sensitivity.map(T)(prev, U, times)
-    A_all = ca.horzcat(*[shift_at(system, k, A_all[:, k * n:(k + 1) * n]) for k in range(T)])
-    B_all = ca.horzcat(*[shift_at(system, k, B_all[:, k * nu:(k + 1) * nu]) for k in range(T)])
-    inv = [ca.diag(ca.DM(1.0 / scale[k])) for k in range(T)]
-    Ju = ca.diagcat(*[ca.mtimes(inv[k], B_all[1:, k * nu:(k + 1) * nu]) for k in range(T)])
-    m = n - 1
-    lower = [ca.mtimes(ca.mtimes(inv[k], A_all[1:, k * n + 1:(k + 1) * n]), ca.diag(ca.DM(scale[k - 1])))
-             for k in range(1, T)]
-    Jz = -ca.DM.eye(m * T)
-    if lower:
-        Jz = Jz + ca.vertcat(ca.MX(m, m * T), ca.horzcat(ca.diagcat(*lower), ca.MX(m * (T - 1), m)))
-    J = ca.horzcat(Ju, Jz)
-    if has_rows:
-        into_z = ca.diagcat(*[ca.vertcat(ca.DM(1, m), ca.diag(ca.DM(scale[k]))) for k in range(T)])
-        risk = ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), into_z)
-        J = ca.vertcat(J, ca.horzcat(ca.MX(risk.shape[0], T * nu), risk))
-    return J
-
-
-def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.array([-np.inf if c["low"] is None else c["low"] for c in system.controls])
-    hi = np.array([np.inf if c["high"] is None else c["high"] for c in system.controls])
-    return np.tile(lo, system.steps), np.tile(hi, system.steps)
 
 
 @dataclass
@@ -222,53 +163,17 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(transcription)
     objective = objective or Objective()
-    if transcription == "multiple":
-        system = about_the_start(system)
+    method = TRANSCRIPTIONS[transcription]
+    system = method.system_for(system)
     fns = step_functions(system)
-    T, nu, n = system.steps, len(system.controls), system.size
+    T, nu = system.steps, len(system.controls)
     guess = np.asarray(guess, dtype=float).reshape(T, nu)
     with np.errstate(all="ignore"):
         guess_moments = system.propagate(guess)
-    lbu, ubu = control_bounds(system)
     Uflat = ca.MX.sym("u", T * nu)
     U = ca.reshape(Uflat, nu, T)
-
-    if transcription == "single":
-        moments = [ca.DM(system.m0)]
-        for k in range(T):
-            moments.append(shift_at(system, k, fns.step(moments[-1], U[:, k], system.step_inputs(k))))
-
-        def moments_at(k):
-            return moments[k]
-
-        x = Uflat
-        g_dyn: list[Any] = []
-        lbx, ubx = lbu, ubu
-        x0 = guess.ravel()
-        extras: dict[str, Any] = {}
-    else:
-        # constant monomial (index 0) is not a variable
-        scale = np.maximum(np.abs(guess_moments[1:, 1:]), 1e-12)  # (T, n-1)
-        Z = ca.MX.sym("z", (n - 1) * T)
-        Zm = ca.reshape(Z, n - 1, T)
-        scaled = [ca.DM(system.m0)] + [
-            ca.vertcat(1, ca.DM(scale[k - 1]) * Zm[:, k - 1]) for k in range(1, T + 1)
-        ]
-
-        def moments_at(k):
-            return scaled[k]
-
-        prev = ca.horzcat(*scaled[:T])
-        mapped = fns.step.map(T)(prev, U, ca.DM(system.input_matrix()))
-        nxt = ca.horzcat(*[shift_at(system, k, mapped[:, k]) for k in range(T)])
-        target = ca.horzcat(*[Zm[:, k] for k in range(T)])
-        defect = nxt[1:, :] / ca.DM(scale.T) - target
-        g_dyn = [ca.reshape(defect, -1, 1)]
-        x = ca.vertcat(Uflat, Z)
-        lbx = np.concatenate([lbu, np.full((n - 1) * T, -np.inf)])
-        ubx = np.concatenate([ubu, np.full((n - 1) * T, np.inf)])
-        x0 = np.concatenate([guess.ravel(), (guess_moments[1:, 1:] / scale).ravel()])
-        extras = {"moment_scale": scale}
+    layout = method.layout(system, fns, guess, guess_moments, Uflat, U)
+    x, lbx, ubx, x0, moments_at, g_dyn = layout.x, layout.lbx, layout.ubx, layout.x0, layout.moments_at, layout.g_dyn
 
     shared = None
     if objective.kind == "maxmin":
@@ -278,17 +183,16 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         lbx = np.concatenate([lbx, [-1.0]])
         ubx = np.concatenate([ubx, [1.0]])
         x0 = np.concatenate([x0, [-1.0]])
-        extras["tau"] = True
     levels = [risks.get(ci, c.risk) if risks else c.risk for ci, c in enumerate(system.constraints)
               if constraints is None or ci in constraints]
     tolerance = bounds.constraint_tolerance(levels)
 
     def risk_rows_of(at):
         return _risk_terms(system, at, guess_moments, constraints, risks, shared,
-                           quadratic=transcription == "multiple", tolerance=tolerance, widen=widen)[1]
+                           quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen)[1]
 
     rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
-                                   quadratic=transcription == "multiple", tolerance=tolerance, widen=widen)
+                                   quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen)
     if objective.kind == "maxmin":
         f = -tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
     else:
@@ -298,14 +202,12 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     n_dyn = int(sum(p.numel() for p in g_dyn))
     lbg = np.concatenate([np.zeros(n_dyn), np.zeros(len(rows))])
     ubg = np.concatenate([np.zeros(n_dyn), np.full(len(rows), np.inf)])
-    extras["n_dynamics"] = n_dyn
-    if objective.kind != "maxmin" and (risk_exprs or transcription == "multiple"):
-        if transcription == "single":
-            J = _single_shooting_jacobian(system, fns, moments, U, risk_rows_of)
-        else:
-            J = _multiple_shooting_jacobian(system, fns, scaled, U, scale, risk_rows_of, bool(risk_exprs))
-        extras["jac_g"] = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
-    return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, extras, tolerance)
+    jac_g = None
+    if objective.kind != "maxmin" and (risk_exprs or n_dyn):
+        J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs))
+        jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
+    return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance,
+                   moment_scale=layout.moment_scale, tau=objective.kind == "maxmin", n_dynamics=n_dyn, jac_g=jac_g)
 
 
 def auto_transcription(system: CompiledSystem) -> str:
@@ -336,5 +238,4 @@ def nominal_program(system: CompiledSystem, guess: np.ndarray, regularization: f
                                    np.sin, np.cos))), 1e-6)
     f = goal / scale + regularization * ca.sumsqr(U - ca.DM(guess.ravel())) / max(T * nu, 1)
     lbx, ubx = control_bounds(system)
-    return Program("single", U, f, ca.SX(0, 1), lbx, ubx, np.zeros(0), np.zeros(0), guess.ravel(),
-                   [], nu, T, {})
+    return Program("single", U, f, ca.SX(0, 1), lbx, ubx, np.zeros(0), np.zeros(0), guess.ravel(), [], nu, T)

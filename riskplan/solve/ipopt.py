@@ -39,11 +39,8 @@ STATUS_MAP = {
 
 
 #: single shooting runs L-BFGS for at most this many iterations before IPOPT continues
-#: from the last iterate with exact Hessians (see :func:`solve_program`) ...
+#: from the last iterate with exact Hessians (see :func:`solve_program`)
 LBFGS_ITERATIONS = 30
-#: ... on horizons up to this many steps: the exact Hessian of a graph nested T deep costs
-#: more to build as T grows (underwater at T = 40: 1.1 s, more than L-BFGS needs to finish)
-EXACT_CONTINUATION_STEPS = 20
 
 
 @dataclass
@@ -127,18 +124,12 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
     if hessian is None:
         # also for the deterministic twin (phase 1): its exact Hessian, nested T deep, took
         # 3.4 s to build at T = 160 and its first step jumped to a worse minimum
-        hessian = "limited-memory" if program.transcription == "single" else "exact"
+        hessian = program.method.hessian
     if hessian != "exact":
         options["ipopt.hessian_approximation"] = hessian
-    if program.transcription == "multiple":
-        # measured on the horizon series: the adaptive barrier keeps the iteration count
-        # flat in T (underwater T = 40: 24 iterations instead of 100), and the AMD ordering
-        # keeps MUMPS's fill-in of the block-banded KKT matrix low (ground vehicle T = 20:
-        # 1.2 s instead of 2.9 s)
-        options["ipopt.mu_strategy"] = "adaptive"
-        options["ipopt.mumps_pivot_order"] = 0
-    if "jac_g" in program.extras:
-        options["jac_g"] = program.extras["jac_g"]
+    options.update(program.method.ipopt_options())
+    if program.jac_g is not None:
+        options["jac_g"] = program.jac_g
     if warm:
         options.update(WARM_START)
     solver = ca.nlpsol("riskplan", "ipopt", nlp, options)
@@ -152,7 +143,7 @@ def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000)
     creep when many constraints are active (aerial: 148 iterations to 1e-6). After
     ``LBFGS_ITERATIONS`` without convergence, IPOPT continues from the last iterate and its
     multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 6)."""
-    continues = program.transcription == "single" and program.steps <= EXACT_CONTINUATION_STEPS
+    continues = program.method.continues_with_exact_hessian(program.steps)
     first = min(max_iter, LBFGS_ITERATIONS) if continues else max_iter
     solver, built = make_solver(program, verbose, first)
     attempt = run_solver(solver, program, program.x0)

@@ -1,0 +1,196 @@
+"""The transcriptions, one class each behind one interface, and their registry.
+
+A transcription owns its variables and their start, how the moments of each step are
+reached (``moments_at``), the dynamics rows, the constraint Jacobian and its IPOPT options;
+:func:`riskplan.nlp.transcription.build` assembles the rest (risk rows, objective) the same
+way for both. Adding one is one class here (or in a module of its own) and one registry entry.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from riskplan.compile.model import CompiledSystem
+from riskplan.nlp.steps import StepFunctions, about_the_start, control_bounds, shift_at
+
+
+@dataclass
+class Layout:
+    """The variables of a transcription and how to read the moments from them."""
+
+    x: Any
+    lbx: np.ndarray
+    ubx: np.ndarray
+    x0: np.ndarray
+    moments_at: Callable[[int], Any]
+    g_dyn: list[Any] = field(default_factory=list)
+    moments: list[Any] = field(default_factory=list)   # m(0..T) as expressions of x
+    moment_scale: np.ndarray | None = None
+
+
+class Transcription:
+    name = ""
+    #: write each chance constraint as the smooth quadratic pair (iterates whose moments
+    #: need not be consistent) rather than the sqrt row
+    quadratic_rows = False
+    #: IPOPT's Hessian: "limited-memory" (L-BFGS) or "exact"
+    hessian = "exact"
+
+    def system_for(self, system: CompiledSystem) -> CompiledSystem:
+        return system
+
+    def layout(self, system: CompiledSystem, fns: StepFunctions, guess: np.ndarray, guess_moments: np.ndarray,
+               Uflat: Any, U: Any) -> Layout:
+        raise NotImplementedError
+
+    def start(self, system: CompiledSystem, program: Any, controls: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def jacobian(self, system: CompiledSystem, fns: StepFunctions, layout: Layout, U: Any,
+                 risk_rows_of: Callable, has_rows: bool) -> Any:
+        raise NotImplementedError
+
+    def ipopt_options(self) -> dict[str, Any]:
+        return {}
+
+    def continues_with_exact_hessian(self, steps: int) -> bool:
+        return False
+
+
+class SingleShooting(Transcription):
+    """The controls are the only variables; the moments are expressions of them."""
+
+    name = "single"
+    hessian = "limited-memory"  # exact Hessians of a graph nested T deep cost more to build than they save
+    #: L-BFGS continues with exact Hessians up to this many steps (see solve.ipopt): the exact
+    #: Hessian of a graph nested T deep costs more to build as T grows (underwater at T = 40:
+    #: 1.1 s, more than L-BFGS needs to finish)
+    exact_continuation_steps = 20
+
+    def layout(self, system, fns, guess, guess_moments, Uflat, U):
+        moments = [ca.DM(system.m0)]
+        for k in range(system.steps):
+            moments.append(shift_at(system, k, fns.step(moments[-1], U[:, k], system.step_inputs(k))))
+        lbu, ubu = control_bounds(system)
+        return Layout(Uflat, lbu, ubu, guess.ravel(), lambda k: moments[k], [], moments)
+
+    def start(self, system, program, controls):
+        return controls.ravel()
+
+    def jacobian(self, system, fns, layout, U, risk_rows_of, has_rows):
+        return _single_shooting_jacobian(system, fns, layout.moments, U, risk_rows_of)
+
+    def continues_with_exact_hessian(self, steps: int) -> bool:
+        return steps <= self.exact_continuation_steps
+
+
+class MultipleShooting(Transcription):
+    """The moments of every step are variables too (about the start, scaled by their
+    magnitude along the guess), tied by the step function."""
+
+    name = "multiple"
+    quadratic_rows = True
+
+    def system_for(self, system):
+        return about_the_start(system)
+
+    def layout(self, system, fns, guess, guess_moments, Uflat, U):
+        T, n = system.steps, system.size
+        # constant monomial (index 0) is not a variable
+        scale = np.maximum(np.abs(guess_moments[1:, 1:]), 1e-12)  # (T, n-1)
+        Z = ca.MX.sym("z", (n - 1) * T)
+        Zm = ca.reshape(Z, n - 1, T)
+        scaled = [ca.DM(system.m0)] + [ca.vertcat(1, ca.DM(scale[k - 1]) * Zm[:, k - 1]) for k in range(1, T + 1)]
+        prev = ca.horzcat(*scaled[:T])
+        mapped = fns.step.map(T)(prev, U, ca.DM(system.input_matrix()))
+        nxt = ca.horzcat(*[shift_at(system, k, mapped[:, k]) for k in range(T)])
+        target = ca.horzcat(*[Zm[:, k] for k in range(T)])
+        defect = nxt[1:, :] / ca.DM(scale.T) - target
+        lbu, ubu = control_bounds(system)
+        return Layout(
+            ca.vertcat(Uflat, Z), np.concatenate([lbu, np.full((n - 1) * T, -np.inf)]),
+            np.concatenate([ubu, np.full((n - 1) * T, np.inf)]),
+            np.concatenate([guess.ravel(), (guess_moments[1:, 1:] / scale).ravel()]),
+            lambda k: scaled[k], [ca.reshape(defect, -1, 1)], scaled, scale,
+        )
+
+    def start(self, system, program, controls):
+        moments = self.system_for(system).propagate(controls)
+        return np.concatenate([controls.ravel(), (moments[1:, 1:] / program.moment_scale).ravel()])
+
+    def jacobian(self, system, fns, layout, U, risk_rows_of, has_rows):
+        return _multiple_shooting_jacobian(system, fns, layout.moments, U, layout.moment_scale, risk_rows_of,
+                                           has_rows)
+
+    def ipopt_options(self):
+        # measured on the horizon series: the adaptive barrier keeps the iteration count
+        # flat in T (underwater T = 40: 24 iterations instead of 100), and the AMD ordering
+        # keeps MUMPS's fill-in of the block-banded KKT matrix low (ground vehicle T = 20:
+        # 1.2 s instead of 2.9 s)
+        return {"ipopt.mu_strategy": "adaptive", "ipopt.mumps_pivot_order": 0}
+
+
+#: the registry: name -> transcription
+TRANSCRIPTIONS: dict[str, Transcription] = {t.name: t for t in (SingleShooting(), MultipleShooting())}
+
+
+def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U, risk_rows_of):
+    """The Jacobian of single shooting's chance-constraint rows, by forward sensitivities:
+    S(k+1) = [A_k S(k), B_k] with S(k) = d m(k)/d(u_0..u_{k-1}), and each row's derivative
+    in the moments of its step times S(k). CasADi's own AD sweeps all T steps for every
+    control, at T^2 times the cost of a step; this costs T^2 small products of the moment
+    maps (underwater at T = 80: 1.8 s of a 2.2 s IPOPT run went to the Jacobian)."""
+    T, nu, n = system.steps, len(system.controls), system.size
+    S = ca.MX(n, 0)
+    blocks = []
+    for k in range(T):
+        A, B = fns.sensitivity(moments[k], U[:, k], system.step_inputs(k))
+        A, B = shift_at(system, k, A), shift_at(system, k, B)
+        S = ca.horzcat(ca.mtimes(A, S), B)
+        blocks.append(ca.horzcat(S, ca.MX(n, (T - k - 1) * nu)))
+    return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), ca.vertcat(*blocks))
+
+
+def _rows_by_moments(system: CompiledSystem, risk_rows_of, moments: list):
+    """The chance-constraint rows' derivative in the moments m(1..T), evaluated at ``moments``
+    (each row depends on the moments of its own step only)."""
+    T, n = system.steps, system.size
+    symbols = [ca.MX.sym(f"m{k}", n) for k in range(1, T + 1)]
+    rows = ca.vertcat(*risk_rows_of(lambda k: symbols[k - 1] if k else ca.DM(system.m0)))
+    stacked = ca.vertcat(*symbols)
+    by_moments = ca.Function("rows_by_moments", [stacked], [ca.jacobian(rows, stacked)])
+    return by_moments(ca.vertcat(*moments[1:]))
+
+
+def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U,
+                                scale: np.ndarray, risk_rows_of, has_rows: bool):
+    """The Jacobian of multiple shooting's constraints from the same per-step maps: the
+    defect d_k = m_next(m_k, u_k)[1:] / s_k+1 - z_k has the blocks B_k / s_k+1 (in u_k),
+    A_k[1:, 1:] scaled (in z_k-1) and -I (in z_k); a chance-constraint row has its
+    derivative in the moments of its step times diag(s). CasADi's AD sweeps the whole
+    mapped step once per colour of the Jacobian instead."""
+    T, nu, n = system.steps, len(system.controls), system.size
+    prev = ca.horzcat(*moments[:T])
+    times = ca.DM(system.input_matrix())
+    A_all, B_all = fns.sensitivity.map(T)(prev, U, times)
+    A_all = ca.horzcat(*[shift_at(system, k, A_all[:, k * n:(k + 1) * n]) for k in range(T)])
+    B_all = ca.horzcat(*[shift_at(system, k, B_all[:, k * nu:(k + 1) * nu]) for k in range(T)])
+    inv = [ca.diag(ca.DM(1.0 / scale[k])) for k in range(T)]
+    Ju = ca.diagcat(*[ca.mtimes(inv[k], B_all[1:, k * nu:(k + 1) * nu]) for k in range(T)])
+    m = n - 1
+    lower = [ca.mtimes(ca.mtimes(inv[k], A_all[1:, k * n + 1:(k + 1) * n]), ca.diag(ca.DM(scale[k - 1])))
+             for k in range(1, T)]
+    Jz = -ca.DM.eye(m * T)
+    if lower:
+        Jz = Jz + ca.vertcat(ca.MX(m, m * T), ca.horzcat(ca.diagcat(*lower), ca.MX(m * (T - 1), m)))
+    J = ca.horzcat(Ju, Jz)
+    if has_rows:
+        into_z = ca.diagcat(*[ca.vertcat(ca.DM(1, m), ca.diag(ca.DM(scale[k]))) for k in range(T)])
+        risk = ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), into_z)
+        J = ca.vertcat(J, ca.horzcat(ca.MX(risk.shape[0], T * nu), risk))
+    return J
