@@ -24,6 +24,8 @@ This module has no sympy: warm runs bind from the cache without it.
 from __future__ import annotations
 
 import dataclasses
+import itertools
+from math import comb, prod
 from typing import Any
 
 import numpy as np
@@ -93,9 +95,6 @@ def shift_pattern(basis: list[tuple[int, ...]], columns: list[int]) -> dict[str,
     a - b of the shift c (the basis is closed under lowering those powers)."""
     index = {m: i for i, m in enumerate(basis)}
     rows, cols, coefs, exps = [], [], [], []
-    import itertools
-    from math import comb, prod
-
     for i, a in enumerate(basis):
         for lower in itertools.product(*[range(a[c] + 1) for c in columns]):
             b = list(a)
@@ -132,14 +131,8 @@ def shifted_moments(dist: Any, offset: float, order: int) -> np.ndarray:
     central = [dist.central_moment(i) for i in range(order + 1)]
     out = np.empty(order + 1)
     for a in range(order + 1):
-        out[a] = sum(_comb(a, i) * offset ** (a - i) * central[i] for i in range(a + 1)) if offset else central[a]
+        out[a] = sum(comb(a, i) * offset ** (a - i) * central[i] for i in range(a + 1)) if offset else central[a]
     return out
-
-
-def _comb(n: int, k: int) -> float:
-    from math import comb
-
-    return float(comb(n, k))
 
 
 class _Evaluator:
