@@ -373,15 +373,15 @@ def test_any_offset_gives_the_same_bounds(original_plans, name, exponent, sign):
 
 
 def test_unreachable_noise_accuracy_is_an_input_error(cli, tmp_path, monkeypatch):
-    from riskplan import distributions
+    from riskplan import moments
 
-    monkeypatch.setattr(distributions, "LOGNORMAL_TOLERANCE", 1e-18)
-    distributions._lognormal_mixed.cache_clear()
+    monkeypatch.setattr(moments, "LOGNORMAL_TOLERANCE", 1e-18)
+    moments._lognormal_mixed.cache_clear()
     text = _shipped("underwater_feasible.yaml").replace(
         "wth: {dist: uniform, low: -0.1, high: 0.1}", "wth: {dist: lognormal, mu: 0, sigma: 1.5}")
     assert "lognormal" in text
     path = tmp_path / "lognormal.yaml"
     path.write_text(text)
     result = cli("check", path, "--quiet")
-    distributions._lognormal_mixed.cache_clear()
+    moments._lognormal_mixed.cache_clear()
     assert result.code == 2 and "cannot be computed" in result.stderr
