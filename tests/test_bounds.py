@@ -58,8 +58,11 @@ def test_kappa_form_equals_the_inequalities(mean, var, risk, bound):
 
 
 def test_paper_first_branch_only_is_needlessly_strict_above_one_sixth():
-    # rho = 0.5 certifies risk 1/3 with the whole inequality; the first branch alone says 0.222 > 1/3? no:
-    # at risk 0.3 the paper's set needs (4/9) rho <= 0.3 and rho <= 3/8 (its 5/8 condition)
-    rho = 0.5
-    assert bounds.risk_of_rho(rho, "vp") <= 0.34
-    assert not (1 - rho >= 5 / 8)  # excluded by the paper's second condition
+    """At risk 0.34, moments with rho = 0.5 are certified by the whole VP inequality (its
+    bound is 1/3), while the paper's form, which also needs E[q]^2 >= (5/8) E[q^2], rejects
+    them: riskplan's rows accept what the paper's refuse, and only there."""
+    mean, second = 1.0, 2.0  # rho = 1 - 1/2 = 0.5
+    assert bounds.risk_bound(mean, second, "vp") == pytest.approx(1 / 3)
+    assert mean - bounds.kappa(0.34, "vp") * math.sqrt(second) >= 0  # the NLP row holds
+    assert not mean**2 >= 5 / 8 * second  # the paper's second condition fails
+    assert bounds.risk_bound(mean, second, "vp") > 1 / 6  # so the first branch alone would not do

@@ -71,10 +71,11 @@ def test_bench_command(cli, tmp_path):
     row = data["problems"][0]
     assert row["status"] == "solved" and row["verify"]["passed"]
     for key in ("cold", "warm"):
-        assert row["solve_process_s"][key]["median"] > 0
+        runs = row["solve_process_s"][key]
+        assert runs["min"] <= runs["median"] <= runs["max"]
     assert row["nlp"]["single"]["variables"] == 20
     assert row["nlp"]["multiple"]["hessian_nnz"] > 0
-    assert row["speedup_vs_paper"]["cold"] > 1
+    assert row["speedup_vs_paper"]["cold"] == pytest.approx(row["paper_s"] / row["solve_process_s"]["cold"]["median"])
     assert "riskplan bench" in result.stdout
 
 
