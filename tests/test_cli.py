@@ -105,3 +105,21 @@ def test_verify_rejects_bad_solution_files(cli, tmp_path):
     short.write_text(json.dumps({"controls": {"v": [1.0], "theta": [0.0]}}))
     result = cli("verify", PROBLEMS / "underwater_feasible.yaml", short)
     assert result.code == 2 and "controls.v must be a list of 10 numbers" in result.stderr
+
+
+def test_several_errors_in_one_file_are_all_named(cli, tmp_path):
+    path = tmp_path / "two.yaml"
+    path.write_text(
+        "name: two-errors\nhorizon: {steps: 5, dt: 0.1}\nstates: [x]\ncontrols: {u: {}}\n"
+        "dynamics: {x: x + u}\ninitial: {x: {dist: normal, mean: 0, std: -1}}\nrisk: 2\n"
+        "obstacles:\n  - {name: a, p: x - 1}\n")
+    result = cli("check", path)
+    assert result.code == 2
+    assert f"{path}:6: initial.x.std" in result.stderr and f"{path}:7: risk" in result.stderr
+
+
+def test_csv_of_an_unsolved_plan_is_not_written_and_says_so(cli, tmp_path):
+    csv = tmp_path / "plan.csv"
+    result = cli("solve", PROBLEMS / "underwater.yaml", "-o", tmp_path / "plan.json", "--csv", csv)
+    assert result.code == 3
+    assert not csv.exists() and "trajectory CSV not written: the plan is not solved" in result.stderr

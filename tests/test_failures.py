@@ -44,6 +44,9 @@ def test_goal_inside_an_obstacle_is_infeasible(cli, tmp_path):
     message = " ".join(result.stderr.split())
     assert "no plan found that the bound certifies" in message
     assert "wall" in message and "step(s) 8" in message and "needed <= 0.1" in message
+    # the diagnosis's own words: what the search could not do, and with what held
+    assert "a search could not keep E[p] > 0 for every obstacle at every step" in message
+    assert "with the goal certified at its risk (obstacles: wall" in message
 
 
 def test_min_risk_on_the_faithful_underwater_problem(cli, tmp_path):
