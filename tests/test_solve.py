@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import PROBLEMS
 
+from riskplan.bounds import BOUNDS
 from riskplan.compile import compile_problem
 from riskplan.nlp.shooting import TRANSCRIPTIONS
 from riskplan.solve import solve
@@ -224,3 +225,22 @@ def test_constraint_jacobian_matches_automatic_differentiation(path, transcripti
     assert J.sparsity() == reference[1].sparsity()
     assert np.allclose(np.array(ca.densify(J)), np.array(ca.densify(reference[1])), rtol=1e-9,
                        atol=1e-12 * max(1.0, float(ca.mmax(ca.fabs(reference[1])))))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("bound", list(BOUNDS))
+@pytest.mark.parametrize("name", ["underwater_feasible.yaml", "aerial.yaml", "ground_vehicle.yaml"])
+def test_every_registered_bound_solves_every_shipped_problem(name, bound):
+    """Each bound of the registry plans each shipped problem, and Monte Carlo confirms it."""
+    from riskplan.spec import problem_from_text
+    from riskplan.verify.montecarlo import clopper_pearson, simulate
+
+    text = (PROBLEMS / name).read_text().replace("\nbound: vp", f"\nbound: {bound}")
+    problem = problem_from_text(text, name)
+    assert all(c.bound == bound for c in problem.constraints)
+    result = solve(compile_problem(problem))
+    assert result.status == "solved", result.message
+    counts, _ = simulate(problem, result.controls, 100_000, seed=7)
+    for o in problem.obstacles:
+        assert clopper_pearson(int(counts.obstacle_hits[o.name][1:].max()), 100_000)[0] <= o.risk
+    assert clopper_pearson(100_000 - counts.goal_reached, 100_000)[0] <= problem.goal.risk
