@@ -28,7 +28,6 @@ def compile_file(path: str | Path, use_cache: bool = True):
     started = time.perf_counter()
     problem = load_problem(path)
     parsed = time.perf_counter()
-    problem.require_planning()
     from riskplan.compile.cache import compiled
 
     system, hit = compiled(problem, use_cache)
@@ -48,7 +47,6 @@ def solve_problem(problem: Problem, transcription: str = "auto", verbose: bool =
                   started: float | None = None, max_iter: int = 1000) -> SolveRun:
     """Compile (or load from the cache), solve, certify, and check VP's assumption."""
     started = time.perf_counter() - problem.parse_seconds if started is None else started
-    problem.require_planning()
     from riskplan.compile.cache import compiled
     from riskplan.report.solution import solution_document
     from riskplan.solve import solve
@@ -213,7 +211,6 @@ def verify_file(problem_path: str | Path, solution_path: str | Path, samples: in
     from riskplan.report.solution import read_json
 
     problem = load_problem(problem_path)
-    problem.require_planning()
     return verify_problem(problem, read_json(solution_path), samples, seed, strict, progress, str(solution_path))
 
 
@@ -224,7 +221,6 @@ def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, str
     from riskplan.verify.judge import judge
     from riskplan.verify.montecarlo import simulate
 
-    problem.require_planning()
     solution = check_solution(solution, problem, source)
     controls = controls_array(solution, problem)
     counts, _ = simulate(problem, controls, samples, seed, progress=progress)

@@ -82,7 +82,7 @@ def test_example2_certified_sets_are_safe():
     """On the grid, every point the VP or the Cantelli bound certifies at a risk level has a
     true risk (exact, from the beta distribution function) at most that level, and the VP
     set contains the Cantelli set."""
-    problem = load_problem(PROBLEMS / "contour_example2.yaml")
+    problem = load_problem(PROBLEMS / "contour_example2.yaml", planning=False)
     levels = [0.05, 0.1, 0.2]
     result = risk_contours(problem, levels, resolution=120)
     assert result["true_risk_method"].startswith("exact")
@@ -96,7 +96,7 @@ def test_example2_certified_sets_are_safe():
 
 
 def test_example2_true_risk_is_the_beta_cdf():
-    problem = load_problem(PROBLEMS / "contour_example2.yaml")
+    problem = load_problem(PROBLEMS / "contour_example2.yaml", planning=False)
     result = risk_contours(problem, [0.1], resolution=15)
     gx, gy = result["grid"]
     from scipy import stats

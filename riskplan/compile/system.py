@@ -228,7 +228,6 @@ def _overflow_is_input_error(problem: Problem):
 
 def _compile(problem: Problem, max_basis: int, pythagorean: bool,
              extra_monomials: list[dict[str, int]] | None) -> CompiledSystem:
-    problem.require_planning()
     started = time.perf_counter()
     aug = Augmenter(problem)
     rewritten = augment_dynamics(aug)

@@ -336,15 +336,21 @@ def from_document(doc: Document) -> Problem:
     return _Builder(doc, spec).build()
 
 
-def load_problem(path: str | Path) -> Problem:
+def load_problem(path: str | Path, *, planning: bool = True) -> Problem:
+    """A validated problem file; with ``planning`` (solve, verify, plot) it must have a
+    horizon, dynamics and initial states, which a contour file need not."""
     started = time.perf_counter()
     problem = from_document(load_file(path))
+    if planning:
+        problem.require_planning()
     problem.parse_seconds = time.perf_counter() - started
     return problem
 
 
-def problem_from_text(text: str, file: str = "<problem>") -> Problem:
+def problem_from_text(text: str, file: str = "<problem>", *, planning: bool = True) -> Problem:
     started = time.perf_counter()
     problem = from_document(load_text(text, file))
+    if planning:
+        problem.require_planning()
     problem.parse_seconds = time.perf_counter() - started
     return problem

@@ -149,7 +149,6 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     the GIL, so two threads gain only 1.2x on aerial's six balls, two processes 1.8x.
     ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples,
     shape (T+1, keep, n_states), for plots."""
-    problem.require_planning()
     T = problem.steps
     controls = np.asarray(controls, dtype=float).reshape(T, len(problem.controls))
     n_chunks = max(1, math.ceil(samples / CHUNK))
