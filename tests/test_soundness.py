@@ -348,13 +348,23 @@ def test_tiny_risks_report_their_resolution(cli, tmp_path):
     assert "too few samples to confirm the risk 1e-05" in strict.stderr.replace("\n", " ")
 
 
-def test_risk_tolerance_is_relative():
-    from riskplan.solve.search import Violation, violations  # noqa: F401
+def test_a_tiny_risk_is_judged_relative_to_itself():
+    """The old absolute tolerance (1e-6) let a bound of 2e-6 pass a risk of 1e-6."""
+    from riskplan.solve.certify import ConstraintCertificate
+    from riskplan.solve.planner import certified_violations
 
-    system = compile_problem(problem_from_text(TINY))
-    rock = [np.full(5, 2e-5), np.array([0.05])]
-    assert violations(system, rock)  # twice the risk, though within an absolute 1e-5
-    assert not violations(system, [np.full(5, 1e-5), np.array([0.05])])
+    def certificate(upper):
+        zeros = np.zeros(1)
+        return ConstraintCertificate("rock", "obstacle", "cantelli", 1e-6, [1], np.array([upper]),
+                                     np.array([upper]), zeros, zeros)
+
+    assert not certificate(2e-6).certified
+    assert certificate(1e-6).certified
+
+    class Cert:
+        constraints = [certificate(2e-6)]
+
+    assert certified_violations(Cert())[0].best == 2e-6
 
 
 @pytest.mark.slow

@@ -22,8 +22,6 @@ from riskplan.compile.model import CompiledSystem
 from riskplan.nlp.transcription import Objective, build, control_bounds, nominal_program
 from riskplan.solve.ipopt import make_solver, run_solver
 
-#: relative: a bound of risk * (1 + RISK_TOLERANCE) still meets the risk in a search
-RISK_TOLERANCE = 1e-9
 PHASE1_STARTS = 4
 
 
@@ -76,17 +74,6 @@ def exact_bounds(system: CompiledSystem, controls: np.ndarray) -> tuple[dict[str
         else:
             obstacles[c.name] = [float(v) for v in b]
     return {"obstacles": obstacles, "goal": goal}, per_constraint
-
-
-def violations(system: CompiledSystem, per_constraint: list[np.ndarray],
-               risks: dict[int, float] | None = None) -> list[Violation]:
-    out = []
-    for ci, (c, b) in enumerate(zip(system.constraints, per_constraint)):
-        risk = (risks or {}).get(ci, c.risk)
-        bad = [k for k, v in zip(c.steps, b) if v > risk * (1.0 + RISK_TOLERANCE)]
-        if bad:
-            out.append(Violation(c.name, bad, float(max(b)), risk))
-    return out
 
 
 def goal_phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool,
