@@ -317,7 +317,7 @@ def contour(
     """Risk contours of a deterministic state: true safe set vs VP- and Cantelli-certified sets."""
     _globals(quiet, verbose, debug)
     from riskplan.report.plots import plot_contours
-    from riskplan.spec import load_problem
+    from riskplan.spec import load_scene
     from riskplan.verify.contour import risk_contours
 
     try:
@@ -327,7 +327,7 @@ def contour(
     if not levels or not all(0 < x < 1 for x in levels):
         raise InputError(f"--risk levels must lie in (0, 1) (got '{risk}')")
     pair = tuple(a.strip() for a in axes.split(",")) if axes else None
-    spec = load_problem(problem, planning=False)
+    spec = load_scene(problem)
     result = risk_contours(spec, levels, pair, _pair(xlim, "--xlim"), _pair(ylim, "--ylim"), resolution,
                            obstacle, time)
     plot_contours(result, output, title=f"{spec.name}: {result['obstacle']}, true risk "

@@ -10,7 +10,7 @@ from conftest import PROBLEMS
 
 from riskplan import distributions as d
 from riskplan.compile import compile_problem
-from riskplan.spec import load_problem, problem_from_text
+from riskplan.spec import load_scene, problem_from_text
 from riskplan.verify.contour import risk_contours
 
 EXAMPLE3 = """
@@ -82,7 +82,7 @@ def test_example2_certified_sets_are_safe():
     """On the grid, every point the VP or the Cantelli bound certifies at a risk level has a
     true risk (exact, from the beta distribution function) at most that level, and the VP
     set contains the Cantelli set."""
-    problem = load_problem(PROBLEMS / "contour_example2.yaml", planning=False)
+    problem = load_scene(PROBLEMS / "contour_example2.yaml")
     levels = [0.05, 0.1, 0.2]
     result = risk_contours(problem, levels, resolution=120)
     assert result["true_risk_method"].startswith("exact")
@@ -96,7 +96,7 @@ def test_example2_certified_sets_are_safe():
 
 
 def test_example2_true_risk_is_the_beta_cdf():
-    problem = load_problem(PROBLEMS / "contour_example2.yaml", planning=False)
+    problem = load_scene(PROBLEMS / "contour_example2.yaml")
     result = risk_contours(problem, [0.1], resolution=15)
     gx, gy = result["grid"]
     from scipy import stats

@@ -23,7 +23,7 @@ import sympy as sp
 
 from riskplan.compile.poly import Poly, Space, reduce_pythagorean
 from riskplan.spec import expressions as ex
-from riskplan.spec.problem import Expression, Problem
+from riskplan.spec.problem import Expression, Problem, Scene
 
 Tree = ex.Tree
 
@@ -69,7 +69,7 @@ class Atoms:
 
 
 class Augmenter:
-    def __init__(self, problem: Problem):
+    def __init__(self, problem: Scene):
         self.problem = problem
         names = problem.states + problem.control_names + list(problem.noise) + list(problem.parameters)
         self.sym = {n: sp.Symbol(n, real=True) for n in names}
@@ -88,7 +88,7 @@ class Augmenter:
     # -- pass 1 ------------------------------------------------------------------------
     def sympify(self, e: Expression) -> Any:
         table = dict(self.sym)
-        dt = self.problem.dt if self.problem.dt is not None else 1.0
+        dt = self.problem.dt if isinstance(self.problem, Problem) else 1.0
         table["dt"] = sp.Rational(repr(dt))
         table["k"] = self.t / table["dt"]
         return ex.to_sympy(e.tree, table)
@@ -103,12 +103,8 @@ class Augmenter:
             return expr
         return expr.func(*[self.rewrite(a, role, source) for a in expr.args])
 
-    def _trig(self, call: Any, role: str, source: Expression) -> Any:
-        func = "sin" if isinstance(call, sp.sin) else "cos"
-        arg = sp.expand(call.args[0])
-        names = {s.name for s in arg.free_symbols}
-        random = names & (self.states | self.noise | self.params)
-        text = str(call)
+    def _check_trig_scope(self, text: str, func: str, names: set[str], random: bool, role: str,
+                          source: Expression) -> None:
         if names & self.params:
             raise source.error(
                 f"'{text}': a parameter inside {func}(...) is not supported",
@@ -120,6 +116,14 @@ class Augmenter:
                 "obstacles, goal and cost must be polynomial in the states; sin/cos of states "
                 "belong in the dynamics",
             )
+
+    def _trig(self, call: Any, role: str, source: Expression) -> Any:
+        func = "sin" if isinstance(call, sp.sin) else "cos"
+        arg = sp.expand(call.args[0])
+        names = {s.name for s in arg.free_symbols}
+        random = names & (self.states | self.noise | self.params)
+        text = str(call)
+        self._check_trig_scope(text, func, names, bool(random), role, source)
         angles: list[tuple[str, int]] = []
         noises: list[tuple[str, float]] = []
         rest = arg

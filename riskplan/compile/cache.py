@@ -17,7 +17,7 @@ from riskplan.compile.model import CompiledSystem
 
 FORMAT = 2
 #: the modules whose code decides what a compiled system holds
-COMPILER_SOURCES = ("compile", "distributions.py", "moments.py", "spec/expressions.py", "spec/problem.py")
+COMPILER_SOURCES = ("compile", "distributions", "moments.py", "spec/expressions.py", "spec/problem.py")
 
 
 def compiler_hash() -> str:

@@ -5,182 +5,26 @@ from __future__ import annotations
 
 import contextlib
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from riskplan.compile.augment import (
-    Augmenter,
-    _noise_atom,
-    augment_dynamics,
-    build_updates,
-    centre,
-    reference_inputs,
-)
+from riskplan.compile.augment import Augmenter, augment_dynamics, build_updates, centre, reference_inputs
 from riskplan.compile.centre import recentred, shift_pattern
+from riskplan.compile.closure import Closure, downward_closure, grevlex
 from riskplan.compile.model import CompiledSystem, ConstraintRows, Monomial, ParameterMoments
-from riskplan.compile.poly import CoefficientOverflow, Poly, reduce_pythagorean
-from riskplan.distributions import LOGNORMAL_TOLERANCE, LogNormal, MomentAccuracyError, trig_moment
+from riskplan.compile.poly import CoefficientOverflow, Poly
+from riskplan.distributions import LOGNORMAL_TOLERANCE, LogNormal, MomentAccuracyError
 from riskplan.errors import InputError, Location
-from riskplan.spec.problem import Problem
+from riskplan.spec.problem import Problem, Scene
 
 DEFAULT_MAX_BASIS = 4000
-MAX_ORDER = 60
 
 
 # --- compilation -------------------------------------------------------------------------
 
 
-class _Closure:
-    """Finds the basis by substituting the dynamics into monomials until nothing new appears."""
-
-    def __init__(self, aug: Augmenter, updates: dict[str, Poly], max_basis: int):
-        self.aug = aug
-        self.shifted_cols = [aug.aug_names.index(x) for x in aug.shifted]
-        self.space = aug.space
-        self.n_aug = len(aug.aug_names)
-        self.n_known = len(aug.known_names)
-        self.updates = [updates[name] for name in aug.aug_names]
-        self.memo: dict[Monomial, Poly] = {(0,) * self.n_aug: Poly.constant(self.space, 1.0)}
-        self.max_basis = max_basis
-        self.noise_cols = list(range(self.n_aug + self.n_known, self.n_aug + self.n_known + len(aug.noise_names)))
-        self.noise_groups = self._noise_groups()
-        self.noise_cache: dict[Monomial, float] = {}
-
-    def _noise_groups(self):
-        groups = []
-        names = self.aug.noise_names
-        offset = self.n_aug + self.n_known
-        for w, dist in self.aug.problem.noise.items():
-            cols = {"power": offset + names.index(w), "trig": []}
-            for f in self.aug.atoms.noise_freqs[w]:
-                cols["trig"].append((f, offset + names.index(_noise_atom("cos", w, f)),
-                                     offset + names.index(_noise_atom("sin", w, f))))
-            groups.append((dist, cols))
-        return groups
-
-    def product(self, alpha: Monomial) -> Poly:
-        if alpha in self.memo:
-            return self.memo[alpha]
-        i = max(j for j, e in enumerate(alpha) if e)
-        prev = list(alpha)
-        prev[i] -= 1
-        poly = reduce_pythagorean(self.product(tuple(prev)) * self.updates[i], self.aug.pairs)
-        self.memo[alpha] = poly
-        return poly
-
-    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray]:
-        exps = poly.exponents()
-        coefs = poly.coefs.copy()
-        if self.noise_cols:
-            patterns, inverse = np.unique(exps[:, self.noise_cols], axis=0, return_inverse=True)
-            values = np.array([self._noise_value(tuple(int(v) for v in row), row) for row in patterns])
-            coefs = coefs * values[inverse.ravel()]
-        return exps[:, : self.n_aug + self.n_known], coefs
-
-    def _noise_value(self, key: Monomial, row: np.ndarray) -> float:
-        if key in self.noise_cache:
-            return self.noise_cache[key]
-        value = 1.0
-        base = self.n_aug + self.n_known
-        for dist, cols in self.noise_groups:
-            power = int(row[cols["power"] - base])
-            trig = [(f, int(row[c - base]), int(row[s - base])) for f, c, s in cols["trig"]]
-            if power == 0 and not any(a or b for _, a, b in trig):
-                continue
-            value *= trig_moment(dist, power, trig)
-        self.noise_cache[key] = value
-        return value
-
-    def run(self, seeds: list[Monomial]):
-        basis: list[Monomial] = []
-        index: dict[Monomial, int] = {}
-        queue: list[Monomial] = []
-
-        def add(m: Monomial):
-            # the basis is kept closed under lowering the power of a shifted state, so that
-            # re-centring (a binomial map) stays within it
-            pending = [m]
-            while pending:
-                mono = pending.pop()
-                if mono in index:
-                    continue
-                index[mono] = len(basis)
-                basis.append(mono)
-                queue.append(mono)
-                for c in self.shifted_cols:
-                    if mono[c]:
-                        lower = list(mono)
-                        lower[c] -= 1
-                        pending.append(tuple(lower))
-
-        for m in sorted(set(seeds), key=grevlex):
-            add(m)
-        features: dict[Monomial, int] = {(0,) * self.n_known: 0}
-        rows: list[np.ndarray] = []
-        cols: list[np.ndarray] = []
-        feats: list[np.ndarray] = []
-        coefs: list[np.ndarray] = []
-        position = 0
-        while position < len(queue):
-            alpha = queue[position]
-            position += 1
-            try:
-                poly = self.product(alpha)
-            except OverflowError:
-                raise self._no_closure(basis) from None
-            exps, values = self.expect_noise(poly)
-            # terms that differed only in their noise factors now coincide: add them up
-            combined, inverse = np.unique(exps, axis=0, return_inverse=True)
-            values = np.bincount(inverse.ravel(), weights=values, minlength=len(combined))
-            keep = np.abs(values) > 0
-            combined, values = combined[keep], values[keep]
-            states_u, states_inv = np.unique(combined[:, : self.n_aug], axis=0, return_inverse=True)
-            known_u, known_inv = np.unique(combined[:, self.n_aug:], axis=0, return_inverse=True)
-            state_index = np.empty(len(states_u), dtype=np.int64)
-            for r, row in enumerate(states_u):
-                sm = tuple(int(e) for e in row)
-                add(sm)
-                if len(basis) > self.max_basis or sum(sm) > MAX_ORDER:
-                    raise self._no_closure(basis)
-                state_index[r] = index[sm]
-            feature_index = np.array([features.setdefault(tuple(int(e) for e in row), len(features))
-                                      for row in known_u], dtype=np.int64)
-            j_idx = state_index[states_inv.ravel()]
-            f_idx = feature_index[known_inv.ravel()]
-            rows.append(np.full(len(values), index[alpha], dtype=np.int64))
-            cols.append(j_idx)
-            feats.append(f_idx)
-            coefs.append(values)
-        return basis, features, {
-            "rows": np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64),
-            "cols": np.concatenate(cols) if cols else np.zeros(0, dtype=np.int64),
-            "feats": np.concatenate(feats) if feats else np.zeros(0, dtype=np.int64),
-            "coefs": np.concatenate(coefs) if coefs else np.zeros(0),
-        }
-
-    def _no_closure(self, basis: list[Monomial]) -> InputError:
-        arr = np.array(basis)
-        growth = arr.max(axis=0)
-        worst = int(np.argmax(growth))
-        name = self.aug.aug_names[worst]
-        state = name[4:-1] if name.startswith(("cos(", "sin(")) else name
-        source = self.aug.problem.dynamics.get(state)
-        return InputError(
-            f"the moment basis does not close (past {len(basis)} moments or order {MAX_ORDER}; powers "
-            f"of '{name}' reached {int(growth[worst])}): substituting the dynamics of '{state}' keeps "
-            "adding monomials",
-            source.location if source else Location(self.aug.problem.file),
-            "the dynamics must not raise the degree: give the states weights so that no update "
-            "raises the weighted degree (for example x+ = x + dt*v*cos(theta)); x+ = x*cos(theta) "
-            "or x+ = x + dt*x**2 never close",
-        )
-
-
-def grevlex(m: Monomial) -> tuple:
-    return (sum(m), tuple(-e for e in m))
-
-
-def _expect_parameters(problem: Problem, aug: Augmenter, poly: Poly) -> Poly:
+def _expect_parameters(problem: Scene, aug: Augmenter, poly: Poly) -> Poly:
     """E over the parameters (drawn once, independent of the state)."""
     space = aug.space
     exps = poly.exponents()
@@ -207,7 +51,7 @@ def compile_problem(problem: Problem, max_basis: int = DEFAULT_MAX_BASIS, pythag
 
 
 @contextlib.contextmanager
-def _overflow_is_input_error(problem: Problem):
+def _overflow_is_input_error(problem: Scene):
     try:
         yield
     except (CoefficientOverflow, OverflowError):
@@ -226,116 +70,28 @@ def _overflow_is_input_error(problem: Problem):
         ) from None
 
 
+@dataclass
+class _Parsed:
+    """The problem's expressions rewritten over the augmented state, and the closure's seeds."""
+
+    aug: Augmenter
+    updates: dict[str, Poly]
+    seeds: list[Monomial]
+    stage_cost: Poly | None
+
+
 def _compile(problem: Problem, max_basis: int, pythagorean: bool,
              extra_monomials: list[dict[str, int]] | None) -> CompiledSystem:
     started = time.perf_counter()
-    aug = Augmenter(problem)
-    rewritten = augment_dynamics(aug)
-    constraint_exprs = []
-    for c in problem.constraints:
-        expr = aug.rewrite(aug.sympify(c.p), "constraint", c.p)
-        if c.kind == "goal":
-            expr = -expr
-        constraint_exprs.append((c, expr))
-    stage = (aug.rewrite(aug.sympify(problem.cost_stage), "cost", problem.cost_stage)
-             if problem.cost_stage else None)
-    terminal = (aug.rewrite(aug.sympify(problem.cost_terminal), "cost", problem.cost_terminal)
-                if problem.cost_terminal else None)
-    aug.build_space()
-    if not pythagorean:
-        state_pairs = {(aug.space.index(c), aug.space.index(s)) for c, s in aug.pairs_state}
-        aug.pairs = [p for p in aug.pairs if p not in state_pairs]
-    updates = build_updates(aug, rewritten)
-    n_aug = len(aug.aug_names)
-    n_known = len(aug.known_names)
-
-    def state_known_split(poly: Poly):
-        exps = poly.exponents()
-        return exps[:, :n_aug], exps[:, n_aug:n_aug + n_known], poly.coefs
-
-    seeds: list[Monomial] = [(0,) * n_aug]
-    for state in problem.states:
-        i = aug.aug_names.index(state)
-        for p in (1, 2):
-            mono = [0] * n_aug
-            mono[i] = p
-            seeds.append(tuple(mono))
-    for extra in extra_monomials or []:
-        mono = [0] * n_aug
-        for name, power in extra.items():
-            mono[aug.aug_names.index(name)] = int(power)
-        seeds.append(tuple(mono))
-    shifted_cols = [aug.aug_names.index(x) for x in aug.shifted]
-
-    def seeds_of(poly: Poly) -> list[Monomial]:
-        # centred at a reference, a monomial brings every lower power of the shifted states
-        return _downward_closure([tuple(int(e) for e in row) for row in poly.exponents()[:, :n_aug]],
-                                 shifted_cols)
-
-    for c, expr in constraint_exprs:
-        q = aug.to_poly(expr, c.p)
-        seeds += seeds_of(_expect_parameters(problem, aug, q * q))
-        seeds += seeds_of(_expect_parameters(problem, aug, q))
-    cost_polys = {}
-    if stage is not None:
-        cost_polys["stage"] = aug.to_poly(centre(aug, stage), problem.cost_stage)
-        seeds += seeds_of(cost_polys["stage"])
-    if terminal is not None:
-        seeds += seeds_of(aug.to_poly(terminal, problem.cost_terminal))
+    parsed = _parse(problem, pythagorean, extra_monomials)
     t_parsed = time.perf_counter()
-
-    closure = _Closure(aug, updates, max_basis)
-    basis, features, transition = closure.run(seeds)
-
-    # sort the basis in graded reverse lexicographic order for readable output
-    order = sorted(range(len(basis)), key=lambda i: grevlex(basis[i]))
-    remap = np.empty(len(basis), dtype=np.int64)
-    remap[order] = np.arange(len(basis))
-    basis = [basis[i] for i in order]
-    transition["rows"] = remap[transition["rows"]]
-    transition["cols"] = remap[transition["cols"]]
+    aug = parsed.aug
+    basis, features, transition = _sorted(*Closure(aug, parsed.updates, max_basis).run(parsed.seeds))
     index = {m: i for i, m in enumerate(basis)}
-
-    constraints: list[ConstraintRows] = []
-    for c in problem.constraints:
-        steps = list(range(1, problem.steps + 1)) if c.kind == "obstacle" else [problem.steps]
-        empty = np.zeros((len(steps), len(basis)))
-        constraints.append(ConstraintRows(
-            name=c.name, kind=c.kind, bound=c.bound, risk=c.risk, steps=steps, mean=empty,
-            second=empty, text=c.p.text, tree=c.p.tree, sign=-1.0 if c.kind == "goal" else 1.0,
-        ))
-
-    feature_index = dict(features)
-    stage_cost = {"cols": np.zeros(0, dtype=np.int64), "feats": np.zeros(0, dtype=np.int64),
-                  "coefs": np.zeros(0)}
-    if "stage" in cost_polys:
-        smon, kmon, coefs = state_known_split(cost_polys["stage"])
-        cols_, feats_ = [], []
-        for row, krow in zip(smon, kmon):
-            cols_.append(index[tuple(int(e) for e in row)])
-            feats_.append(feature_index.setdefault(tuple(int(e) for e in krow), len(feature_index)))
-        stage_cost = {"cols": np.array(cols_, dtype=np.int64), "feats": np.array(feats_, dtype=np.int64),
-                      "coefs": np.array(coefs, dtype=float)}
-    feature_list = [None] * len(feature_index)
-    for mono, i in feature_index.items():
+    stage_cost = _stage_cost(parsed, index, features)
+    feature_list: list[Monomial] = [()] * len(features)
+    for mono, i in features.items():
         feature_list[i] = mono
-
-    report = {}
-    for state in problem.states:
-        i = aug.aug_names.index(state)
-        one = [0] * n_aug
-        one[i] = 1
-        two = [0] * n_aug
-        two[i] = 2
-        report[state] = (index[tuple(one)], index[tuple(two)])
-
-    nominal = {
-        "dynamics": {s: problem.dynamics[s].tree for s in problem.states},
-        "initial": {s: problem.initial[s].mean for s in problem.states},
-        "noise": {w: d.mean for w, d in problem.noise.items()},
-        "parameters": {p: d.mean for p, d in problem.parameters.items()},
-        "goal": problem.goal.p.tree if problem.goal is not None else None,
-    }
     done = time.perf_counter()
     template = CompiledSystem(
         name=problem.name,
@@ -352,11 +108,11 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         features=feature_list,
         transition=transition,
         m0=np.zeros(len(basis)),
-        constraints=constraints,
+        constraints=_constraint_rows(problem, len(basis)),
         stage_cost=stage_cost,
         terminal_cost=np.zeros(len(basis)),
-        report=report,
-        nominal=nominal,
+        report=_state_moments(problem, aug, index),
+        nominal=_nominal(problem),
         timings={"augment": t_parsed - started, "closure": done - t_parsed},
         shifted=list(aug.shifted),
         known_inputs=["t"] + reference_inputs(aug.shifted),
@@ -370,28 +126,122 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
     return recentred(template, template.guess_controls())
 
 
-def _downward_closure(monomials: list[Monomial], columns: list[int]) -> list[Monomial]:
-    """Every monomial with the same exponents outside ``columns`` and lower or equal ones in them."""
-    import itertools
+def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, int]] | None) -> _Parsed:
+    """Rewrites dynamics, constraints and cost over the augmented state and collects the seeds:
+    every state's first two moments, the moments that the constraints' E[q], E[q^2] and the
+    cost need, and the requested extra monomials."""
+    aug = Augmenter(problem)
+    rewritten = augment_dynamics(aug)
+    constraint_exprs = []
+    for c in problem.constraints:
+        expr = aug.rewrite(aug.sympify(c.p), "constraint", c.p)
+        constraint_exprs.append((c, -expr if c.kind == "goal" else expr))
+    stage = (aug.rewrite(aug.sympify(problem.cost_stage), "cost", problem.cost_stage)
+             if problem.cost_stage else None)
+    terminal = (aug.rewrite(aug.sympify(problem.cost_terminal), "cost", problem.cost_terminal)
+                if problem.cost_terminal else None)
+    aug.build_space()
+    if not pythagorean:
+        state_pairs = {(aug.space.index(c), aug.space.index(s)) for c, s in aug.pairs_state}
+        aug.pairs = [p for p in aug.pairs if p not in state_pairs]
+    updates = build_updates(aug, rewritten)
+    n_aug = len(aug.aug_names)
 
-    out: set[Monomial] = set()
-    for m in set(monomials):
-        ranges = [range(m[c] + 1) for c in columns]
-        for powers in itertools.product(*ranges):
-            mono = list(m)
-            for c, e in zip(columns, powers):
-                mono[c] = e
-            out.add(tuple(mono))
-    return sorted(out, key=grevlex)
+    def monomial(powers: dict[str, int]) -> Monomial:
+        mono = [0] * n_aug
+        for name, power in powers.items():
+            mono[aug.aug_names.index(name)] = int(power)
+        return tuple(mono)
+
+    seeds = [monomial({})] + [monomial({s: p}) for s in problem.states for p in (1, 2)]
+    seeds += [monomial(extra) for extra in extra_monomials or []]
+    shifted_cols = [aug.aug_names.index(x) for x in aug.shifted]
+
+    def seeds_of(poly: Poly) -> list[Monomial]:
+        # centred at a reference, a monomial brings every lower power of the shifted states
+        return downward_closure([tuple(int(e) for e in row) for row in poly.exponents()[:, :n_aug]],
+                                shifted_cols)
+
+    for c, expr in constraint_exprs:
+        q = aug.to_poly(expr, c.p)
+        seeds += seeds_of(_expect_parameters(problem, aug, q * q))
+        seeds += seeds_of(_expect_parameters(problem, aug, q))
+    stage_cost = None
+    if stage is not None:
+        stage_cost = aug.to_poly(centre(aug, stage), problem.cost_stage)
+        seeds += seeds_of(stage_cost)
+    if terminal is not None:
+        seeds += seeds_of(aug.to_poly(terminal, problem.cost_terminal))
+    return _Parsed(aug, updates, seeds, stage_cost)
 
 
-def parameter_moments(problem: Problem, name: str, t: float = 0.0) -> ParameterMoments:
+def _sorted(basis: list[Monomial], features: dict[Monomial, int], transition: dict[str, np.ndarray]):
+    """The basis in graded reverse lexicographic order (readable output), the transition renumbered."""
+    order = sorted(range(len(basis)), key=lambda i: grevlex(basis[i]))
+    remap = np.empty(len(basis), dtype=np.int64)
+    remap[order] = np.arange(len(basis))
+    transition = dict(transition, rows=remap[transition["rows"]], cols=remap[transition["cols"]])
+    return [basis[i] for i in order], features, transition
+
+
+def _constraint_rows(problem: Problem, n_basis: int) -> list[ConstraintRows]:
+    """Each constraint's steps; the rows themselves depend on the reference and are filled when
+    the system is bound to one."""
+    out = []
+    for c in problem.constraints:
+        steps = list(range(1, problem.steps + 1)) if c.kind == "obstacle" else [problem.steps]
+        empty = np.zeros((len(steps), n_basis))
+        out.append(ConstraintRows(
+            name=c.name, kind=c.kind, bound=c.bound, risk=c.risk, steps=steps, mean=empty,
+            second=empty, text=c.p.text, tree=c.p.tree, sign=-1.0 if c.kind == "goal" else 1.0,
+        ))
+    return out
+
+
+def _stage_cost(parsed: _Parsed, index: dict[Monomial, int], features: dict[Monomial, int]) -> dict:
+    """The stage cost as triplets (basis column, known-input feature, coefficient); new feature
+    monomials are added to ``features``."""
+    if parsed.stage_cost is None:
+        return {"cols": np.zeros(0, dtype=np.int64), "feats": np.zeros(0, dtype=np.int64), "coefs": np.zeros(0)}
+    n_aug, n_known = len(parsed.aug.aug_names), len(parsed.aug.known_names)
+    exps = parsed.stage_cost.exponents()
+    cols = [index[tuple(int(e) for e in row)] for row in exps[:, :n_aug]]
+    feats = [features.setdefault(tuple(int(e) for e in row), len(features))
+             for row in exps[:, n_aug:n_aug + n_known]]
+    return {"cols": np.array(cols, dtype=np.int64), "feats": np.array(feats, dtype=np.int64),
+            "coefs": np.array(parsed.stage_cost.coefs, dtype=float)}
+
+
+def _state_moments(problem: Problem, aug: Augmenter, index: dict[Monomial, int]) -> dict[str, tuple[int, int]]:
+    """Where each state's first and second moments sit in the basis."""
+    n_aug = len(aug.aug_names)
+    report = {}
+    for state in problem.states:
+        i = aug.aug_names.index(state)
+        one, two = [0] * n_aug, [0] * n_aug
+        one[i], two[i] = 1, 2
+        report[state] = (index[tuple(one)], index[tuple(two)])
+    return report
+
+
+def _nominal(problem: Problem) -> dict:
+    """What the deterministic twin needs: the dynamics and every random quantity's mean."""
+    return {
+        "dynamics": {s: problem.dynamics[s].tree for s in problem.states},
+        "initial": {s: problem.initial[s].mean for s in problem.states},
+        "noise": {w: d.mean for w, d in problem.noise.items()},
+        "parameters": {p: d.mean for p, d in problem.parameters.items()},
+        "goal": problem.goal.p.tree if problem.goal is not None else None,
+    }
+
+
+def parameter_moments(problem: Scene, name: str, t: float = 0.0) -> ParameterMoments:
     """Moments over the parameters of an obstacle (or the goal) for deterministic states."""
     with _overflow_is_input_error(problem):
         return _parameter_moments(problem, name, t)
 
 
-def _parameter_moments(problem: Problem, name: str, t: float) -> ParameterMoments:
+def _parameter_moments(problem: Scene, name: str, t: float) -> ParameterMoments:
     constraint = next((c for c in problem.constraints if c.name == name), None)
     if constraint is None:
         raise InputError(f"no obstacle named '{name}'", Location(problem.file),

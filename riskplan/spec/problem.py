@@ -64,15 +64,15 @@ class Constraint:
     bound: str
 
 
-@dataclass
-class Problem:
-    """A validated problem: what the compiler and the Monte Carlo verifier read."""
+@dataclass(kw_only=True)
+class Scene:
+    """What any valid file describes: states, random parameters, obstacles and goal, which is
+    all a risk contour needs. A planning :class:`Problem` adds the horizon; in a file without
+    one, controls, noise, initial states, dynamics and cost may be empty."""
 
     name: str
     file: str
     sha256: str
-    steps: int | None
-    dt: float | None
     states: list[str]
     controls: list[Control]
     noise: dict[str, Distribution]
@@ -95,24 +95,31 @@ class Problem:
     def constraints(self) -> list[Constraint]:
         return self.obstacles + ([self.goal] if self.goal is not None else [])
 
+
+@dataclass(kw_only=True)
+class Problem(Scene):
+    """A validated planning problem (every state has dynamics and an initial distribution):
+    what the compiler and the Monte Carlo verifier read."""
+
+    steps: int
+    dt: float
+
     @property
     def times(self) -> list[float]:
-        assert self.steps is not None and self.dt is not None
         return [k * self.dt for k in range(self.steps + 1)]
 
-    def require_planning(self) -> None:
-        """Planning needs a horizon, dynamics and initial states; a contour file does not."""
-        missing = [key for key, ok in (
-            ("horizon", self.steps is not None),
-            ("dynamics", bool(self.dynamics)),
-            ("initial", bool(self.initial)),
-        ) if not ok]
-        if missing:
-            raise InputError(
-                f"this file describes no planning problem: missing {', '.join(missing)}",
-                Location(self.file, None, 1),
-                "solve, verify and plot need horizon, dynamics and initial; contour does not",
-            )
+
+def planning_problem(scene: Scene) -> Problem:
+    """``scene`` as a planning problem, or the error that says what it lacks."""
+    if isinstance(scene, Problem):
+        return scene
+    missing = [key for key, ok in (("horizon", False), ("dynamics", bool(scene.dynamics)),
+                                   ("initial", bool(scene.initial))) if not ok]
+    raise InputError(
+        f"this file describes no planning problem: missing {', '.join(missing)}",
+        Location(scene.file, None, 1),
+        "solve, verify and plot need horizon, dynamics and initial; contour does not",
+    )
 
 
 # --- pydantic errors -----------------------------------------------------------------------
@@ -206,114 +213,31 @@ class _Builder:
                 return None
         return Expression(tree, text, self.doc.locate(path))
 
-    def build(self) -> Problem:
+    def build(self) -> Scene:
         spec = self.spec
-        states = list(spec.states)
-        controls = list(spec.controls)
-        groups = {"states": states, "controls": controls, "noise": list(spec.noise),
-                  "parameters": list(spec.parameters)}
-        seen: dict[str, str] = {}
-        for group, names in groups.items():
-            for index, name in enumerate(names):
-                path: PathKey = (group, index) if group == "states" else (group, name)
-                if name in seen:
-                    self.fail(f"name '{name}' is declared twice (in {seen[name]} and {group})", path,
-                              "names must be unique across states, controls, noise and parameters")
-                seen[name] = group
-        state_set = set(states)
-        for key in spec.dynamics:
-            if key not in state_set:
-                hint = ex.did_you_mean(key, states)
-                self.fail(f"dynamics for unknown state '{key}'", ("dynamics", key),
-                          f"did you mean '{hint}'?" if hint else f"declared states: {', '.join(states)}")
-        for key in spec.initial:
-            if key not in state_set:
-                self.fail(f"initial distribution for unknown state '{key}'", ("initial", key),
-                          f"declared states: {', '.join(states)}")
-        planning = bool(spec.dynamics) or spec.horizon is not None
-        if planning:
-            for name in states:
-                if name not in spec.dynamics:
-                    self.fail(f"state '{name}' has no dynamics", ("dynamics",),
-                              f"add 'dynamics: {{{name}: ...}}'")
-                if name not in spec.initial:
-                    self.fail(f"state '{name}' has no initial distribution", ("initial",),
-                              f"add 'initial: {{{name}: {{dist: ...}}}}'")
-            if spec.horizon is None:
-                self.fail("missing required key 'horizon'", (), "add 'horizon: {steps: 10, dt: 0.1}'")
-
-        noise, params = set(spec.noise), set(spec.parameters)
+        self._check_names()
+        self.states = list(spec.states)
         self.declared = {}
         for group, kind in (("parameters", "a parameter"), ("noise", "a noise variable"),
                             ("controls", "a control"), ("states", "a state")):
-            for name in groups[group]:
+            for name in getattr(spec, group):
                 self.declared[name] = kind
-        random = state_set | set(controls) | noise | params
-        dynamics: dict[str, Expression] = {}
-        for key, text in spec.dynamics.items():
-            if key in state_set:
-                e = self.expression(text, ("dynamics", key), state_set | set(controls) | noise | set(KNOWN), random,
-                                    "dynamics may use states, controls, noise, t, k, dt")
-                if e is not None:
-                    dynamics[key] = e
-
-        default_risk = spec.risk
-        constraints_names = state_set | params | set(KNOWN)
-        obstacles: list[Constraint] = []
-        names_used: set[str] = set()
-        for index, ob in enumerate(spec.obstacles):
-            name = ob.name or f"obstacle{index + 1}"
-            if name in names_used:
-                self.fail(f"obstacle name '{name}' is used twice", ("obstacles", index, "name"))
-            names_used.add(name)
-            risk = ob.risk if ob.risk is not None else default_risk
-            if risk is None:
-                self.fail(f"no risk for obstacle '{name}'", ("obstacles", index),
-                          "set 'risk:' on the obstacle or at the top level")
-            e = self.expression(ob.p, ("obstacles", index, "p"), constraints_names, random, CONSTRAINT_SCOPE)
-            if e is not None and risk is not None:
-                obstacles.append(Constraint(name, "obstacle", e, float(risk), ob.bound or spec.bound))
-        goal = None
-        if spec.goal is not None:
-            risk = spec.goal.risk if spec.goal.risk is not None else default_risk
-            if risk is None:
-                self.fail("no risk for the goal", ("goal",), "set 'risk:' on the goal or at the top level")
-            e = self.expression(spec.goal.p, ("goal", "p"), constraints_names, random, CONSTRAINT_SCOPE)
-            if e is not None and risk is not None:
-                goal = Constraint("goal", "goal", e, float(risk), spec.goal.bound or spec.bound)
-
-        cost_names = state_set | set(controls) | set(KNOWN)
-        stage = terminal = None
-        if spec.cost is not None:
-            if spec.cost.stage is not None:
-                stage = self.expression(spec.cost.stage, ("cost", "stage"), cost_names, random,
-                                        "a stage cost may use states, controls, t, k, dt")
-            if spec.cost.terminal is not None:
-                terminal = self.expression(spec.cost.terminal, ("cost", "terminal"),
-                                           state_set | set(KNOWN), random,
-                                           "a terminal cost may use states, t, k, dt")
-
-        control_list: list[Control] = []
-        steps = spec.horizon.steps if spec.horizon else None
-        for name, cs in spec.controls.items():
-            low = cs.low if cs else None
-            high = cs.high if cs else None
-            guess = cs.guess if cs else None
-            if isinstance(guess, list) and steps is not None and len(guess) != steps:
-                self.fail(f"guess for '{name}' has {len(guess)} numbers, the horizon has {steps} steps",
-                          ("controls", name, "guess"), "give one number, or one per step")
-            control_list.append(Control(name, low, high, guess))
-
+        self.random = set(spec.states) | set(spec.controls) | set(spec.noise) | set(spec.parameters)
+        planning = bool(spec.dynamics) or spec.horizon is not None
+        if planning:
+            self._check_planning()
+        dynamics = self._dynamics()
+        obstacles, goal = self._constraints()
+        stage, terminal = self._cost()
+        controls = self._controls()
         if self.errors:
             raise InputErrors(self.errors) if len(self.errors) > 1 else self.errors[0]
-        return Problem(
+        fields: dict[str, Any] = dict(
             name=spec.name,
             file=self.doc.file,
             sha256=self.doc.sha256,
-            steps=steps,
-            dt=float(spec.horizon.dt) if spec.horizon else None,
-            states=states,
-            controls=control_list,
+            states=self.states,
+            controls=controls,
             noise={k: make_distribution(v) for k, v in spec.noise.items()},
             initial={k: make_distribution(v) for k, v in spec.initial.items()},
             parameters={k: make_distribution(v) for k, v in spec.parameters.items()},
@@ -325,9 +249,111 @@ class _Builder:
             bound=spec.bound,
             document=self.doc,
         )
+        if spec.horizon is None:
+            return Scene(**fields)
+        return Problem(steps=spec.horizon.steps, dt=float(spec.horizon.dt), **fields)
+
+    def _check_names(self) -> None:
+        """Names are unique across states, controls, noise and parameters; dynamics and initial
+        distributions belong to declared states."""
+        spec = self.spec
+        seen: dict[str, str] = {}
+        for group in ("states", "controls", "noise", "parameters"):
+            for index, name in enumerate(getattr(spec, group)):
+                path: PathKey = (group, index) if group == "states" else (group, name)
+                if name in seen:
+                    self.fail(f"name '{name}' is declared twice (in {seen[name]} and {group})", path,
+                              "names must be unique across states, controls, noise and parameters")
+                seen[name] = group
+        states = list(spec.states)
+        for key in spec.dynamics:
+            if key not in states:
+                hint = ex.did_you_mean(key, states)
+                self.fail(f"dynamics for unknown state '{key}'", ("dynamics", key),
+                          f"did you mean '{hint}'?" if hint else f"declared states: {', '.join(states)}")
+        for key in spec.initial:
+            if key not in states:
+                self.fail(f"initial distribution for unknown state '{key}'", ("initial", key),
+                          f"declared states: {', '.join(states)}")
+
+    def _check_planning(self) -> None:
+        """A file with dynamics or a horizon is a planning problem: it needs all three."""
+        spec = self.spec
+        for name in spec.states:
+            if name not in spec.dynamics:
+                self.fail(f"state '{name}' has no dynamics", ("dynamics",), f"add 'dynamics: {{{name}: ...}}'")
+            if name not in spec.initial:
+                self.fail(f"state '{name}' has no initial distribution", ("initial",),
+                          f"add 'initial: {{{name}: {{dist: ...}}}}'")
+        if spec.horizon is None:
+            self.fail("missing required key 'horizon'", (), "add 'horizon: {steps: 10, dt: 0.1}'")
+
+    def _dynamics(self) -> dict[str, Expression]:
+        spec = self.spec
+        names = set(spec.states) | set(spec.controls) | set(spec.noise) | set(KNOWN)
+        dynamics: dict[str, Expression] = {}
+        for key, text in spec.dynamics.items():
+            if key in spec.states:
+                e = self.expression(text, ("dynamics", key), names, self.random,
+                                    "dynamics may use states, controls, noise, t, k, dt")
+                if e is not None:
+                    dynamics[key] = e
+        return dynamics
+
+    def _constraints(self) -> tuple[list[Constraint], Constraint | None]:
+        spec = self.spec
+        names = set(spec.states) | set(spec.parameters) | set(KNOWN)
+        obstacles: list[Constraint] = []
+        names_used: set[str] = set()
+        for index, ob in enumerate(spec.obstacles):
+            name = ob.name or f"obstacle{index + 1}"
+            if name in names_used:
+                self.fail(f"obstacle name '{name}' is used twice", ("obstacles", index, "name"))
+            names_used.add(name)
+            risk = ob.risk if ob.risk is not None else spec.risk
+            if risk is None:
+                self.fail(f"no risk for obstacle '{name}'", ("obstacles", index),
+                          "set 'risk:' on the obstacle or at the top level")
+            e = self.expression(ob.p, ("obstacles", index, "p"), names, self.random, CONSTRAINT_SCOPE)
+            if e is not None and risk is not None:
+                obstacles.append(Constraint(name, "obstacle", e, float(risk), ob.bound or spec.bound))
+        goal = None
+        if spec.goal is not None:
+            risk = spec.goal.risk if spec.goal.risk is not None else spec.risk
+            if risk is None:
+                self.fail("no risk for the goal", ("goal",), "set 'risk:' on the goal or at the top level")
+            e = self.expression(spec.goal.p, ("goal", "p"), names, self.random, CONSTRAINT_SCOPE)
+            if e is not None and risk is not None:
+                goal = Constraint("goal", "goal", e, float(risk), spec.goal.bound or spec.bound)
+        return obstacles, goal
+
+    def _cost(self) -> tuple[Expression | None, Expression | None]:
+        spec = self.spec
+        stage = terminal = None
+        if spec.cost is not None:
+            if spec.cost.stage is not None:
+                stage = self.expression(spec.cost.stage, ("cost", "stage"),
+                                        set(spec.states) | set(spec.controls) | set(KNOWN), self.random,
+                                        "a stage cost may use states, controls, t, k, dt")
+            if spec.cost.terminal is not None:
+                terminal = self.expression(spec.cost.terminal, ("cost", "terminal"),
+                                           set(spec.states) | set(KNOWN), self.random,
+                                           "a terminal cost may use states, t, k, dt")
+        return stage, terminal
+
+    def _controls(self) -> list[Control]:
+        steps = self.spec.horizon.steps if self.spec.horizon else None
+        out: list[Control] = []
+        for name, cs in self.spec.controls.items():
+            guess = cs.guess if cs else None
+            if isinstance(guess, list) and steps is not None and len(guess) != steps:
+                self.fail(f"guess for '{name}' has {len(guess)} numbers, the horizon has {steps} steps",
+                          ("controls", name, "guess"), "give one number, or one per step")
+            out.append(Control(name, cs.low if cs else None, cs.high if cs else None, guess))
+        return out
 
 
-def from_document(doc: Document) -> Problem:
+def from_document(doc: Document) -> Scene:
     try:
         spec = ProblemFile.model_validate(doc.data)
     except ValidationError as exc:
@@ -336,21 +362,26 @@ def from_document(doc: Document) -> Problem:
     return _Builder(doc, spec).build()
 
 
-def load_problem(path: str | Path, *, planning: bool = True) -> Problem:
-    """A validated problem file; with ``planning`` (solve, verify, plot) it must have a
-    horizon, dynamics and initial states, which a contour file need not."""
+def load_scene(path: str | Path) -> Scene:
+    """A validated file, with or without a horizon (what ``contour`` reads)."""
     started = time.perf_counter()
-    problem = from_document(load_file(path))
-    if planning:
-        problem.require_planning()
+    scene = from_document(load_file(path))
+    scene.parse_seconds = time.perf_counter() - started
+    return scene
+
+
+def load_problem(path: str | Path) -> Problem:
+    """A validated planning problem (solve, verify, plot): the file must have a horizon,
+    dynamics and initial states."""
+    started = time.perf_counter()
+    problem = planning_problem(from_document(load_file(path)))
     problem.parse_seconds = time.perf_counter() - started
     return problem
 
 
-def problem_from_text(text: str, file: str = "<problem>", *, planning: bool = True) -> Problem:
+def problem_from_text(text: str, file: str = "<problem>") -> Problem:
+    """A validated planning problem from YAML text; errors name ``file``."""
     started = time.perf_counter()
-    problem = from_document(load_text(text, file))
-    if planning:
-        problem.require_planning()
+    problem = planning_problem(from_document(load_text(text, file)))
     problem.parse_seconds = time.perf_counter() - started
     return problem

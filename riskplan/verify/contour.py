@@ -17,12 +17,12 @@ from riskplan.compile.model import ParameterMoments
 from riskplan.compile.system import parameter_moments
 from riskplan.errors import InputError, Location
 from riskplan.spec.expressions import evaluate
-from riskplan.spec.problem import Problem
+from riskplan.spec.problem import Scene
 
 FALLBACK_SAMPLES = 4000
 
 
-def risk_contours(problem: Problem, levels: list[float], axes: tuple[str, str] | None = None,
+def risk_contours(problem: Scene, levels: list[float], axes: tuple[str, str] | None = None,
                   xlim: tuple[float, float] = (-1.0, 1.0), ylim: tuple[float, float] = (-1.0, 1.0),
                   resolution: int = 200, obstacle: str | None = None, t: float = 0.0,
                   seed: int = 0) -> dict[str, Any]:
@@ -46,7 +46,7 @@ def risk_contours(problem: Problem, levels: list[float], axes: tuple[str, str] |
     }
 
 
-def _true_risk(problem: Problem, name: str, pm: ParameterMoments, grids, t: float, seed: int):
+def _true_risk(problem: Scene, name: str, pm: ParameterMoments, grids, t: float, seed: int):
     if pm.by_parameter is not None and set(pm.by_parameter) <= {0, 1}:
         dist = problem.parameters[pm.parameter]
         a = ParameterMoments.evaluate(pm.by_parameter.get(0, (np.zeros((0, len(pm.states)), int), np.zeros(0))),

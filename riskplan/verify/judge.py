@@ -43,69 +43,73 @@ def _resolution_notes(problem: Problem, obstacles: dict[str, Any], goal: dict[st
     return notes
 
 
+def _obstacle(problem: Problem, o: Any, counts: Counts, bounds: list[float] | None, strict: bool,
+              failures: list[str]) -> dict[str, Any]:
+    """One obstacle's rows (every step; step 0 is reported, not constrained) and its worst step."""
+    n = counts.samples
+    rows = []
+    for k in range(0, problem.steps + 1):
+        hits = int(counts.obstacle_hits[o.name][k])
+        measured = hits / n
+        lo, hi = clopper_pearson(hits, n)
+        mb = None if (bounds is None or k == 0) else float(bounds[k - 1])
+        rows.append({
+            "k": k, "t": k * problem.dt, "hits": hits, "measured": measured, "ci": [lo, hi],
+            "bound": o.risk if k >= 1 else None, "moment_bound": mb, "ratio": _ratio(mb, measured),
+            "constrained": k >= 1,
+        })
+        if k >= 1 and (hi if strict else measured) > o.risk:
+            failures.append(_failure(f"{o.name} at step {k}", measured, hi, o.risk, n, strict))
+    constrained = [r for r in rows if r["constrained"]]
+    worst = max(constrained, key=lambda r: r["measured"])
+    return {"risk": o.risk, "bound_kind": o.bound, "steps": rows,
+            "max_measured": worst["measured"], "max_step": worst["k"],
+            "samples_needed": samples_needed(o.risk, worst["measured"]),
+            "max_moment_bound": max((r["moment_bound"] or 0.0) for r in constrained)
+            if bounds is not None else None}
+
+
+def _goal(problem: Problem, counts: Counts, moment_bound: float | None, strict: bool,
+          failures: list[str]) -> dict[str, Any] | None:
+    """Reach and miss frequencies of the goal at the last step, with their intervals."""
+    if problem.goal is None or counts.goal_reached is None:
+        return None
+    n = counts.samples
+    risk = problem.goal.risk
+    reached = counts.goal_reached
+    miss = (n - reached) / n
+    lo, hi = clopper_pearson(reached, n)
+    mlo, mhi = clopper_pearson(n - reached, n)
+    if (mhi if strict else miss) > risk:
+        if strict and miss <= risk:
+            failures.append(_failure("goal miss", miss, mhi, risk, n, strict))
+        else:
+            failures.append(f"goal: reached {reached / n:.5f}{f' (lower {lo:.5f})' if strict else ''} "
+                            f"< required {1 - risk:g}")
+    return {
+        "risk": risk, "bound_kind": problem.goal.bound,
+        "reach": reached / n, "reach_ci": [lo, hi], "required_reach": 1 - risk,
+        "miss": miss, "miss_ci": [mlo, mhi], "moment_bound": moment_bound,
+        "ratio": _ratio(moment_bound, miss), "samples_needed": samples_needed(risk, miss),
+    }
+
+
 def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
           strict: bool = False) -> dict[str, Any]:
     """The report: per obstacle and step the measured frequency, its 99.9% Clopper-Pearson
     interval, the bound of the problem file, the solution's moment bound and their ratio;
     the goal likewise; whether everything is within its bound."""
     n = counts.samples
-    T = problem.steps
     moment = solution.get("risk_bounds") or {}
     moment_obstacles = moment.get("obstacles") or {}
     failures: list[str] = []
-    obstacles: dict[str, Any] = {}
-    for o in problem.obstacles:
-        rows = []
-        bounds = moment_obstacles.get(o.name)
-        for k in range(0, T + 1):
-            hits = int(counts.obstacle_hits[o.name][k])
-            measured = hits / n
-            lo, hi = clopper_pearson(hits, n)
-            mb = None if (bounds is None or k == 0) else float(bounds[k - 1])
-            row = {
-                "k": k, "t": k * problem.dt, "hits": hits, "measured": measured, "ci": [lo, hi],
-                "bound": o.risk if k >= 1 else None, "moment_bound": mb, "ratio": _ratio(mb, measured),
-                "constrained": k >= 1,
-            }
-            rows.append(row)
-            if k >= 1:
-                judged = hi if strict else measured
-                if judged > o.risk:
-                    failures.append(_failure(f"{o.name} at step {k}", measured, hi, o.risk, n, strict))
-        constrained = [r for r in rows if r["constrained"]]
-        worst = max(constrained, key=lambda r: r["measured"])
-        obstacles[o.name] = {"risk": o.risk, "bound_kind": o.bound, "steps": rows,
-                             "max_measured": worst["measured"], "max_step": worst["k"],
-                             "samples_needed": samples_needed(o.risk, worst["measured"]),
-                             "max_moment_bound": max((r["moment_bound"] or 0.0) for r in constrained)
-                             if bounds is not None else None}
-    goal = None
-    if problem.goal is not None and counts.goal_reached is not None:
-        reached = counts.goal_reached
-        missed = n - reached
-        lo, hi = clopper_pearson(reached, n)
-        mlo, mhi = clopper_pearson(missed, n)
-        mb = moment.get("goal")
-        goal = {
-            "risk": problem.goal.risk, "bound_kind": problem.goal.bound,
-            "reach": reached / n, "reach_ci": [lo, hi], "required_reach": 1 - problem.goal.risk,
-            "miss": missed / n, "miss_ci": [mlo, mhi], "moment_bound": mb,
-            "ratio": _ratio(mb, missed / n),
-            "samples_needed": samples_needed(problem.goal.risk, missed / n),
-        }
-        judged = mhi if strict else missed / n
-        if judged > problem.goal.risk:
-            if strict and missed / n <= problem.goal.risk:
-                failures.append(_failure("goal miss", missed / n, mhi, problem.goal.risk, n, strict))
-            else:
-                failures.append(
-                    f"goal: reached {reached / n:.5f}{f' (lower {lo:.5f})' if strict else ''} "
-                    f"< required {1 - problem.goal.risk:g}")
+    obstacles = {o.name: _obstacle(problem, o, counts, moment_obstacles.get(o.name), strict, failures)
+                 for o in problem.obstacles}
+    goal = _goal(problem, counts, moment.get("goal"), strict, failures)
     notes = _resolution_notes(problem, obstacles, goal, n)
     tlo, thi = clopper_pearson(counts.trajectory_hits, n)
     status = solution.get("status", Status.SOLVED.value)
-    solved = status == Status.SOLVED
-    if not solved:
+    if status != Status.SOLVED:
         failures.insert(0, f"plan not solved (status {status})")
     return {
         "riskplan_version": __version__,

@@ -1,0 +1,191 @@
+"""The closure: the smallest set of monomials (the moment basis) that the dynamics map into
+itself, and the transition that maps their expectations one step on."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from riskplan.compile.augment import Augmenter, _noise_atom
+from riskplan.compile.model import Monomial
+from riskplan.compile.poly import Poly, reduce_pythagorean
+from riskplan.distributions import trig_moment
+from riskplan.errors import InputError, Location
+
+MAX_ORDER = 60
+
+
+def grevlex(m: Monomial) -> tuple:
+    return (sum(m), tuple(-e for e in m))
+
+
+def downward_closure(monomials: list[Monomial], columns: list[int]) -> list[Monomial]:
+    """Every monomial with the same exponents outside ``columns`` and lower or equal ones in them."""
+    out: set[Monomial] = set()
+    for m in set(monomials):
+        ranges = [range(m[c] + 1) for c in columns]
+        for powers in itertools.product(*ranges):
+            mono = list(m)
+            for c, e in zip(columns, powers):
+                mono[c] = e
+            out.add(tuple(mono))
+    return sorted(out, key=grevlex)
+
+
+@dataclass
+class _Transition:
+    """The transition's triplets: row (basis), column (basis), feature (known inputs), coefficient."""
+
+    rows: list[np.ndarray] = field(default_factory=list)
+    cols: list[np.ndarray] = field(default_factory=list)
+    feats: list[np.ndarray] = field(default_factory=list)
+    coefs: list[np.ndarray] = field(default_factory=list)
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        def joined(parts: list[np.ndarray], dtype) -> np.ndarray:
+            return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+
+        return {"rows": joined(self.rows, np.int64), "cols": joined(self.cols, np.int64),
+                "feats": joined(self.feats, np.int64), "coefs": joined(self.coefs, float)}
+
+
+class Closure:
+    """Finds the basis by substituting the dynamics into monomials until nothing new appears."""
+
+    def __init__(self, aug: Augmenter, updates: dict[str, Poly], max_basis: int):
+        self.aug = aug
+        self.shifted_cols = [aug.aug_names.index(x) for x in aug.shifted]
+        self.space = aug.space
+        self.n_aug = len(aug.aug_names)
+        self.n_known = len(aug.known_names)
+        self.updates = [updates[name] for name in aug.aug_names]
+        self.memo: dict[Monomial, Poly] = {(0,) * self.n_aug: Poly.constant(self.space, 1.0)}
+        self.max_basis = max_basis
+        self.noise_cols = list(range(self.n_aug + self.n_known, self.n_aug + self.n_known + len(aug.noise_names)))
+        self.noise_groups = self._noise_groups()
+        self.noise_cache: dict[Monomial, float] = {}
+        self.basis: list[Monomial] = []
+        self.index: dict[Monomial, int] = {}
+        self.queue: list[Monomial] = []
+        self.features: dict[Monomial, int] = {(0,) * self.n_known: 0}
+
+    def _noise_groups(self):
+        groups = []
+        names = self.aug.noise_names
+        offset = self.n_aug + self.n_known
+        for w, dist in self.aug.problem.noise.items():
+            cols = {"power": offset + names.index(w), "trig": []}
+            for f in self.aug.atoms.noise_freqs[w]:
+                cols["trig"].append((f, offset + names.index(_noise_atom("cos", w, f)),
+                                     offset + names.index(_noise_atom("sin", w, f))))
+            groups.append((dist, cols))
+        return groups
+
+    def product(self, alpha: Monomial) -> Poly:
+        """The monomial ``alpha`` of the next step's state, as a polynomial of this step's."""
+        if alpha in self.memo:
+            return self.memo[alpha]
+        i = max(j for j, e in enumerate(alpha) if e)
+        prev = list(alpha)
+        prev[i] -= 1
+        poly = reduce_pythagorean(self.product(tuple(prev)) * self.updates[i], self.aug.pairs)
+        self.memo[alpha] = poly
+        return poly
+
+    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray]:
+        exps = poly.exponents()
+        coefs = poly.coefs.copy()
+        if self.noise_cols:
+            patterns, inverse = np.unique(exps[:, self.noise_cols], axis=0, return_inverse=True)
+            values = np.array([self._noise_value(tuple(int(v) for v in row), row) for row in patterns])
+            coefs = coefs * values[inverse.ravel()]
+        return exps[:, : self.n_aug + self.n_known], coefs
+
+    def _noise_value(self, key: Monomial, row: np.ndarray) -> float:
+        if key in self.noise_cache:
+            return self.noise_cache[key]
+        value = 1.0
+        base = self.n_aug + self.n_known
+        for dist, cols in self.noise_groups:
+            power = int(row[cols["power"] - base])
+            trig = [(f, int(row[c - base]), int(row[s - base])) for f, c, s in cols["trig"]]
+            if power == 0 and not any(a or b for _, a, b in trig):
+                continue
+            value *= trig_moment(dist, power, trig)
+        self.noise_cache[key] = value
+        return value
+
+    def add(self, m: Monomial) -> None:
+        """Adds ``m`` to the basis, with every lower power of the shifted states, so that
+        re-centring (a binomial map) stays within the basis."""
+        pending = [m]
+        while pending:
+            mono = pending.pop()
+            if mono in self.index:
+                continue
+            self.index[mono] = len(self.basis)
+            self.basis.append(mono)
+            self.queue.append(mono)
+            for c in self.shifted_cols:
+                if mono[c]:
+                    lower = list(mono)
+                    lower[c] -= 1
+                    pending.append(tuple(lower))
+
+    def run(self, seeds: list[Monomial]) -> tuple[list[Monomial], dict[Monomial, int], dict[str, np.ndarray]]:
+        for m in sorted(set(seeds), key=grevlex):
+            self.add(m)
+        transition = _Transition()
+        position = 0
+        while position < len(self.queue):
+            alpha = self.queue[position]
+            position += 1
+            self._expand(alpha, transition)
+        return self.basis, self.features, transition.as_arrays()
+
+    def _expand(self, alpha: Monomial, transition: _Transition) -> None:
+        """One row of the transition: E[alpha(next state)] in this step's moments and known inputs."""
+        try:
+            poly = self.product(alpha)
+        except OverflowError:
+            raise self._no_closure() from None
+        exps, values = self.expect_noise(poly)
+        # terms that differed only in their noise factors now coincide: add them up
+        combined, inverse = np.unique(exps, axis=0, return_inverse=True)
+        values = np.bincount(inverse.ravel(), weights=values, minlength=len(combined))
+        keep = np.abs(values) > 0
+        combined, values = combined[keep], values[keep]
+        states_u, states_inv = np.unique(combined[:, : self.n_aug], axis=0, return_inverse=True)
+        known_u, known_inv = np.unique(combined[:, self.n_aug:], axis=0, return_inverse=True)
+        state_index = np.empty(len(states_u), dtype=np.int64)
+        for r, row in enumerate(states_u):
+            sm = tuple(int(e) for e in row)
+            self.add(sm)
+            if len(self.basis) > self.max_basis or sum(sm) > MAX_ORDER:
+                raise self._no_closure()
+            state_index[r] = self.index[sm]
+        feature_index = np.array([self.features.setdefault(tuple(int(e) for e in row), len(self.features))
+                                  for row in known_u], dtype=np.int64)
+        transition.rows.append(np.full(len(values), self.index[alpha], dtype=np.int64))
+        transition.cols.append(state_index[states_inv.ravel()])
+        transition.feats.append(feature_index[known_inv.ravel()])
+        transition.coefs.append(values)
+
+    def _no_closure(self) -> InputError:
+        arr = np.array(self.basis)
+        growth = arr.max(axis=0)
+        worst = int(np.argmax(growth))
+        name = self.aug.aug_names[worst]
+        state = name[4:-1] if name.startswith(("cos(", "sin(")) else name
+        source = self.aug.problem.dynamics.get(state)
+        return InputError(
+            f"the moment basis does not close (past {len(self.basis)} moments or order {MAX_ORDER}; powers "
+            f"of '{name}' reached {int(growth[worst])}): substituting the dynamics of '{state}' keeps "
+            "adding monomials",
+            source.location if source else Location(self.aug.problem.file),
+            "the dynamics must not raise the degree: give the states weights so that no update "
+            "raises the weighted degree (for example x+ = x + dt*v*cos(theta)); x+ = x*cos(theta) "
+            "or x+ = x + dt*x**2 never close",
+        )

@@ -1,0 +1,54 @@
+"""The interface every distribution implements."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class Distribution:
+    name: str = ""
+    #: interval that holds all the mass (or +-inf)
+    support: tuple[float, float] = (-math.inf, math.inf)
+
+    def raw_moment(self, p: int) -> float:
+        raise NotImplementedError
+
+    def mixed_moment(self, p: int, lam: float) -> complex:
+        if lam == 0.0:
+            return complex(self.raw_moment(p))
+        return self._mixed(p, lam)
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        raise NotImplementedError
+
+    def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def central_moment(self, p: int) -> float:
+        """E[(w - E[w])^p], computed without expanding raw moments (which cancel
+        catastrophically when the mean is large against the spread)."""
+        if p == 0:
+            return 1.0
+        if p == 1:
+            return 0.0
+        return self._central(p)
+
+    def _central(self, p: int) -> float:
+        raise NotImplementedError
+
+    @property
+    def mean(self) -> float:
+        return self.raw_moment(1)
+
+    @property
+    def std(self) -> float:
+        return math.sqrt(max(self.raw_moment(2) - self.raw_moment(1) ** 2, 0.0))
+
+    def cdf(self, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        fields = ", ".join(f"{k}={v:g}" for k, v in vars(self).items())
+        return f"{self.name}({fields})"

@@ -1,0 +1,207 @@
+"""Distributions on a bounded interval: uniform, beta, truncated normal (quadrature or exact
+recursions where no characteristic function is at hand)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from riskplan.distributions.base import Distribution
+from riskplan.moments import (
+    _jacobi,
+    _legendre,
+    _nodes_needed,
+    _quadrature_mixed,
+    _shifted_mixed,
+    _shifted_moment,
+)
+
+
+@dataclass(frozen=True, eq=True)
+class Uniform(Distribution):
+    low: float
+    high: float
+    name = "uniform"
+
+    @property
+    def support(self):  # type: ignore[override]
+        return (self.low, self.high)
+
+    def raw_moment(self, p: int) -> float:
+        a, b = self.low, self.high
+        return (b ** (p + 1) - a ** (p + 1)) / ((p + 1) * (b - a))
+
+    @property
+    def mean(self) -> float:
+        # not from raw_moment(1) = (b^2 - a^2) / (2 (b - a)), which cancels far from 0
+        return 0.5 * (self.low + self.high)
+
+    def _central(self, p: int) -> float:
+        half = 0.5 * (self.high - self.low)
+        return half**p / (p + 1) if p % 2 == 0 else 0.0
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        a, b = self.low, self.high
+        x, w = _legendre(_nodes_needed(p, lam, b - a))
+        nodes = 0.5 * (b - a) * x + 0.5 * (a + b)
+        return _quadrature_mixed(nodes, w, p, lam)
+
+    def sample(self, rng, size):
+        return rng.uniform(self.low, self.high, size)
+
+    def cdf(self, x):
+        return np.clip((np.asarray(x) - self.low) / (self.high - self.low), 0.0, 1.0)
+
+
+@dataclass(frozen=True, eq=True)
+class Beta(Distribution):
+    a: float
+    b: float
+    low: float = 0.0
+    high: float = 1.0
+    name = "beta"
+
+    @property
+    def support(self):  # type: ignore[override]
+        return (self.low, self.high)
+
+    def raw_moment(self, p: int) -> float:
+        base = [1.0]
+        for r in range(p):
+            base.append(base[-1] * (self.a + r) / (self.a + self.b + r))
+        return _shifted_moment(p, self.low, self.high - self.low, base)
+
+    def _central(self, p: int) -> float:
+        # in exact rational arithmetic (the floats a, b are exact binary fractions): the
+        # binomial sum over raw moments cancels for a concentrated beta, fractions do not
+        from fractions import Fraction
+
+        a, b = Fraction(self.a), Fraction(self.b)
+        mean = a / (a + b)
+        raw, total = Fraction(1), Fraction(0)
+        for j in range(p + 1):
+            total += math.comb(p, j) * raw * (-mean) ** (p - j)
+            raw *= (a + j) / (a + b + j)
+        return float(total) * (self.high - self.low) ** p
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        width = self.high - self.low
+        if abs(lam * width) <= 16.0:
+            return _shifted_mixed(p, lam, self.low, width, self._standard_mixed)
+        # strong oscillation: Gauss-Jacobi with the beta weight (scipy's weights lose
+        # accuracy for exponents near -1 as the rule grows, about 2e-11 at 60 nodes there)
+        n = _nodes_needed(p, lam, width)
+        x, w = _jacobi(n, self.b - 1.0, self.a - 1.0)
+        nodes = self.low + width * (x + 1.0) / 2.0
+        return _quadrature_mixed(nodes, w, p, lam)
+
+    def _standard_mixed(self, j: int, beta: float) -> complex:
+        """E[U^j e^{i beta U}] for the standard beta, by the exponential series: the terms
+        (i beta)^n / n! E[U^(n+j)] peak near n = |beta|, so at |beta| <= 16 the sum keeps
+        about 1e-16 e^|beta| of E[U^j]."""
+        moment = 1.0
+        for r in range(j):
+            moment *= (self.a + r) / (self.a + self.b + r)
+        total = 0j
+        term = 1.0 + 0j
+        for n in range(400):
+            total += term * moment
+            term *= 1j * beta / (n + 1)
+            moment *= (self.a + j + n) / (self.a + self.b + j + n)
+            if abs(term) * moment < 1e-18 * abs(total) and n > abs(beta):
+                break
+        return total
+
+    def sample(self, rng, size):
+        return self.low + (self.high - self.low) * rng.beta(self.a, self.b, size)
+
+    def cdf(self, x):
+        from scipy.special import betainc
+
+        u = np.clip((np.asarray(x) - self.low) / (self.high - self.low), 0.0, 1.0)
+        return betainc(self.a, self.b, u)
+
+
+@dataclass(frozen=True, eq=True)
+class TruncNormal(Distribution):
+    mean_: float
+    std_: float
+    low: float
+    high: float
+    name = "truncnormal"
+
+    @property
+    def support(self):  # type: ignore[override]
+        return (self.low, self.high)
+
+    def _standard_bounds(self) -> tuple[float, float, float]:
+        from scipy.special import ndtr
+
+        alpha = (self.low - self.mean_) / self.std_
+        beta = (self.high - self.mean_) / self.std_
+        mass = float(ndtr(beta) - ndtr(alpha))
+        return alpha, beta, mass
+
+    def mass(self) -> float:
+        return self._standard_bounds()[2]
+
+    def raw_moment(self, p: int) -> float:
+        # standard truncated normal: m_j = (j-1) m_{j-2} - [b^{j-1} phi(b) - a^{j-1} phi(a)] / Z
+        alpha, beta, mass = self._standard_bounds()
+
+        def phi(z: float) -> float:
+            return math.exp(-z * z / 2) / math.sqrt(2 * math.pi) if math.isfinite(z) else 0.0
+
+        def power(z: float, j: int) -> float:
+            return 0.0 if not math.isfinite(z) else z**j
+
+        base = [1.0]
+        for j in range(1, p + 1):
+            prev2 = base[j - 2] if j >= 2 else 0.0
+            edge = power(beta, j - 1) * phi(beta) - power(alpha, j - 1) * phi(alpha)
+            base.append((j - 1) * prev2 - edge / mass)
+        return _shifted_moment(p, self.mean_, self.std_, base)
+
+    def _rule(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Legendre nodes on the support (clipped at 12 std) weighted by the density."""
+        lo = max(self.low, self.mean_ - 12 * self.std_)
+        hi = min(self.high, self.mean_ + 12 * self.std_)
+        x, w = _legendre(n)
+        nodes = 0.5 * (hi - lo) * x + 0.5 * (hi + lo)
+        weights = w * np.exp(-0.5 * ((nodes - self.mean_) / self.std_) ** 2)
+        return nodes, weights / weights.sum()
+
+    def _central(self, p: int) -> float:
+        nodes, weights = self._rule(128 + p)
+        centre = float(np.sum(weights * nodes))
+        return float(np.sum(weights * (nodes - centre) ** p))
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        lo = max(self.low, self.mean_ - 12 * self.std_)
+        hi = min(self.high, self.mean_ + 12 * self.std_)
+        nodes, weights = self._rule(_nodes_needed(p, lam, hi - lo) + 64)
+        return _quadrature_mixed(nodes, weights, p, lam)
+
+    def sample(self, rng, size):
+        from scipy.special import ndtr, ndtri
+
+        a = ndtr((self.low - self.mean_) / self.std_)
+        b = ndtr((self.high - self.mean_) / self.std_)
+        u = rng.uniform(a, b, size)
+        return np.clip(self.mean_ + self.std_ * ndtri(u), self.low, self.high)
+
+    def cdf(self, x):
+        from scipy.special import ndtr
+
+        a = ndtr((self.low - self.mean_) / self.std_)
+        b = ndtr((self.high - self.mean_) / self.std_)
+        z = ndtr((np.clip(np.asarray(x), self.low, self.high) - self.mean_) / self.std_)
+        return (z - a) / (b - a)
+
+    def describe(self) -> str:
+        return (
+            f"truncnormal(mean={self.mean_:g}, std={self.std_:g}, "
+            f"low={self.low:g}, high={self.high:g})"
+        )

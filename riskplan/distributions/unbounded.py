@@ -1,0 +1,201 @@
+"""Distributions on a half-line or the whole line, and the constant: normal, gamma,
+exponential, laplace, lognormal."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from riskplan.distributions.base import Distribution
+from riskplan.moments import (
+    _from_cumulants,
+    _hermite,
+    _lognormal_mixed,
+    _shifted_mixed,
+    _shifted_moment,
+)
+
+
+@dataclass(frozen=True, eq=True)
+class Normal(Distribution):
+    mean_: float
+    std_: float
+    name = "normal"
+
+    def raw_moment(self, p: int) -> float:
+        # E[Z^j] = (j-1)!! for even j
+        base = [0.0] * (p + 1)
+        for j in range(0, p + 1, 2):
+            base[j] = float(math.prod(range(j - 1, 0, -2))) if j else 1.0
+        return _shifted_moment(p, self.mean_, self.std_, base)
+
+    def _central(self, p: int) -> float:
+        return float(self.std_**p * math.prod(range(p - 1, 0, -2))) if p % 2 == 0 else 0.0
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        # E[Z^j e^{i b Z}] = i^j He_j(b) e^{-b^2/2}  (probabilists' Hermite polynomials)
+        def base(j: int, b: float) -> complex:
+            coef = np.zeros(j + 1)
+            coef[j] = 1.0
+            return (1j**j) * np.polynomial.hermite_e.hermeval(b, coef) * math.exp(-b * b / 2)
+
+        return _shifted_mixed(p, lam, self.mean_, self.std_, base)
+
+    def sample(self, rng, size):
+        return rng.normal(self.mean_, self.std_, size)
+
+    def cdf(self, x):
+        from scipy.special import ndtr
+
+        return ndtr((np.asarray(x) - self.mean_) / self.std_)
+
+    def describe(self) -> str:
+        return f"normal(mean={self.mean_:g}, std={self.std_:g})"
+
+
+@dataclass(frozen=True, eq=True)
+class Gamma(Distribution):
+    shape: float
+    scale: float
+    loc: float = 0.0
+    name = "gamma"
+
+    @property
+    def support(self):  # type: ignore[override]
+        return (self.loc, math.inf)
+
+    def raw_moment(self, p: int) -> float:
+        base = [1.0]
+        for r in range(p):
+            base.append(base[-1] * (self.shape + r))
+        return _shifted_moment(p, self.loc, self.scale, base)
+
+    def _central(self, p: int) -> float:
+        # cumulants of a gamma: kappa_n = shape * scale^n * (n-1)!
+        return _from_cumulants(p, lambda n: self.shape * self.scale**n * math.factorial(n - 1))
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        k = self.shape
+
+        def base(j: int, b: float) -> complex:
+            rising = math.prod(k + r for r in range(j))
+            return rising * (1 - 1j * b) ** (-(k + j))
+
+        return _shifted_mixed(p, lam, self.loc, self.scale, base)
+
+    def sample(self, rng, size):
+        return self.loc + rng.gamma(self.shape, self.scale, size)
+
+    def cdf(self, x):
+        from scipy.special import gammainc
+
+        z = np.maximum((np.asarray(x) - self.loc) / self.scale, 0.0)
+        return gammainc(self.shape, z)
+
+
+@dataclass(frozen=True, eq=True)
+class Exponential(Gamma):
+    name = "exponential"
+
+    def __init__(self, scale: float, loc: float = 0.0):
+        object.__setattr__(self, "shape", 1.0)
+        object.__setattr__(self, "scale", scale)
+        object.__setattr__(self, "loc", loc)
+
+    def sample(self, rng, size):
+        return self.loc + rng.exponential(self.scale, size)
+
+    def describe(self) -> str:
+        return f"exponential(scale={self.scale:g}, loc={self.loc:g})"
+
+
+@dataclass(frozen=True, eq=True)
+class Laplace(Distribution):
+    loc: float
+    scale: float
+    name = "laplace"
+
+    def raw_moment(self, p: int) -> float:
+        base = [float(math.factorial(j)) if j % 2 == 0 else 0.0 for j in range(p + 1)]
+        return _shifted_moment(p, self.loc, self.scale, base)
+
+    def _central(self, p: int) -> float:
+        return float(math.factorial(p) * self.scale**p) if p % 2 == 0 else 0.0
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        def base(j: int, b: float) -> complex:
+            f = math.factorial(j)
+            return 0.5 * (f / (1 - 1j * b) ** (j + 1) + (-1) ** j * f / (1 + 1j * b) ** (j + 1))
+
+        return _shifted_mixed(p, lam, self.loc, self.scale, base)
+
+    def sample(self, rng, size):
+        return rng.laplace(self.loc, self.scale, size)
+
+    def cdf(self, x):
+        z = (np.asarray(x) - self.loc) / self.scale
+        return np.where(z < 0, 0.5 * np.exp(np.minimum(z, 0)), 1 - 0.5 * np.exp(-np.maximum(z, 0)))
+
+
+@dataclass(frozen=True, eq=True)
+class LogNormal(Distribution):
+    mu: float
+    sigma: float
+    name = "lognormal"
+
+    @property
+    def support(self):  # type: ignore[override]
+        return (0.0, math.inf)
+
+    def raw_moment(self, p: int) -> float:
+        return math.exp(p * self.mu + 0.5 * p * p * self.sigma**2)
+
+    def _central(self, p: int) -> float:
+        m = self.mean
+        if self.sigma >= 0.3:
+            # E[(Y - 1)^p], Y = w/m with E[Y^i] = exp(sigma^2 i (i-1) / 2): the largest term dominates
+            s2 = self.sigma**2
+            total = sum(math.comb(p, i) * (-1) ** (p - i) * math.exp(0.5 * s2 * i * (i - 1)) for i in range(p + 1))
+            return float(m**p * total)
+        z, w = _hermite(120)
+        return float(m**p * np.sum(w * np.expm1(self.sigma * z - 0.5 * self.sigma**2) ** p))
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        return _lognormal_mixed(self.mu, self.sigma, p, lam)
+
+    def sample(self, rng, size):
+        return rng.lognormal(self.mu, self.sigma, size)
+
+    def cdf(self, x):
+        from scipy.special import ndtr
+
+        x = np.asarray(x, dtype=float)
+        with np.errstate(divide="ignore"):
+            return np.where(x > 0, ndtr((np.log(np.maximum(x, 1e-300)) - self.mu) / self.sigma), 0.0)
+
+
+@dataclass(frozen=True, eq=True)
+class Constant(Distribution):
+    value: float
+    name = "constant"
+
+    @property
+    def support(self):  # type: ignore[override]
+        return (self.value, self.value)
+
+    def raw_moment(self, p: int) -> float:
+        return self.value**p
+
+    def _central(self, p: int) -> float:
+        return 0.0
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        return self.value**p * complex(np.exp(1j * lam * self.value))
+
+    def sample(self, rng, size):
+        return np.full(size, self.value)
+
+    def cdf(self, x):
+        return (np.asarray(x) >= self.value).astype(float)
