@@ -8,6 +8,7 @@ failure, 5 internal error, 130 interrupted.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -37,10 +38,18 @@ err = Console(stderr=True, highlight=False)
 out = Console(highlight=False)
 
 
+@dataclass
 class Settings:
-    quiet = False
-    verbose = False
-    debug = False
+    """The global options of one run, created by :func:`main` and carried by typer's context
+    (``ctx.obj``); a subcommand's own ``-q``/``-v``/``--debug`` add to them."""
+
+    quiet: bool = False
+    verbose: bool = False
+    debug: bool = False
+
+    def say(self, message: str) -> None:
+        if not self.quiet:
+            err.print(message, markup=False)
 
 
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print only errors.")]
@@ -48,10 +57,14 @@ Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="Solver log to st
 Debug = Annotated[bool, typer.Option("--debug", help="Show tracebacks of errors.")]
 
 
-def _globals(quiet: bool, verbose: bool, debug: bool) -> None:
-    Settings.quiet = Settings.quiet or quiet
-    Settings.verbose = Settings.verbose or verbose
-    Settings.debug = Settings.debug or debug
+def _settings(ctx: typer.Context, quiet: bool, verbose: bool, debug: bool) -> Settings:
+    settings = ctx.find_root().obj
+    if not isinstance(settings, Settings):  # the app run by another entry point (typer's test runner)
+        settings = ctx.find_root().obj = Settings()
+    settings.quiet = settings.quiet or quiet
+    settings.verbose = settings.verbose or verbose
+    settings.debug = settings.debug or debug
+    return settings
 
 
 def _version(value: bool) -> None:
@@ -62,13 +75,14 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
+    ctx: typer.Context,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
                                           help="Print the version.")] = False,
 ) -> None:
-    _globals(quiet, verbose, debug)
+    _settings(ctx, quiet, verbose, debug)
 
 
 def _show(console: Console, table, wide: int = 120) -> None:
@@ -84,17 +98,13 @@ def _show(console: Console, table, wide: int = 120) -> None:
         console.width = narrow
 
 
-def _say(message: str) -> None:
-    if not Settings.quiet:
-        err.print(message, markup=False)
-
-
 ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)]
 Samples = Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples.")]
 
 
 @app.command()
 def solve(
+    ctx: typer.Context,
     problem: ProblemArg,
     output: Annotated[str | None, typer.Option("-o", "--output", help="Solution JSON; '-' for stdout. "
                       "Default: <problem stem>.solution.json here.")] = None,
@@ -109,7 +119,7 @@ def solve(
     debug: Debug = False,
 ) -> None:
     """Plan: validate, compile the moment NLP, solve it with IPOPT, write the solution."""
-    _globals(quiet, verbose, debug)
+    settings = _settings(ctx, quiet, verbose, debug)
     if transcription not in ("auto", "single", "multiple"):
         raise InputError(f"--transcription must be auto, single or multiple (got '{transcription}')")
     import riskplan
@@ -117,12 +127,12 @@ def solve(
     from riskplan.report.files import dumps
     from riskplan.report.tables import solve_table
 
-    status = err.status("compiling", spinner="dots") if not Settings.quiet else None
+    status = err.status("compiling", spinner="dots") if not settings.quiet else None
     if status is not None:
         status.start()
     try:
         solution = riskplan.solve(riskplan.load_problem(problem), transcription=transcription, min_risk=min_risk,
-                                  max_iter=max_iter, cache=not no_cache, verbose=Settings.verbose,
+                                  max_iter=max_iter, cache=not no_cache, verbose=settings.verbose,
                                   progress=(lambda m: status.update(m)) if status else None)
     finally:
         if status is not None:
@@ -132,19 +142,19 @@ def solve(
     if output == "-":
         sys.stdout.write(dumps(run.document))
         sys.stdout.flush()
-    if not Settings.quiet:
+    if not settings.quiet:
         console = err if output == "-" else out
         _show(console, solve_table(run.document, run.problem))
         for path in run.written:
             console.print(f"wrote {path}", markup=False)
     for note in run.notes:
-        _say(note)
+        settings.say(note)
     for warning in run.document.get("warnings", []):
-        _say(f"warning: {warning}")
-    if run.document["status"] == Status.SOLVED and not Settings.quiet:
+        settings.say(f"warning: {warning}")
+    if run.document["status"] == Status.SOLVED and not settings.quiet:
         (err if output == "-" else out).print(run.result.message, markup=False)
     if min_risk:
-        if not Settings.quiet:
+        if not settings.quiet:
             console = err if output == "-" else out
             if run.document["status"] != Status.SOLVED:
                 console.print(run.result.message, markup=False)
@@ -156,6 +166,7 @@ def solve(
 
 @app.command()
 def verify(
+    ctx: typer.Context,
     problem: ProblemArg,
     solution: Annotated[Path, typer.Argument(help="Solution JSON (only 'controls' is needed).")],
     samples: Samples = 1_000_000,
@@ -168,7 +179,7 @@ def verify(
     debug: Debug = False,
 ) -> None:
     """Simulate the true stochastic system and compare measured risks with their bounds."""
-    _globals(quiet, verbose, debug)
+    settings = _settings(ctx, quiet, verbose, debug)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from riskplan import pipeline
@@ -178,7 +189,7 @@ def verify(
     # refreshed by each finished chunk, not by a thread of its own: the simulation forks
     # its workers only from a process without other threads
     progress = Progress(TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                        console=err, transient=True, disable=Settings.quiet, auto_refresh=False)
+                        console=err, transient=True, disable=settings.quiet, auto_refresh=False)
 
     def advance(n: int) -> None:
         progress.advance(task, n)
@@ -197,7 +208,7 @@ def verify(
     if as_json:
         sys.stdout.write(dumps(report))
         sys.stdout.flush()
-    if not Settings.quiet:
+    if not settings.quiet:
         console = err if as_json else out
         _show(console, verify_table(report))
         for warning in report.get("warnings", []):
@@ -214,24 +225,26 @@ def verify(
 
 @app.command()
 def check(
+    ctx: typer.Context,
     problem: ProblemArg,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
 ) -> None:
     """Validate and compile without solving; print the moment basis and NLP sizes."""
-    _globals(quiet, verbose, debug)
+    settings = _settings(ctx, quiet, verbose, debug)
     from riskplan import pipeline
     from riskplan.report.tables import check_table
 
     info = pipeline.check_file(problem)
-    if not Settings.quiet:
+    if not settings.quiet:
         _show(out, check_table(info))
         out.print("valid: compiles to an exact moment system")
 
 
 @app.command()
 def plot(
+    ctx: typer.Context,
     problem: ProblemArg,
     solution: Annotated[Path, typer.Argument(help="Solution JSON.")],
     output: Annotated[str, typer.Option("-o", "--output", help="Image file (PNG, PDF, SVG).")] = "plan.png",
@@ -242,15 +255,16 @@ def plot(
     debug: Debug = False,
 ) -> None:
     """Draw a plan: expected path, obstacles, goal, Monte Carlo samples (snapshots over time)."""
-    _globals(quiet, verbose, debug)
+    settings = _settings(ctx, quiet, verbose, debug)
     from riskplan import pipeline
 
     pipeline.plot_file(problem, solution, output, samples, seed)
-    _say(f"wrote {output}")
+    settings.say(f"wrote {output}")
 
 
 @app.command()
 def bench(
+    ctx: typer.Context,
     problems: Annotated[list[Path] | None, typer.Argument(help="Problem files (default: the shipped "
                         "planning problems).")] = None,
     repeat: Annotated[int, typer.Option("--repeat", min=1, help="Runs per measurement.")] = 3,
@@ -263,7 +277,7 @@ def bench(
     debug: Debug = False,
 ) -> None:
     """Time every stage of every problem (cold and warm processes), verify, NLP sizes, memory."""
-    _globals(quiet, verbose, debug)
+    settings = _settings(ctx, quiet, verbose, debug)
     from riskplan import bench as bench_module
 
     root = Path(__file__).resolve().parent.parent / "problems"
@@ -278,8 +292,8 @@ def bench(
         if not path.exists():
             raise InputError("file not found", Location(str(path)))
     series = None if no_horizon else (horizon or problems[0])
-    data = bench_module.run(list(problems), repeat, samples, output, series, say=_say)
-    if not Settings.quiet:
+    data = bench_module.run(list(problems), repeat, samples, output, series, say=settings.say)
+    if not settings.quiet:
         _show(out, bench_module.table(data), 190)
         if "horizon" in data:
             _show(out, bench_module.horizon_table(data["horizon"]))
@@ -301,6 +315,7 @@ def _pair(text: str, option: str) -> tuple[float, float]:
 
 @app.command()
 def contour(
+    ctx: typer.Context,
     problem: ProblemArg,
     risk: Annotated[str, typer.Option("--risk", help="Risk levels, comma-separated.")] = "0.05,0.1,0.2",
     output: Annotated[str, typer.Option("-o", "--output", help="Image file.")] = "contour.png",
@@ -315,7 +330,7 @@ def contour(
     debug: Debug = False,
 ) -> None:
     """Risk contours of a deterministic state: true safe set vs VP- and Cantelli-certified sets."""
-    _globals(quiet, verbose, debug)
+    settings = _settings(ctx, quiet, verbose, debug)
     from riskplan.report.plots import plot_contours
     from riskplan.spec import load_scene
     from riskplan.verify.contour import risk_contours
@@ -332,49 +347,24 @@ def contour(
                            obstacle, time)
     plot_contours(result, output, title=f"{spec.name}: {result['obstacle']}, true risk "
                   f"{result['true_risk_method'].split(' (')[0]}")
-    if not Settings.quiet:
+    if not settings.quiet:
         for level in levels:
             true_safe = (result["true_risk"] <= level).mean()
             vp = (result["vp"] <= level).mean()
             ca = (result["cantelli"] <= level).mean()
             out.print(f"risk {level:g}: share of the grid safe {true_safe:.3f} (true), certified "
                       f"{vp:.3f} (VP), {ca:.3f} (Cantelli)")
-        _say(f"wrote {output}")
-
-
-def _install_interrupt_handler() -> None:
-    import signal
-    import threading
-
-    from riskplan.errors import INTERRUPTED
-
-    INTERRUPTED.clear()
-    if threading.current_thread() is not threading.main_thread():
-        return
-
-    def handler(signum, frame):
-        INTERRUPTED.set()
-        raise KeyboardInterrupt
-
-    try:
-        previous = signal.signal(signal.SIGINT, handler)
-    except (ValueError, OSError):  # pragma: no cover - not the main thread of the interpreter
-        return
-    import atexit
-
-    atexit.register(signal.signal, signal.SIGINT, previous)
+        settings.say(f"wrote {output}")
 
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI and exit with a code of the contract, whatever happens."""
     args = sys.argv[1:] if argv is None else argv
-    _install_interrupt_handler()
-    Settings.quiet = Settings.verbose = False
-    Settings.debug = "--debug" in args
+    settings = Settings(debug="--debug" in args)
     command = typer.main.get_command(app)
     code = 0
     try:
-        returned = command.main(args=args, prog_name="riskplan", standalone_mode=False)
+        returned = command.main(args=args, prog_name="riskplan", standalone_mode=False, obj=settings)
         if isinstance(returned, int) and not isinstance(returned, bool):
             code = returned  # typer returns Exit codes (130 for Ctrl-C) in this mode
             if code == 130:
@@ -382,7 +372,7 @@ def main(argv: list[str] | None = None) -> None:
     except typer.Exit as exc:
         code = exc.exit_code
     except click_exceptions.UsageError as exc:
-        if Settings.debug:
+        if settings.debug:
             raise
         hint = f"\nTry '{exc.ctx.command_path} --help'." if exc.ctx is not None else ""
         err.print(f"error: {exc.format_message()}{hint}", markup=False)
@@ -397,12 +387,12 @@ def main(argv: list[str] | None = None) -> None:
         err.print("interrupted", markup=False)
         code = 130
     except RiskplanError as exc:
-        if Settings.debug:
+        if settings.debug:
             err.print_exception()
         err.print(f"error: {exc}" if exc.exit_code == 2 else str(exc), markup=False)
         code = exc.exit_code
     except Exception as exc:  # a bug: one line, traceback only with --debug
-        if Settings.debug:
+        if settings.debug:
             err.print_exception()
         err.print(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug)", markup=False)
         code = 5

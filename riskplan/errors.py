@@ -6,12 +6,7 @@ exception to a code in one place.
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
-
-#: set by the CLI's Ctrl-C handler; long C computations (IPOPT) check it when they return,
-#: because CasADi absorbs the KeyboardInterrupt raised inside its callbacks
-INTERRUPTED = threading.Event()
 
 
 class RiskplanError(Exception):

@@ -135,10 +135,11 @@ def test_verify_depends_only_on_seed_and_samples(tmp_path):
     import sys
     import threading
 
-    from riskplan.verify.montecarlo import _pool
+    from riskplan.verify.montecarlo import _chunk_runner
 
     forks = sys.platform.startswith("linux")
-    with _pool(2, 2) as pool:
+    pool, _task = _chunk_runner(problem, controls, 2, 2)
+    with pool:
         assert type(pool).__name__ == ("ProcessPoolExecutor" if forks else "ThreadPoolExecutor")
     one, _ = simulate(problem, controls, 70_000, seed=5, workers=1)
     two, kept_two = simulate(problem, controls, 70_000, seed=5, workers=2, keep=300)
@@ -146,7 +147,8 @@ def test_verify_depends_only_on_seed_and_samples(tmp_path):
     other = threading.Thread(target=stop.wait)
     other.start()
     try:
-        with _pool(2, 2) as pool:
+        pool, _task = _chunk_runner(problem, controls, 2, 2)
+        with pool:
             assert type(pool).__name__ == "ThreadPoolExecutor"
         threads, kept_threads = simulate(problem, controls, 70_000, seed=5, workers=2, keep=300)
     finally:

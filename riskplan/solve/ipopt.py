@@ -13,7 +13,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from riskplan.errors import INTERRUPTED
 from riskplan.nlp.transcription import Program
 from riskplan.status import Status
 
@@ -156,6 +155,31 @@ def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000)
     return polished, built + more
 
 
+@contextlib.contextmanager
+def _interruptible():
+    """Ctrl-C while IPOPT runs. CasADi absorbs the KeyboardInterrupt that Python's handler
+    raises inside its callbacks and returns an ordinary status (a failed solve), so for the
+    duration of the call the signal is also recorded here; the caller raises once IPOPT has
+    returned. Only the main thread can receive signals; elsewhere nothing is installed."""
+    import signal
+    import threading
+
+    seen: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+
+    def handler(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: bool(seen)
+    finally:
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
+
+
 def run_solver(solver: Any, program: Program, x0: np.ndarray, lam_x0: np.ndarray | None = None,
                lam_g0: np.ndarray | None = None) -> Attempt:
     started = time.perf_counter()
@@ -164,11 +188,11 @@ def run_solver(solver: Any, program: Program, x0: np.ndarray, lam_x0: np.ndarray
         start["lam_x0"] = lam_x0
     if lam_g0 is not None:
         start["lam_g0"] = lam_g0
-    with stdout_to_stderr(True):
+    with stdout_to_stderr(True), _interruptible() as interrupted:
         sol = solver(**start, lbx=program.lbx, ubx=program.ubx, lbg=program.lbg, ubg=program.ubg)
     done = time.perf_counter()
     stats = solver.stats()
-    if INTERRUPTED.is_set() or stats.get("return_status") == "User_Requested_Stop":
+    if interrupted() or stats.get("return_status") == "User_Requested_Stop":
         raise KeyboardInterrupt  # Ctrl-C while IPOPT ran
     x = np.asarray(sol["x"], dtype=float).ravel()
     return Attempt(

@@ -110,32 +110,39 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
     return _ChunkResult(hits, reached, int(np.count_nonzero(any_hit)), total, total_sq, kept)
 
 
-#: (problem, controls) of the running simulation: forked workers inherit it, so the
-#: tasks carry only their chunk's size and stream
-_SHARED: tuple[Problem, np.ndarray] | None = None
+#: in a forked worker process only: the (problem, controls) it simulates, given to it at
+#: start by the pool's initializer (inherited through fork, not pickled), so that its tasks
+#: carry only a chunk's size and random stream; the parent process never sets it
+_WORKER_TASK: tuple[Problem, np.ndarray] | None = None
 
 
-def _run_chunk(size: int, stream: np.random.SeedSequence, keep: int) -> _ChunkResult:
-    problem, controls = _SHARED
-    return _simulate_chunk(problem, controls, size, stream, keep)
-
-
-def _quiet_worker() -> None:
+def _start_worker(problem: Problem, controls: np.ndarray) -> None:
     import signal
 
+    global _WORKER_TASK
+    _WORKER_TASK = (problem, controls)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
 
 
-def _pool(workers: int, chunks: int):
+def _worker_chunk(size: int, stream: np.random.SeedSequence, keep: int) -> _ChunkResult:
+    assert _WORKER_TASK is not None, "not a simulation worker"
+    problem, controls = _WORKER_TASK
+    return _simulate_chunk(problem, controls, size, stream, keep)
+
+
+def _chunk_runner(problem: Problem, controls: np.ndarray, workers: int, chunks: int):
+    """A pool and the task it runs per chunk (size, stream, kept samples)."""
+    import functools
     import multiprocessing
     import threading
     from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
     if (workers > 1 and chunks > 1 and threading.active_count() == 1
             and sys.platform.startswith("linux")):  # macOS frameworks are not fork-safe
-        return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                   initializer=_quiet_worker)
-    return ThreadPoolExecutor(max_workers=workers)
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=_start_worker, initargs=(problem, controls))
+        return pool, _worker_chunk
+    return ThreadPoolExecutor(max_workers=workers), functools.partial(_simulate_chunk, problem, controls)
 
 
 def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0,
@@ -167,10 +174,9 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     kept_parts = []
     started = time.perf_counter()
     workers = workers or min(os.cpu_count() or 1, 4)
-    global _SHARED
-    _SHARED = (problem, controls)
-    with _pool(workers, n_chunks) as pool:
-        futures = [pool.submit(_run_chunk, size, stream, want)
+    pool, task = _chunk_runner(problem, controls, workers, n_chunks)
+    with pool:
+        futures = [pool.submit(task, size, stream, want)
                    for size, stream, want in zip(sizes, streams, wants)]
         try:
             for future, size in zip(futures, sizes):
@@ -189,8 +195,6 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
             for future in futures:
                 future.cancel()
             raise
-        finally:
-            _SHARED = None  # every task still to run was cancelled or has read it
     mean = total / samples
     std = np.sqrt(np.maximum(total_sq / samples - mean**2, 0.0))
     counts = Counts(samples, hits, reached if problem.goal is not None else None, trajectory,
