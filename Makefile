@@ -27,6 +27,7 @@ test-fast: $(BIN)/.installed
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check riskplan tests
+	$(BIN)/mypy
 
 bench: $(BIN)/.installed
 	$(BIN)/riskplan bench -o bench/results.json

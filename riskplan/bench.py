@@ -156,7 +156,7 @@ def horizon_series(path: Path, horizons=HORIZONS) -> dict[str, Any]:
                          "variables": res.variables, "constraints": res.constraints})
             if rows[-1]["seconds"] > SKIP_AFTER_S:
                 slow.add(transcription)
-    fits = {}
+    fits: dict[str, float | None] = {}
     for transcription in ("single", "multiple"):
         pts = [(r["steps"], r["seconds"]) for r in rows
                if r["transcription"] == transcription and r["seconds"] is not None]

@@ -17,7 +17,7 @@ import typer
 try:  # typer >= 0.26 vendors click
     from typer._click import exceptions as click_exceptions
 except ImportError:  # pragma: no cover - older typer depends on click
-    from click import exceptions as click_exceptions
+    from click import exceptions as click_exceptions  # type: ignore[no-redef]
 from rich.console import Console
 
 from riskplan import __version__
@@ -122,8 +122,7 @@ def solve(
     settings = _settings(ctx, quiet, verbose, debug)
     if transcription not in ("auto", "single", "multiple"):
         raise InputError(f"--transcription must be auto, single or multiple (got '{transcription}')")
-    import riskplan
-    from riskplan import pipeline
+    from riskplan import api, pipeline
     from riskplan.report.files import dumps
     from riskplan.report.tables import solve_table
 
@@ -131,7 +130,7 @@ def solve(
     if status is not None:
         status.start()
     try:
-        solution = riskplan.solve(riskplan.load_problem(problem), transcription=transcription, min_risk=min_risk,
+        solution = api.solve(api.load_problem(problem), transcription=transcription, min_risk=min_risk,
                                   max_iter=max_iter, cache=not no_cache, verbose=settings.verbose,
                                   progress=(lambda m: status.update(m)) if status else None)
     finally:
@@ -195,10 +194,10 @@ def verify(
         progress.advance(task, n)
         progress.refresh()
 
-    import riskplan
+    from riskplan import api
     from riskplan.report.solution import read_json
 
-    plan = riskplan.load_problem(problem)
+    plan = api.load_problem(problem)
     document = read_json(solution)
     with progress:
         task = progress.add_task("samples", total=samples)

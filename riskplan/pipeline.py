@@ -124,7 +124,7 @@ def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, s
     }
     if found.goal_controls is not None:
         counts, _ = simulate(problem, found.goal_controls, samples, seed)
-        info["goal_measured"] = 1.0 - counts.goal_reached / samples
+        info["goal_measured"] = 1.0 - (counts.goal_reached or 0) / samples
     if found.obstacle_controls is not None:
         counts, _ = simulate(problem, found.obstacle_controls, samples, seed)
         info["obstacles_measured"] = max(float(h[1:].max()) for h in counts.obstacle_hits.values()) / samples
@@ -280,5 +280,6 @@ def plot_file(problem_path: str | Path, solution_path: str | Path, output: str, 
     controls = controls_array(solution, problem)
     mean, _ = state_statistics(system, controls)
     _, kept = simulate(problem, controls, samples, seed, keep=samples)
+    assert kept is not None  # asked for with keep
     status = solution.get("status", "plan")
     plot_plan(problem, mean, kept, output, title=f"{problem.name} ({status})")

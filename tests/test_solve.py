@@ -164,7 +164,8 @@ def test_verify_depends_only_on_seed_and_samples(tmp_path):
 def test_lbfgs_continues_with_exact_hessians_within_the_iteration_limit():
     """Aerial's L-BFGS run creeps with four ball constraints active: after LBFGS_ITERATIONS
     IPOPT continues with exact Hessians from the last iterate; the iteration limit counts
-    both runs, and L-BFGS alone from the same start reaches the same plan."""
+    both runs, and L-BFGS alone from the same start reaches the same plan. (Properties, not
+    iteration counts, which move with any IPOPT or CasADi release.)"""
     from riskplan.nlp.transcription import build
     from riskplan.solve.ipopt import (
         LBFGS_ITERATIONS,
@@ -179,20 +180,19 @@ def test_lbfgs_continues_with_exact_hessians_within_the_iteration_limit():
     program = build(system, "single", start)
     attempt, _ = solve_program(program)
     assert attempt.solver_status == "Solve_Succeeded"
-    assert LBFGS_ITERATIONS < attempt.iterations < 2 * LBFGS_ITERATIONS
     capped, _ = solve_program(program, max_iter=LBFGS_ITERATIONS + 2)
     assert capped.iterations <= LBFGS_ITERATIONS + 2
     solver, _ = make_solver(program, max_iter=3000, hessian="limited-memory")
     reference = run_solver(solver, program, program.x0)
-    assert reference.iterations > 3 * LBFGS_ITERATIONS
+    assert reference.solver_status == "Solve_Succeeded"
     assert attempt.objective == pytest.approx(reference.objective, rel=1e-6)
     assert np.allclose(attempt.controls, reference.controls, atol=1e-4)
 
 
 def test_multiple_shooting_on_a_long_horizon():
-    """Underwater at T = 40 (dt = 0.025): multiple shooting converges in a few dozen
-    iterations to a plan as good as single shooting's (the two land in neighbouring local
-    optima, 76.203 and 76.197); the horizon series of `riskplan bench` times it."""
+    """Underwater at T = 40 (dt = 0.025): IPOPT converges on multiple shooting by its own
+    test (no iteration limit, no polish) to a plan as good as single shooting's (the two
+    land in neighbouring local optima, 76.203 and 76.197); `riskplan bench` times it."""
     from riskplan.spec import problem_from_text
 
     text = (PROBLEMS / "underwater_feasible.yaml").read_text()
@@ -202,7 +202,7 @@ def test_multiple_shooting_on_a_long_horizon():
     multiple = solve(system, "multiple")
     single = solve(system, "single")
     assert multiple.status == single.status == "solved"
-    assert multiple.iterations < 40
+    assert multiple.solver_status == "Solve_Succeeded"
     assert multiple.objective == pytest.approx(single.objective, rel=1e-3)
 
 
@@ -227,6 +227,25 @@ def test_constraint_jacobian_matches_automatic_differentiation(path, transcripti
     assert J.sparsity() == reference[1].sparsity()
     assert np.allclose(np.array(ca.densify(J)), np.array(ca.densify(reference[1])), rtol=1e-9,
                        atol=1e-12 * max(1.0, float(ca.mmax(ca.fabs(reference[1])))))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("transcription", list(TRANSCRIPTIONS))
+@pytest.mark.parametrize("name", ["underwater_feasible.yaml", "aerial.yaml", "ground_vehicle.yaml"])
+def test_every_registered_transcription_solves_every_shipped_problem(name, transcription):
+    """Each transcription of the registry plans each shipped problem and Monte Carlo
+    confirms the plan (from one start the two may end in different local optima: aerial
+    costs 134.9 in single shooting, 156.8 in multiple)."""
+    from riskplan.verify.montecarlo import clopper_pearson, simulate
+
+    problem = load_problem(PROBLEMS / name)
+    system = compile_problem(problem)
+    result = solve(system, transcription)
+    assert result.status == "solved" and result.transcription == transcription, result.message
+    counts, _ = simulate(problem, result.controls, 100_000, seed=7)
+    for o in problem.obstacles:
+        assert clopper_pearson(int(counts.obstacle_hits[o.name][1:].max()), 100_000)[0] <= o.risk
+    assert clopper_pearson(100_000 - counts.goal_reached, 100_000)[0] <= problem.goal.risk
 
 
 @pytest.mark.slow

@@ -76,11 +76,9 @@ class Closure:
         names = self.aug.noise_names
         offset = self.n_aug + self.n_known
         for w, dist in self.aug.problem.noise.items():
-            cols = {"power": offset + names.index(w), "trig": []}
-            for f in self.aug.atoms.noise_freqs[w]:
-                cols["trig"].append((f, offset + names.index(_noise_atom("cos", w, f)),
-                                     offset + names.index(_noise_atom("sin", w, f))))
-            groups.append((dist, cols))
+            trig = [(f, offset + names.index(_noise_atom("cos", w, f)), offset + names.index(_noise_atom("sin", w, f)))
+                    for f in self.aug.atoms.noise_freqs[w]]
+            groups.append((dist, {"power": offset + names.index(w), "trig": trig}))
         return groups
 
     def product(self, alpha: Monomial) -> Poly:

@@ -167,10 +167,10 @@ def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, 
         seeds += seeds_of(_expect_parameters(problem, aug, q * q))
         seeds += seeds_of(_expect_parameters(problem, aug, q))
     stage_cost = None
-    if stage is not None:
+    if stage is not None and problem.cost_stage is not None:
         stage_cost = aug.to_poly(centre(aug, stage), problem.cost_stage)
         seeds += seeds_of(stage_cost)
-    if terminal is not None:
+    if terminal is not None and problem.cost_terminal is not None:
         seeds += seeds_of(aug.to_poly(terminal, problem.cost_terminal))
     return _Parsed(aug, updates, seeds, stage_cost)
 

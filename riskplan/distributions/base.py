@@ -9,8 +9,11 @@ import numpy as np
 
 class Distribution:
     name: str = ""
-    #: interval that holds all the mass (or +-inf)
-    support: tuple[float, float] = (-math.inf, math.inf)
+
+    @property
+    def support(self) -> tuple[float, float]:
+        """The interval that holds all the mass (or +-inf)."""
+        return (-math.inf, math.inf)
 
     def raw_moment(self, p: int) -> float:
         raise NotImplementedError

@@ -26,7 +26,7 @@ class Uniform(Distribution):
     name = "uniform"
 
     @property
-    def support(self):  # type: ignore[override]
+    def support(self):
         return (self.low, self.high)
 
     def raw_moment(self, p: int) -> float:
@@ -64,7 +64,7 @@ class Beta(Distribution):
     name = "beta"
 
     @property
-    def support(self):  # type: ignore[override]
+    def support(self):
         return (self.low, self.high)
 
     def raw_moment(self, p: int) -> float:
@@ -133,7 +133,7 @@ class TruncNormal(Distribution):
     name = "truncnormal"
 
     @property
-    def support(self):  # type: ignore[override]
+    def support(self):
         return (self.low, self.high)
 
     def _standard_bounds(self) -> tuple[float, float, float]:

@@ -39,7 +39,7 @@ class Normal(Distribution):
         def base(j: int, b: float) -> complex:
             coef = np.zeros(j + 1)
             coef[j] = 1.0
-            return (1j**j) * np.polynomial.hermite_e.hermeval(b, coef) * math.exp(-b * b / 2)
+            return complex((1j**j) * np.polynomial.hermite_e.hermeval(b, coef) * math.exp(-b * b / 2))
 
         return _shifted_mixed(p, lam, self.mean_, self.std_, base)
 
@@ -63,7 +63,7 @@ class Gamma(Distribution):
     name = "gamma"
 
     @property
-    def support(self):  # type: ignore[override]
+    def support(self):
         return (self.loc, math.inf)
 
     def raw_moment(self, p: int) -> float:
@@ -146,7 +146,7 @@ class LogNormal(Distribution):
     name = "lognormal"
 
     @property
-    def support(self):  # type: ignore[override]
+    def support(self):
         return (0.0, math.inf)
 
     def raw_moment(self, p: int) -> float:
@@ -182,7 +182,7 @@ class Constant(Distribution):
     name = "constant"
 
     @property
-    def support(self):  # type: ignore[override]
+    def support(self):
         return (self.value, self.value)
 
     def raw_moment(self, p: int) -> float:

@@ -185,7 +185,7 @@ def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, mome
     m = n - 1
     lower = [ca.mtimes(ca.mtimes(inv[k], A_all[1:, k * n + 1:(k + 1) * n]), ca.diag(ca.DM(scale[k - 1])))
              for k in range(1, T)]
-    Jz = -ca.DM.eye(m * T)
+    Jz: Any = -ca.DM.eye(m * T)
     if lower:
         Jz = Jz + ca.vertcat(ca.MX(m, m * T), ca.horzcat(ca.diagcat(*lower), ca.MX(m * (T - 1), m)))
     J = ca.horzcat(Ju, Jz)

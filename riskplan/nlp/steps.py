@@ -72,12 +72,12 @@ def shared_polynomials(transition: dict[str, np.ndarray], n: int) -> SharedPolyn
             g = index[key] = len(index)
             firsts.append(e)
         groups[e] = g
-    firsts = np.array(firsts, dtype=np.int64)
-    take = np.concatenate([np.arange(starts[e], ends[e]) for e in firsts]) if len(firsts) else np.zeros(0, int)
+    leaders = np.array(firsts, dtype=np.int64)
+    take = np.concatenate([np.arange(starts[e], ends[e]) for e in leaders]) if len(leaders) else np.zeros(0, int)
     e_rows, e_cols = rows[starts].astype(np.int64), cols[starts].astype(np.int64)
     ccs = np.lexsort((e_rows, e_cols))  # column-major, as CasADi stores sparse matrices
     return SharedPolynomials(
-        len(index), np.repeat(np.arange(len(firsts)), (ends - starts)[firsts]), feats[take], normed[take],
+        len(index), np.repeat(np.arange(len(leaders)), (ends - starts)[leaders]), feats[take], normed[take],
         e_rows[ccs], e_cols[ccs], groups[ccs], lead[ccs].astype(float),
     )
 
@@ -147,6 +147,7 @@ def about_the_start(system: CompiledSystem) -> CompiledSystem:
     its own twin like any other."""
     from riskplan.compile.centre import bind
 
+    assert system.reference is not None, "the system is bound to a reference when compiled"
     return bind(system, np.repeat(system.reference[:1], system.steps + 1, axis=0))
 
 

@@ -52,6 +52,8 @@ class ConstraintCertificate:
     @property
     def well_conditioned(self) -> bool:
         """Moments known to WELL_CONDITIONED relative accuracy at every step."""
+        if self.mean is None or self.second is None:
+            return False
         return bool(np.all(self.mean_error <= WELL_CONDITIONED * np.abs(self.mean))
                     and np.all(self.second_error <= WELL_CONDITIONED * np.abs(self.second)))
 
@@ -120,7 +122,7 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any,
         coefs = coefs * perturbation[order].astype(dtype)
     starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
     shift = system.shift_pattern
-    if system.shifts is not None:
+    if system.shifts is not None and system.reference is not None:
         s_order = np.argsort(shift["rows"], kind="stable")
         s_rows, s_cols = shift["rows"][s_order], shift["cols"][s_order]
         s_starts = np.flatnonzero(np.r_[True, s_rows[1:] != s_rows[:-1]])

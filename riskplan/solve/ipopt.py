@@ -149,6 +149,7 @@ def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000)
     if attempt.solver_status != "Maximum_Iterations_Exceeded" or first >= max_iter:
         return attempt, built
     exact, more = make_solver(program, verbose, max_iter - first, hessian="exact", warm=True)
+    assert attempt.x is not None
     polished = run_solver(exact, program, attempt.x, attempt.lam_x, attempt.lam_g)
     polished.iterations += attempt.iterations
     polished.seconds += attempt.seconds

@@ -165,10 +165,11 @@ def min_risk(system: CompiledSystem, transcription: str = "auto", verbose: bool 
         if start is None:
             plan = goal_controls
     obstacles = [i for i, c in enumerate(system.constraints) if c.kind == "obstacle"]
+    goal_risk = risks.get(goal_index) if goal_index is not None else None
     if not obstacles:
-        return MinRisk(goal_ratio, goal_controls, None, None, risks.get(goal_index))
+        return MinRisk(goal_ratio, goal_controls, None, None, goal_risk)
     ratio, best, _ = best_common_obstacle_ratio(system, transcription, plan, risks, verbose, tolerance, probes)
-    return MinRisk(goal_ratio, goal_controls, ratio, best, risks.get(goal_index))
+    return MinRisk(goal_ratio, goal_controls, ratio, best, goal_risk)
 
 
 def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan: np.ndarray,

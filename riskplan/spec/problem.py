@@ -176,10 +176,9 @@ def _pydantic_errors(exc: ValidationError, doc: Document) -> list[InputError]:
         elif kind in ("greater_than", "less_than", "greater_than_equal", "less_than_equal"):
             got = err.get("input")
             msg = f"{msg} (got {got})"
-        key = (path, msg)
-        if key in seen:
+        if (path, msg) in seen:
             continue
-        seen.add(key)
+        seen.add((path, msg))
         errors.append(InputError(msg, doc.locate(path), hint))
     return errors
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import keyword
 import math
 import re
-from typing import Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import (
     BaseModel,
@@ -83,7 +83,10 @@ Expr = Annotated[
 ]
 
 Risk = Annotated[float, Field(gt=0.0, lt=1.0, description="acceptable probability, in (0, 1)")]
-BoundName = Literal[BOUNDS]  # the bound registry's names
+if TYPE_CHECKING:  # the registries' names are known only at run time
+    BoundName = str
+else:
+    BoundName = Literal[BOUNDS]  # the bound registry's names
 
 
 class _Strict(BaseModel):
@@ -199,7 +202,10 @@ class ExponentialSpec(_Strict):
     def build(self):
         from riskplan.distributions import Exponential
 
-        return Exponential(self.scale if self.scale is not None else 1.0 / self.rate, self.loc)
+        if self.scale is not None:
+            return Exponential(self.scale, self.loc)
+        assert self.rate is not None  # the validator asks for exactly one
+        return Exponential(1.0 / self.rate, self.loc)
 
 
 @_registered
@@ -251,7 +257,10 @@ class ConstantSpec(_Strict):
         return Constant(self.value)
 
 
-DistSpec = Annotated[Union[tuple(DISTRIBUTIONS.values())], Field(discriminator="dist")]  # noqa: UP007
+if TYPE_CHECKING:
+    DistSpec = Any
+else:
+    DistSpec = Annotated[Union[tuple(DISTRIBUTIONS.values())], Field(discriminator="dist")]  # noqa: UP007
 
 SUPPORTED_DISTRIBUTIONS = tuple(DISTRIBUTIONS)
 NO_MOMENTS = {
@@ -330,7 +339,8 @@ class ProblemFile(_Strict):
 def field_vocabulary() -> set[str]:
     """Every key the schema knows, for did-you-mean suggestions."""
     words: set[str] = set()
-    models = [ProblemFile, Horizon, ControlSpec, ObstacleSpec, GoalSpec, CostSpec, *DISTRIBUTIONS.values()]
+    models: list[type[BaseModel]] = [ProblemFile, Horizon, ControlSpec, ObstacleSpec, GoalSpec, CostSpec,
+                                     *DISTRIBUTIONS.values()]
     for model in models:
         words |= set(model.model_fields)
     return words

@@ -17,19 +17,19 @@ from riskplan.compile.model import ParameterMoments
 from riskplan.compile.system import parameter_moments
 from riskplan.errors import InputError, Location
 from riskplan.spec.expressions import evaluate
-from riskplan.spec.problem import Scene
+from riskplan.spec.problem import Problem, Scene
 
 FALLBACK_SAMPLES = 4000
 
 
-def risk_contours(problem: Scene, levels: list[float], axes: tuple[str, str] | None = None,
+def risk_contours(problem: Scene, levels: list[float], axes: tuple[str, ...] | None = None,
                   xlim: tuple[float, float] = (-1.0, 1.0), ylim: tuple[float, float] = (-1.0, 1.0),
                   resolution: int = 200, obstacle: str | None = None, t: float = 0.0,
                   seed: int = 0) -> dict[str, Any]:
     if not problem.obstacles:
         raise InputError("contour needs an obstacle", Location(problem.file, "obstacles"))
     name = obstacle or problem.obstacles[0].name
-    axes = axes or tuple(problem.states[:2])  # type: ignore[assignment]
+    axes = axes or tuple(problem.states[:2])
     if len(axes) != 2 or any(a not in problem.states for a in axes):
         raise InputError(f"--axes must name two states of the problem (states: {', '.join(problem.states)})")
     gx, gy = np.meshgrid(np.linspace(*xlim, resolution), np.linspace(*ylim, resolution))
@@ -47,7 +47,7 @@ def risk_contours(problem: Scene, levels: list[float], axes: tuple[str, str] | N
 
 
 def _true_risk(problem: Scene, name: str, pm: ParameterMoments, grids, t: float, seed: int):
-    if pm.by_parameter is not None and set(pm.by_parameter) <= {0, 1}:
+    if pm.by_parameter is not None and pm.parameter is not None and set(pm.by_parameter) <= {0, 1}:
         dist = problem.parameters[pm.parameter]
         a = ParameterMoments.evaluate(pm.by_parameter.get(0, (np.zeros((0, len(pm.states)), int), np.zeros(0))),
                                       grids, pm.states)
@@ -63,8 +63,9 @@ def _true_risk(problem: Scene, name: str, pm: ParameterMoments, grids, t: float,
     risk = np.zeros_like(next(iter(grids.values())))
     flat = {s: g.ravel() for s, g in grids.items()}
     counts = np.zeros(flat[problem.states[0]].shape)
+    dt = problem.dt if isinstance(problem, Problem) else 1.0
     for j in range(FALLBACK_SAMPLES):
-        env = {"t": t, "k": 0.0, "dt": problem.dt or 1.0, **flat, **{p: v[j] for p, v in draws.items()}}
+        env = {"t": t, "k": 0.0, "dt": dt, **flat, **{p: v[j] for p, v in draws.items()}}
         counts += np.broadcast_to(evaluate(constraint.p.tree, env, np.sin, np.cos) <= 0, counts.shape)
     risk = (counts / FALLBACK_SAMPLES).reshape(risk.shape)
     return risk, f"estimated from {FALLBACK_SAMPLES} parameter samples"

@@ -47,7 +47,7 @@ def _obstacle(problem: Problem, o: Any, counts: Counts, bounds: list[float] | No
               failures: list[str]) -> dict[str, Any]:
     """One obstacle's rows (every step; step 0 is reported, not constrained) and its worst step."""
     n = counts.samples
-    rows = []
+    rows: list[dict[str, Any]] = []
     for k in range(0, problem.steps + 1):
         hits = int(counts.obstacle_hits[o.name][k])
         measured = hits / n

@@ -15,6 +15,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +38,7 @@ class Counts:
     state_std: np.ndarray
 
 
-def _env(problem: Problem, k: int) -> dict[str, float]:
+def _env(problem: Problem, k: int) -> dict[str, Any]:
     return {"t": k * problem.dt, "k": float(k), "dt": problem.dt}
 
 
@@ -76,7 +77,7 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
     for k in range(T + 1):
         env = _env(problem, k)
         noise = (_blocks({w: d.sample(rng, size) for w, d in problem.noise.items()}, parts)
-                 if k < T else None)
+                 if k < T else [])
         for b, part in enumerate(parts):
             n = part.stop - part.start
             state = states[b]
