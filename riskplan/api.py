@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from riskplan.errors import InputError, Location
+from riskplan.options import SolveOptions
 from riskplan.spec import Problem, problem_from_text
 from riskplan.spec import load_problem as _load_problem
 from riskplan.status import Status
@@ -53,6 +54,8 @@ class Solution:
     message: str = ""
     warnings: list[str] = field(default_factory=list)
     bound_check: dict[str, Any] | None = None
+    starts: list[dict[str, Any]] = field(default_factory=list)   # every start: label, objective, certified...
+    start: int = 0                        # the index of the start whose plan was kept
     document: dict[str, Any] = field(default_factory=dict, repr=False)
     run: Any = field(default=None, repr=False, compare=False)   # the pipeline's run, for writing outputs
 
@@ -84,7 +87,7 @@ class Solution:
             objective=document.get("objective"), controls=controls, control_names=names,
             risk_bounds=document.get("risk_bounds") or {}, message=document.get("message") or "",
             warnings=list(document.get("warnings") or []), bound_check=document.get("bound_check"),
-            document=document,
+            starts=list(document.get("starts") or []), start=int(document.get("start", 0)), document=document,
         )
 
     @classmethod
@@ -132,16 +135,17 @@ class Report:
 
 
 def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = False, max_iter: int = 1000,
-          cache: bool = True, progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
+          starts: int | None = None, seed: int = 0, jobs: int | None = None, cache: bool = True,
+          progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
     """Compile ``problem`` into its moment NLP, solve it and certify the result. Never raises
     for an infeasible or failed solve: ``status`` says what happened (``run`` keeps what the
-    CLI needs to write its outputs)."""
+    CLI needs to write its outputs). ``starts``, ``seed`` and ``jobs``: see
+    :class:`riskplan.options.SolveOptions`; the plan depends on the first two, not on ``jobs``."""
     from riskplan import pipeline
 
-    if transcription not in ("auto", "single", "multiple"):
-        raise InputError(f"transcription must be auto, single or multiple (got '{transcription}')")
-    run = pipeline.solve_problem(problem, transcription, verbose=verbose, progress=progress,
-                                 use_cache=cache, max_iter=max_iter)
+    options = SolveOptions(transcription=transcription, max_iter=max_iter, starts=starts, seed=seed, jobs=jobs,
+                           verbose=verbose)
+    run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache)
     if min_risk:
         if progress is not None:
             progress("finding the smallest certifiable risks")

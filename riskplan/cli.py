@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -85,6 +85,34 @@ def _root(
     _settings(ctx, quiet, verbose, debug)
 
 
+class _StatusLine:
+    """A spinner line on stderr, redrawn when its text changes. It runs no refresh thread,
+    so the solver may fork its worker processes while it shows."""
+
+    def __init__(self, console: Console, text: str, enabled: bool = True):
+        self.console, self.text, self.enabled = console, text, enabled
+        self.live: Any = None
+
+    def __enter__(self) -> _StatusLine:
+        if self.enabled:
+            from rich.live import Live
+            from rich.spinner import Spinner
+
+            self.live = Live(Spinner("dots", self.text), console=self.console, auto_refresh=False, transient=True)
+            self.live.start(refresh=True)
+        return self
+
+    def update(self, text: str) -> None:
+        if self.live is not None:
+            from rich.spinner import Spinner
+
+            self.live.update(Spinner("dots", text), refresh=True)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.live is not None:
+            self.live.stop()
+
+
 def _show(console: Console, table, wide: int = 120) -> None:
     """Tables in logs and pipes get a readable width; terminals keep theirs."""
     if console.is_terminal:
@@ -114,6 +142,13 @@ def solve(
                         "instead of failing.")] = False,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompile, ignoring the compile cache.")] = False,
     max_iter: Annotated[int, typer.Option("--max-iter", min=1, help="IPOPT iteration limit.")] = 1000,
+    starts: Annotated[int | None, typer.Option("--starts", min=1, help="Starting points for the main solve "
+                      "[default: one per way round the obstacles the straight path crosses, at most 8; "
+                      "else 1]", show_default=False)] = None,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random starts.")] = 0,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Processes for the starts "
+                    "[default: the cores, at most 8]; the plan does not depend on it.",
+                    show_default=False)] = None,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
@@ -126,16 +161,10 @@ def solve(
     from riskplan.report.files import dumps
     from riskplan.report.tables import solve_table
 
-    status = err.status("compiling", spinner="dots") if not settings.quiet else None
-    if status is not None:
-        status.start()
-    try:
+    with _StatusLine(err, "compiling", enabled=not settings.quiet) as status:
         solution = api.solve(api.load_problem(problem), transcription=transcription, min_risk=min_risk,
-                                  max_iter=max_iter, cache=not no_cache, verbose=settings.verbose,
-                                  progress=(lambda m: status.update(m)) if status else None)
-    finally:
-        if status is not None:
-            status.stop()
+                             max_iter=max_iter, starts=starts, seed=seed, jobs=jobs, cache=not no_cache,
+                             verbose=settings.verbose, progress=status.update if status.enabled else None)
     run = solution.run
     pipeline.write_solve_outputs(run, output, csv)
     if output == "-":

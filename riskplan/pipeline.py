@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from riskplan.errors import InfeasibleError, SolverFailure
+from riskplan.options import SolveOptions
 from riskplan.spec import Problem, load_problem
 from riskplan.status import Status
 
@@ -35,16 +36,9 @@ def compile_file(path: str | Path, use_cache: bool = True):
     return problem, system, {"parse": parsed - started, "compile": done - parsed, "cache_hit": hit}
 
 
-def solve_file(path: str | Path, transcription: str = "auto", verbose: bool = False,
-               progress: Callable[[str], None] | None = None, use_cache: bool = True,
-               started: float | None = None, max_iter: int = 1000) -> SolveRun:
-    started = time.perf_counter() if started is None else started
-    return solve_problem(load_problem(path), transcription, verbose, progress, use_cache, started, max_iter)
-
-
-def solve_problem(problem: Problem, transcription: str = "auto", verbose: bool = False,
+def solve_problem(problem: Problem, options: SolveOptions | None = None,
                   progress: Callable[[str], None] | None = None, use_cache: bool = True,
-                  started: float | None = None, max_iter: int = 1000) -> SolveRun:
+                  started: float | None = None) -> SolveRun:
     """Compile (or load from the cache), solve, certify, and check VP's assumption."""
     started = time.perf_counter() - problem.parse_seconds if started is None else started
     from riskplan.compile.cache import compiled
@@ -54,7 +48,9 @@ def solve_problem(problem: Problem, transcription: str = "auto", verbose: bool =
     compiling = time.perf_counter()
     system, cache_hit = compiled(problem, use_cache)
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
-    result = solve(system, transcription, verbose=verbose, progress=progress, max_iter=max_iter)
+    options = options or SolveOptions()
+    result = solve(system, options.transcription, verbose=options.verbose, progress=progress,
+                   max_iter=options.max_iter, starts=options.starts, seed=options.seed, jobs=options.jobs)
     timings["nlp_build"] = result.timings.get("nlp_build", 0.0)
     timings["solve"] = result.timings.get("solve", 0.0) + result.timings.get("phase1", 0.0)
     for stage in ("phase1", "certify"):

@@ -29,16 +29,16 @@ def system():
     ("Solve_Succeeded", False, Status.INFEASIBLE),              # the certificate is needed too
 ])
 def test_status_table(monkeypatch, system, ipopt_status, certified, expected):
-    real = planner.solve_program
+    real = planner.Solvers.solve
 
-    def reported(program, verbose=False, max_iter=1000):
-        attempt, built = real(program, verbose, max_iter)
+    def reported(self, x0):
+        attempt = real(self, x0)
         attempt.solver_status = ipopt_status
         if not certified:  # a point that misses the goal: stop where the vehicle starts
             attempt.controls = np.zeros_like(attempt.controls)
-        return attempt, built
+        return attempt
 
-    monkeypatch.setattr(planner, "solve_program", reported)
+    monkeypatch.setattr(planner.Solvers, "solve", reported)
     result = planner.solve(system)
     assert result.status is expected, result.message
     assert result.solver_status == ipopt_status

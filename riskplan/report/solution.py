@@ -41,6 +41,17 @@ class MinRisk(BaseModel):
     obstacles: float | None = None
 
 
+class StartOutcome(BaseModel):
+    index: int
+    label: str = Field(description="how the start was made: a side of each crossed obstacle, 'phase 1', "
+                       "or 'random N'")
+    objective: float | None
+    certified: bool
+    solver_status: str
+    iterations: int
+    seconds: float
+
+
 class Solution(BaseModel):
     """A riskplan solution file."""
 
@@ -62,6 +73,8 @@ class Solution(BaseModel):
     message: str | None = None
     certification: dict[str, str] | None = None
     warnings: list[str] = Field(default_factory=list, description="what the user should know about this plan")
+    starts: list[StartOutcome] | None = Field(None, description="every start of the main solve")
+    start: int | None = Field(None, description="the index of the start whose plan was kept")
     bound_check: dict[str, Any] | None = Field(
         None, description="per constraint: the bound re-evaluated at the returned controls (value), its "
         "error estimate, and the bound with the error (upper) that decides 'certified'")
@@ -109,6 +122,9 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
     ).model_dump(exclude_none=True)
     doc["objective"] = _finite(result.objective)  # required, null when there is none (a phase-1 failure)
     doc["nlp"]["moments"] = system.size
+    if getattr(result, "starts", None):
+        doc["starts"] = [StartOutcome(**s).model_dump() for s in result.starts]
+        doc["start"] = result.start
     if getattr(result, "bound_check", None):
         doc["bound_check"] = result.bound_check
     if result.phase1:

@@ -38,10 +38,24 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
     table.add_row("NLP", f"{nlp['variables']} variables, {nlp['constraints']} constraints, "
                   f"{nlp['transcription']} shooting, {nlp.get('moments', '?')} moments", "")
     table.add_row("IPOPT iterations", str(doc["iterations"]), "")
+    if len(doc.get("starts") or []) > 1:
+        table.add_row("starts", starts_summary(doc), "")
     t = doc["timings_s"]
     table.add_row("time (s)", f"parse {t['parse']:.2f}, compile {t['compile']:.2f}, build {t['nlp_build']:.2f}, "
                   f"solve {t['solve']:.2f}, total {t['total']:.2f}", "")
     return table
+
+
+def starts_summary(doc: dict[str, Any]) -> str:
+    """One line over every start: how many certified, which was kept, the spread of costs."""
+    starts = doc["starts"]
+    certified = [s for s in starts if s["certified"]]
+    kept = starts[doc.get("start", 0)]
+    line = f"{len(starts)} tried, {len(certified)} certified; kept #{kept['index'] + 1} ({kept['label']})"
+    costs = [s["objective"] for s in certified if s["objective"] is not None]
+    if len(costs) > 1:
+        line += f"; certified costs {min(costs):.4g}..{max(costs):.4g}"
+    return line
 
 
 def verify_table(report: dict[str, Any]) -> Table:

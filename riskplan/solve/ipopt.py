@@ -135,25 +135,52 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
     return solver, time.perf_counter() - started
 
 
-def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000) -> tuple[Attempt, float]:
-    """One solve of ``program`` from ``program.x0``; returns (attempt, seconds spent building).
+class Solvers:
+    """A program's IPOPT solvers, built once and run from any number of starts.
 
     In single shooting, L-BFGS converges in a few dozen iterations on most problems but can
     creep when many constraints are active (aerial: 148 iterations to 1e-6). After
     ``LBFGS_ITERATIONS`` without convergence, IPOPT continues from the last iterate and its
-    multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 6)."""
-    continues = program.method.continues_with_exact_hessian(program.steps)
-    first = min(max_iter, LBFGS_ITERATIONS) if continues else max_iter
-    solver, built = make_solver(program, verbose, first)
-    attempt = run_solver(solver, program, program.x0)
-    if attempt.solver_status != "Maximum_Iterations_Exceeded" or first >= max_iter:
-        return attempt, built
-    exact, more = make_solver(program, verbose, max_iter - first, hessian="exact", warm=True)
-    assert attempt.x is not None
-    polished = run_solver(exact, program, attempt.x, attempt.lam_x, attempt.lam_g)
-    polished.iterations += attempt.iterations
-    polished.seconds += attempt.seconds
-    return polished, built + more
+    multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 6).
+    The iteration limit counts both runs."""
+
+    def __init__(self, program: Program, verbose: bool = False, max_iter: int = 1000):
+        self.program, self.verbose, self.max_iter = program, verbose, max_iter
+        continues = program.method.continues_with_exact_hessian(program.steps)
+        self.first_limit = min(max_iter, LBFGS_ITERATIONS) if continues else max_iter
+        self._first: Any = None
+        self._exact: Any = None
+        self.built = 0.0   # seconds spent building solvers
+
+    def prepare(self, exact: bool = False) -> None:
+        """Build the solvers now (before worker processes fork and inherit them); the
+        exact-Hessian continuation too if ``exact``, else when it is first needed."""
+        if self._first is None:
+            self._first, seconds = make_solver(self.program, self.verbose, self.first_limit)
+            self.built += seconds
+        if exact and self._exact is None and self.first_limit < self.max_iter:
+            self._exact, seconds = make_solver(self.program, self.verbose, self.max_iter - self.first_limit,
+                                               hessian="exact", warm=True)
+            self.built += seconds
+
+    def solve(self, x0: np.ndarray) -> Attempt:
+        self.prepare()
+        attempt = run_solver(self._first, self.program, x0)
+        if attempt.solver_status != "Maximum_Iterations_Exceeded" or self.first_limit >= self.max_iter:
+            return attempt
+        self.prepare(exact=True)
+        assert attempt.x is not None
+        polished = run_solver(self._exact, self.program, attempt.x, attempt.lam_x, attempt.lam_g)
+        polished.iterations += attempt.iterations
+        polished.seconds += attempt.seconds
+        return polished
+
+
+def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000) -> tuple[Attempt, float]:
+    """One solve of ``program`` from ``program.x0``; returns (attempt, seconds spent building)."""
+    solvers = Solvers(program, verbose, max_iter)
+    attempt = solvers.solve(program.x0)
+    return attempt, solvers.built
 
 
 @contextlib.contextmanager
@@ -166,7 +193,8 @@ def _interruptible():
     import threading
 
     seen: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is signal.SIG_IGN):  # a worker: Ctrl-C is its parent's
         yield lambda: False
         return
 

@@ -16,9 +16,10 @@ import numpy as np
 from riskplan import bounds
 from riskplan.compile.centre import recentred
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp.transcription import auto_transcription, build
+from riskplan.nlp.transcription import Program, auto_transcription, build
 from riskplan.solve.certify import Certification, certify
-from riskplan.solve.ipopt import STATUS_MAP, solve_program
+from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
+from riskplan.solve.multistart import choose, run_starts
 from riskplan.solve.search import (
     Violation,
     _diagnose_obstacles,
@@ -26,6 +27,7 @@ from riskplan.solve.search import (
     goal_phase1,
     initial_guess,
 )
+from riskplan.solve.starts import Start, realized, starting_points
 from riskplan.status import Status
 
 
@@ -46,12 +48,17 @@ class SolveResult:
     phase1: dict[str, Any] = field(default_factory=dict)
     system: CompiledSystem | None = None           # centred on the returned plan
     bound_check: dict[str, Any] | None = None      # per constraint: the certified bound and its error
+    starts: list[dict[str, Any]] = field(default_factory=list)  # every start's outcome
+    start: int = 0                                  # the index of the start kept
 
 
 def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False,
-          max_iter: int = 1000, progress: Callable[[str], None] | None = None) -> SolveResult:
-    """Plan: phase 1 on the goal, then the full problem. Never raises for an infeasible or
-    failed solve: the result's status says what happened."""
+          max_iter: int = 1000, progress: Callable[[str], None] | None = None, starts: int | None = None,
+          seed: int = 0, jobs: int | None = None) -> SolveResult:
+    """Plan: phase 1 on the goal, then the full problem from ``starts`` starting points
+    (None: one per way round the obstacles the twin crosses, else one; see
+    :mod:`riskplan.solve.starts`), in up to ``jobs`` processes. Never raises for an
+    infeasible or failed solve: the result's status says what happened."""
     say = progress or (lambda _msg: None)
     if transcription == "auto":
         transcription = auto_transcription(system)
@@ -94,18 +101,62 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
                     f"(ratio >= {needed:.3f})"
                 ),
             )
+    started = time.perf_counter()
+    points = starting_points(system, guess, starts, seed, verbose)
+    timings["starts"] = time.perf_counter() - started
+    say(f"solving ({transcription} shooting" + (f", {len(points)} starts)" if len(points) > 1 else ")"))
     system = recentred(system, guess)
-    say(f"solving ({transcription} shooting)")
-    attempt, program, cert = _main_solve(system, transcription, guess, verbose, max_iter, timings)
+    started = time.perf_counter()
+    program = build(system, transcription, guess)
+    solvers = Solvers(program, verbose, max_iter)
+    solvers.prepare(exact=len(points) > 1)  # built once, before the workers fork
+    timings["nlp_build"] += time.perf_counter() - started
+
+    def solve_one(start: Start):
+        return _solve_from(system, transcription, program, solvers, start, verbose, max_iter)
+
+    outcomes = run_starts(points, jobs, lambda s: realized(system, guess, s, verbose), solve_one, say)
+    for o in outcomes:
+        for key, value in o.timings.items():
+            timings[key] = timings.get(key, 0.0) + value
+    best = choose(outcomes)
+    result = _judged(system, transcription, best.attempt, best.size, best.cert, best.start,
+                     verbose, timings, phase1, say)
+    result.starts = [o.summary() for o in outcomes]
+    result.start = best.index
+    if result.status is Status.INFEASIBLE:
+        result.message += (f" (from {len(points)} start{'s' if len(points) > 1 else ''}: try more with --starts N, "
+                           "or give the controls a guess)")
+    return result
+
+
+def _solve_from(system: CompiledSystem, transcription: str, program: Program, solvers: Solvers, start: Start,
+                verbose: bool, max_iter: int):
+    """The main solve from one start, certified, and polished once about the plan with a
+    wider margin when IPOPT's point misses a bound by a hair (or the plan moved far from
+    the centre the NLP was built about)."""
+    timings = {"nlp_build": 0.0, "solve": 0.0}
+    built = solvers.built
+    assert start.controls is not None
+    attempt = solvers.solve(program.start(system, start.controls))
+    timings["nlp_build"] += solvers.built - built
+    timings["solve"] += attempt.seconds
+    cert = _certified(system, attempt, timings)
     if cert is not None and not cert.certified and STATUS_MAP.get(attempt.solver_status) is Status.SOLVED:
-        # IPOPT's point misses a bound by a hair, or the plan moved far from the centre the
-        # NLP was built about: once more about the plan itself, with a wider margin
-        say("polishing: re-centred on the plan, with a wider margin")
         again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
                                                        max_iter, timings, widen=100.0)
         if cert_again is not None and cert_again.certified:
-            attempt, program, cert = again, program_again, cert_again
-    return _judged(system, transcription, attempt, program, cert, guess, verbose, timings, phase1, say)
+            return again, program_again.size, cert_again, timings
+    return attempt, program.size, cert, timings
+
+
+def _certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, float]) -> Certification | None:
+    if not np.all(np.isfinite(attempt.controls)):
+        return None
+    started = time.perf_counter()
+    cert = certify(system, attempt.controls)
+    timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - started
+    return cert
 
 
 def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
@@ -117,15 +168,10 @@ def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, v
     attempt, build_seconds = solve_program(program, verbose, max_iter)
     timings["nlp_build"] += build_seconds
     timings["solve"] += attempt.seconds
-    if not np.all(np.isfinite(attempt.controls)):
-        return attempt, program, None
-    started = time.perf_counter()
-    cert = certify(system, attempt.controls)
-    timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - started
-    return attempt, program, cert
+    return attempt, program, _certified(system, attempt, timings)
 
 
-def _judged(system, transcription, attempt, program, cert, guess, verbose, timings, phase1, say) -> SolveResult:
+def _judged(system, transcription, attempt, size, cert, guess, verbose, timings, phase1, say) -> SolveResult:
     """The status: ``solved`` only if IPOPT succeeded and every bound is certified."""
     controls = attempt.controls
     finite = cert is not None and all(np.all(np.isfinite(c.values)) for c in cert.constraints)
@@ -160,7 +206,7 @@ def _judged(system, transcription, attempt, program, cert, guess, verbose, timin
     return SolveResult(
         status=status, solver_status=attempt.solver_status, controls=controls,
         objective=attempt.objective, iterations=attempt.iterations, transcription=transcription,
-        variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
+        variables=size[0], constraints=size[1], risk_bounds=risk_bounds,
         timings=timings, message=message, violations=viol, phase1=phase1,
         system=cert.system if cert is not None else system,
         bound_check=cert.to_json() if cert is not None else None,

@@ -1,0 +1,36 @@
+"""What a solve may be asked for beyond the problem file: one plain record shared by the
+Python API, the CLI and the pipeline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from riskplan.errors import InputError
+
+TRANSCRIPTION_CHOICES = ("auto", "single", "multiple")
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """``starts``: how many starting points the main solve tries (None: one per way round
+    the obstacles the deterministic twin crosses, or one when it crosses none); ``seed``
+    draws the random ones; ``jobs``: processes that solve them (None: the cores, at most 8;
+    the plan does not depend on it)."""
+
+    transcription: str = "auto"
+    max_iter: int = 1000
+    starts: int | None = None
+    seed: int = 0
+    jobs: int | None = None
+    verbose: bool = False
+
+    def __post_init__(self) -> None:
+        if self.transcription not in TRANSCRIPTION_CHOICES:
+            raise InputError(f"transcription must be {', '.join(TRANSCRIPTION_CHOICES[:-1])} or "
+                             f"{TRANSCRIPTION_CHOICES[-1]} (got '{self.transcription}')")
+        for name in ("max_iter", "starts", "jobs"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+                raise InputError(f"{name} must be a whole number >= 1 (got {value!r})")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(f"seed must be a whole number >= 0 (got {self.seed!r})")
