@@ -89,6 +89,27 @@ class SingleShooting(Transcription):
         return steps <= self.exact_continuation_steps
 
 
+def moment_scales(system, moments: np.ndarray) -> np.ndarray:
+    """Per step and moment, the size a moment variable is measured in: its magnitude along
+    the guess, but at least its natural size prod_v rho_v^alpha_v, where rho_v is the largest
+    root-mean-square of the augmented variable v over the horizon (1 for sin/cos atoms and
+    where E[v^2] is not carried). A moment that is 0 at the guess (an odd moment of
+    symmetric noise) is then not measured in units of 1e-12, which let IPOPT's first step
+    run to 1e12."""
+    basis = np.array(system.basis, dtype=float)           # (n, n_aug)
+    rho = np.ones(basis.shape[1])
+    index = system.basis_index
+    for v in range(basis.shape[1]):
+        square = [0] * basis.shape[1]
+        square[v] = 2
+        j = index.get(tuple(square))
+        if j is not None:
+            rms = float(np.sqrt(np.max(np.abs(moments[:, j]))))
+            rho[v] = rms if np.isfinite(rms) and rms > 0 else 1.0
+    natural = np.exp(basis @ np.log(rho))                 # (n,)
+    return np.maximum(np.abs(moments), natural[None, :])
+
+
 class MultipleShooting(Transcription):
     """The moments of every step are variables too (about the start, scaled by their
     magnitude along the guess), tied by the step function."""
@@ -102,7 +123,7 @@ class MultipleShooting(Transcription):
     def layout(self, system, fns, guess, guess_moments, Uflat, U):
         T, n = system.steps, system.size
         # constant monomial (index 0) is not a variable
-        scale = np.maximum(np.abs(guess_moments[1:, 1:]), 1e-12)  # (T, n-1)
+        scale = moment_scales(system, guess_moments)[1:, 1:]  # (T, n-1)
         Z = ca.MX.sym("z", (n - 1) * T)
         Zm = ca.reshape(Z, n - 1, T)
         scaled = [ca.DM(system.m0)] + [ca.vertcat(1, ca.DM(scale[k - 1]) * Zm[:, k - 1]) for k in range(1, T + 1)]

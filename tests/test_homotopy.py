@@ -1,0 +1,159 @@
+"""Problems with symmetric or several ways round (tests/assets/homotopy): the default solve
+finds a certified plan, Monte Carlo confirms it, and it is within 1% of the cheapest plan
+started explicitly on each side; multi-start does not depend on the number of processes."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+import yaml
+from conftest import ROOT
+
+from riskplan import api
+from riskplan.compile import compile_problem
+from riskplan.solve import planner
+from riskplan.solve.starts import crossings, starting_points
+from riskplan.spec import problem_from_text
+from riskplan.verify.montecarlo import clopper_pearson, simulate
+
+HOMOTOPY = ROOT / "tests" / "assets" / "homotopy"
+FILES = sorted(p.name for p in HOMOTOPY.glob("*.yaml"))
+SAMPLES = 20_000
+
+#: where the obstacles sit along x, for the explicit side guesses of the planar problems
+POSTS = {
+    "unicycle_ellipse.yaml": [(1.0, 0.45)],
+    "unicycle_offset_post.yaml": [(1.0, 0.45)],
+    "unicycle_two_posts.yaml": [(0.9, 0.35), (1.9, 0.35)],
+    "integrator_post.yaml": [(1.0, 0.45)],
+}
+
+
+def test_there_are_at_least_six_such_problems():
+    assert len(FILES) >= 6
+
+
+def _confirmed(problem, controls):
+    counts, _ = simulate(problem, controls, SAMPLES, seed=11)
+    for o in problem.obstacles:
+        hits = int(counts.obstacle_hits[o.name][1:].max())
+        assert clopper_pearson(hits, SAMPLES)[0] <= o.risk, (o.name, hits)
+    assert clopper_pearson(SAMPLES - counts.goal_reached, SAMPLES)[0] <= problem.goal.risk
+
+
+def _side_guess(name: str, text: str, sides: tuple[int, ...]) -> str:
+    """The file with per-step control guesses that pass each post on the given side (+1
+    left, -1 right): a path with a bump of the given height at each post, inverted through
+    the dynamics (unicycle: speed and turn rate; integrator: accelerations)."""
+    doc = yaml.safe_load(text)
+    T, dt = doc["horizon"]["steps"], doc["horizon"]["dt"]
+    goal_x = 2.8 if "two_posts" in name else 2.0
+    x = np.linspace(0.0, goal_x, T + 1)
+    y = sum(side * height * np.exp(-((x - at) / 0.4) ** 2) for side, (at, height) in zip(sides, POSTS[name]))
+    if "unicycle" in name:
+        dx, dy = np.diff(x), np.diff(y)
+        heading = np.arctan2(dy, dx)          # theta_k moves the unicycle from k to k + 1
+        heading[0] = 0.0                      # theta_0 is 0
+        v = np.hypot(dx, dy) / dt
+        omega = np.concatenate([np.diff(heading), [0.0]]) / dt
+        guesses = {"v": v, "omega": omega}
+    else:
+        vx, vy = np.diff(x) / dt, np.diff(y) / dt
+        guesses = {"ax": np.diff(np.concatenate([[0.0], vx])) / dt, "ay": np.diff(np.concatenate([[0.0], vy])) / dt}
+    for control, values in guesses.items():
+        spec = doc["controls"][control]
+        values = np.clip(values, spec.get("low", -np.inf), spec.get("high", np.inf))
+        spec["guess"] = [float(round(u, 6)) for u in values]
+    return yaml.safe_dump(doc, sort_keys=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", FILES)
+def test_default_solve_is_certified_confirmed_and_cheapest(name):
+    text = (HOMOTOPY / name).read_text()
+    problem = problem_from_text(text, name)
+    solution = api.solve(problem, cache=False)
+    assert solution.solved, solution.message
+    _confirmed(problem, solution.controls)
+    if name not in POSTS:
+        return
+    explicit = []
+    for sides in itertools.product((1, -1), repeat=len(POSTS[name])):
+        side_problem = problem_from_text(_side_guess(name, text, sides), name)
+        system = compile_problem(side_problem)
+        assert not crossings(system, system.guess_controls()), f"the guess for {sides} crosses an obstacle"
+        result = planner.solve(system, starts=1)
+        if result.status == "solved":
+            explicit.append(result.objective)
+    assert explicit, "no explicit side solved"
+    assert solution.objective <= min(explicit) * 1.01 + 1e-9, (solution.objective, explicit)
+
+
+def test_a_saddle_guess_is_steered_off_the_line():
+    """The straight-line guess through a symmetric obstacle is replaced by starts steered
+    past each side, whose twins no longer cross it."""
+    system = compile_problem(problem_from_text((HOMOTOPY / "unicycle_ellipse.yaml").read_text()))
+    guess = system.guess_controls()
+    assert [c.obstacle for c in crossings(system, guess)] == ["ellipse"]
+    points = starting_points(system, guess, None, seed=0)
+    assert [p.label for p in points] == ["ellipse left", "ellipse right"]
+    from riskplan.solve.starts import realized
+
+    for p in points:
+        controls = realized(system, guess, p).controls
+        assert not crossings(system, controls), p.label
+        omega = controls[:, 1]
+        assert (omega[:5].mean() > 0) == (p.label.endswith("left"))
+
+
+def test_three_dimensional_crossings_go_four_ways():
+    system = compile_problem(problem_from_text((HOMOTOPY / "point3d_ball.yaml").read_text()))
+    straight = np.zeros((system.steps, 3))
+    straight[:, 0] = 2.0 / (system.steps * system.dt)   # the straight line to the goal
+    points = starting_points(system, straight, None, seed=0)
+    assert len(points) == 4 and all(p.label.startswith("ball side") for p in points)
+
+
+def test_random_starts_depend_only_on_their_index_and_the_seed():
+    system = compile_problem(problem_from_text((ROOT / "problems" / "underwater_feasible.yaml").read_text()))
+    guess = system.guess_controls()
+    three = starting_points(system, guess, 3, seed=4)
+    five = starting_points(system, guess, 5, seed=4)
+    other = starting_points(system, guess, 3, seed=5)
+    assert [p.label for p in five[:3]] == [p.label for p in three]
+    assert all(np.array_equal(a.controls, b.controls) for a, b in zip(three, five))
+    assert not np.array_equal(three[1].controls, other[1].controls)
+    lo = np.array([c["low"] if c["low"] is not None else -math.inf for c in system.controls])
+    hi = np.array([c["high"] if c["high"] is not None else math.inf for c in system.controls])
+    for p in five:
+        assert np.all(p.controls >= lo) and np.all(p.controls <= hi)
+
+
+@pytest.mark.slow
+def test_the_plan_does_not_depend_on_the_number_of_processes():
+    problem = problem_from_text((HOMOTOPY / "unicycle_two_posts.yaml").read_text())
+    one = api.solve(problem, starts=6, seed=3, jobs=1, cache=False)
+    two = api.solve(problem, starts=6, seed=3, jobs=2, cache=False)
+    assert one.status == two.status
+    assert one.start == two.start
+    assert np.array_equal(one.controls, two.controls)
+    strip = [{k: v for k, v in s.items() if k != "seconds"} for s in one.starts]
+    assert strip == [{k: v for k, v in s.items() if k != "seconds"} for s in two.starts]
+    assert len(one.starts) == 6
+
+
+def test_every_start_is_reported(cli, tmp_path):
+    target = tmp_path / "plan.json"
+    result = cli("solve", HOMOTOPY / "unicycle_ellipse.yaml", "-o", target, "--starts", "3", "--jobs", "1")
+    assert result.code == 0, result.stderr
+    import json
+
+    doc = json.loads(target.read_text())
+    assert [s["index"] for s in doc["starts"]] == [0, 1, 2]
+    assert doc["starts"][2]["label"] == "random 1"
+    assert set(doc["starts"][0]) == {"index", "label", "objective", "certified", "solver_status", "iterations",
+                                     "seconds"}
+    assert "3 tried" in result.stdout
