@@ -21,7 +21,7 @@ except ImportError:  # pragma: no cover - older typer depends on click
 from rich.console import Console
 
 from riskplan import __version__
-from riskplan.errors import InputError, RiskplanError, VerificationFailed
+from riskplan.errors import InputError, RiskplanError, SolverFailure, VerificationFailed
 from riskplan.status import Status
 
 app = typer.Typer(
@@ -188,6 +188,8 @@ def solve(
                 console.print(run.result.message, markup=False)
             for line in pipeline.describe_min_risk(run.document["min_risk"]):
                 console.print(line, markup=False)
+        if not run.document["min_risk"].get("converged", True):
+            raise SolverFailure("--min-risk: the search did not converge")
         return
     pipeline.raise_for_status(run)
 

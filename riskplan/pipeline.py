@@ -117,6 +117,7 @@ def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, s
         "cantelli": found.levels("cantelli"),
         "goal_risk_held": found.goal_risk_used,
         "measured_samples": samples,
+        "converged": found.converged,
     }
     if found.goal_controls is not None:
         counts, _ = simulate(problem, found.goal_controls, samples, seed)
@@ -137,6 +138,9 @@ def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, s
 
 
 def describe_min_risk(info: dict[str, Any]) -> list[str]:
+    if not info.get("converged", True):
+        return ["the search for the smallest certifiable risks did not converge: no plan it tried was certified "
+                "below risk 1 (try --starts, or give the controls a guess)"]
     lines = []
     n = info["measured_samples"]
     if info.get("goal") is not None:

@@ -120,3 +120,19 @@ def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
         write_json(target, {"status": float("nan")})  # not JSON: fails before the rename
     assert json.loads(target.read_text()) == {"status": "solved"}
     assert os.listdir(tmp_path) == ["plan.json"]
+
+
+def test_min_risk_search_that_certifies_nothing_is_exit_4(cli, monkeypatch, tmp_path):
+    """A search that certified no plan below risk 1 says so (exit 4), instead of reporting
+    1.0 as the smallest risk."""
+    import importlib
+
+    search = importlib.import_module("riskplan.solve.search")
+    monkeypatch.setattr(search, "best_common_obstacle_ratio",
+                        lambda system, transcription, plan, *args, **kwargs: (-1.0, plan, 0))
+    result = cli("solve", PROBLEMS / "underwater_feasible.yaml", "--min-risk", "-o", tmp_path / "plan.json",
+                 "--no-cache")
+    assert result.code == 4, result.stderr
+    assert "did not converge" in result.stdout + result.stderr
+    doc = json.loads((tmp_path / "plan.json").read_text())
+    assert doc["min_risk"]["converged"] is False

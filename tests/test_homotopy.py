@@ -157,3 +157,12 @@ def test_every_start_is_reported(cli, tmp_path):
     assert set(doc["starts"][0]) == {"index", "label", "objective", "certified", "solver_status", "iterations",
                                      "seconds"}
     assert "3 tried" in result.stdout
+
+
+def test_a_single_start_reports_ipopt_iterations_as_progress():
+    messages: list[str] = []
+    problem = problem_from_text((ROOT / "problems" / "underwater_feasible.yaml").read_text())
+    solution = api.solve(problem, progress=messages.append, cache=False)
+    assert solution.solved
+    iterations = [m for m in messages if "iteration" in m]
+    assert iterations and "objective" in iterations[0] and "constraint violation" in iterations[0]

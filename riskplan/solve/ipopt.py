@@ -7,6 +7,7 @@ import contextlib
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -109,8 +110,54 @@ def _one_blas_thread() -> None:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
+class _Progress(ca.Callback):
+    """IPOPT's iterations reported as (iteration, objective, constraint violation), at most
+    every ``every`` seconds."""
+
+    def __init__(self, program: Program, report: Callable[[int, float, float], None], every: float = 0.2):
+        ca.Callback.__init__(self)
+        self.nx, self.ng = int(program.x.numel()), int(program.g.numel())
+        self.lbg, self.ubg = np.asarray(program.lbg, float), np.asarray(program.ubg, float)
+        self.report, self.every = report, every
+        self.iteration, self.last = 0, 0.0
+        self.construct("progress", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        self.iteration += 1
+        now = time.perf_counter()
+        if now - self.last >= self.every:
+            self.last = now
+            g = np.asarray(arg[2], dtype=float).ravel()
+            violation = float(np.max(np.concatenate([[0.0], self.lbg - g, g - self.ubg]))) if g.size else 0.0
+            self.report(self.iteration, float(arg[1]), violation)
+        return [0]
+
+
 def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
-                hessian: str | None = None, warm: bool = False) -> tuple[Any, float]:
+                hessian: str | None = None, warm: bool = False,
+                progress: Callable[[int, float, float], None] | None = None) -> tuple[Any, float]:
     """Single shooting: few variables, a deep graph: L-BFGS by default (exact Hessians cost
     more to build than they save on most problems). Multiple shooting: many variables, a
     shallow graph: the exact Hessian, on the MX graph (expanding it to SX costs seconds to
@@ -131,8 +178,28 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
         options["jac_g"] = program.jac_g
     if warm:
         options.update(WARM_START)
-    solver = ca.nlpsol("riskplan", "ipopt", nlp, options)
+    callback = None
+    if progress is not None:
+        callback = _Progress(program, progress)
+        options["iteration_callback"] = callback
+    solver: Any = ca.nlpsol("riskplan", "ipopt", nlp, options)
+    if callback is not None:
+        solver = _WithCallback(solver, callback)
     return solver, time.perf_counter() - started
+
+
+@dataclass
+class _WithCallback:
+    """A solver and its iteration callback, which must live as long as the solver."""
+
+    solver: Any
+    callback: Any
+
+    def __call__(self, **kwargs: Any) -> Any:
+        return self.solver(**kwargs)
+
+    def stats(self) -> dict[str, Any]:
+        return self.solver.stats()
 
 
 class Solvers:
@@ -144,8 +211,9 @@ class Solvers:
     multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 6).
     The iteration limit counts both runs."""
 
-    def __init__(self, program: Program, verbose: bool = False, max_iter: int = 1000):
-        self.program, self.verbose, self.max_iter = program, verbose, max_iter
+    def __init__(self, program: Program, verbose: bool = False, max_iter: int = 1000,
+                 progress: Callable[[int, float, float], None] | None = None):
+        self.program, self.verbose, self.max_iter, self.progress = program, verbose, max_iter, progress
         continues = program.method.continues_with_exact_hessian(program.steps)
         self.first_limit = min(max_iter, LBFGS_ITERATIONS) if continues else max_iter
         self._first: Any = None
@@ -156,11 +224,11 @@ class Solvers:
         """Build the solvers now (before worker processes fork and inherit them); the
         exact-Hessian continuation too if ``exact``, else when it is first needed."""
         if self._first is None:
-            self._first, seconds = make_solver(self.program, self.verbose, self.first_limit)
+            self._first, seconds = make_solver(self.program, self.verbose, self.first_limit, progress=self.progress)
             self.built += seconds
         if exact and self._exact is None and self.first_limit < self.max_iter:
             self._exact, seconds = make_solver(self.program, self.verbose, self.max_iter - self.first_limit,
-                                               hessian="exact", warm=True)
+                                               hessian="exact", warm=True, progress=self.progress)
             self.built += seconds
 
     def solve(self, x0: np.ndarray) -> Attempt:

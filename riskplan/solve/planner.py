@@ -108,7 +108,12 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     system = recentred(system, guess)
     started = time.perf_counter()
     program = build(system, transcription, guess)
-    solvers = Solvers(program, verbose, max_iter)
+    def iterating(iteration: int, objective: float, violation: float) -> None:
+        say(f"solving ({transcription} shooting): iteration {iteration}, objective {objective:.6g}, "
+            f"constraint violation {violation:.2e}")
+
+    # IPOPT's iterations on the status line when one start runs here (workers do not print)
+    solvers = Solvers(program, verbose, max_iter, iterating if progress is not None and len(points) == 1 else None)
     solvers.prepare(exact=len(points) > 1)  # built once, before the workers fork
     timings["nlp_build"] += time.perf_counter() - started
 

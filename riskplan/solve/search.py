@@ -137,6 +137,7 @@ class MinRisk:
     obstacle_ratio: float | None
     obstacle_controls: np.ndarray | None
     goal_risk_used: float | None   # the goal risk held while minimising the obstacle risk
+    converged: bool = True         # False: no plan certified anything below risk 1, the levels mean nothing
 
     def levels(self, bound: str) -> dict[str, float | None]:
         return {
@@ -168,8 +169,12 @@ def min_risk(system: CompiledSystem, transcription: str = "auto", verbose: bool 
     goal_risk = risks.get(goal_index) if goal_index is not None else None
     if not obstacles:
         return MinRisk(goal_ratio, goal_controls, None, None, goal_risk)
-    ratio, best, _ = best_common_obstacle_ratio(system, transcription, plan, risks, verbose, tolerance, probes)
-    return MinRisk(goal_ratio, goal_controls, ratio, best, goal_risk)
+    ratio, best, certified = best_common_obstacle_ratio(system, transcription, plan, risks, verbose, tolerance,
+                                                        probes)
+    bound = system.constraints[obstacles[0]].bound
+    converged = certified > 0 or bounds.risk_of_ratio(ratio, bound) < 1.0
+    goal_found = goal_ratio is None or bool(np.isfinite(goal_ratio))
+    return MinRisk(goal_ratio, goal_controls, ratio, best, goal_risk, converged and goal_found)
 
 
 def best_common_obstacle_ratio(system: CompiledSystem, transcription: str, plan: np.ndarray,
