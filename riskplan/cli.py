@@ -34,8 +34,15 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
-err = Console(stderr=True, highlight=False)
-out = Console(highlight=False)
+class _Console(Console):
+    """rich's console, but a closed pipe is left to :func:`main` (rich exits 1 itself)."""
+
+    def on_broken_pipe(self) -> None:
+        raise BrokenPipeError
+
+
+err = _Console(stderr=True, highlight=False)
+out = _Console(highlight=False)
 
 
 @dataclass
@@ -136,7 +143,8 @@ def solve(
     problem: ProblemArg,
     output: Annotated[str | None, typer.Option("-o", "--output", help="Solution JSON; '-' for stdout. "
                       "Default: <problem stem>.solution.json here.")] = None,
-    csv: Annotated[str | None, typer.Option("--csv", help="Also write the trajectory CSV.")] = None,
+    csv: Annotated[str | None, typer.Option("--csv", help="Also write the trajectory CSV; '-' for stdout "
+                   "(not together with -o -).")] = None,
     transcription: Annotated[str, typer.Option(help="auto | single | multiple")] = "auto",
     min_risk: Annotated[bool, typer.Option("--min-risk", help="Find the smallest certifiable risk levels "
                         "instead of failing.")] = False,
@@ -157,6 +165,9 @@ def solve(
     settings = _settings(ctx, quiet, verbose, debug)
     if transcription not in ("auto", "single", "multiple"):
         raise InputError(f"--transcription must be auto, single or multiple (got '{transcription}')")
+    if output == "-" and csv == "-":
+        raise InputError("-o - and --csv - both ask for stdout: two documents on one stream",
+                         hint="write one of them to a file")
     from riskplan import api, pipeline
     from riskplan.report.files import dumps
     from riskplan.report.tables import solve_table
@@ -170,8 +181,11 @@ def solve(
     if output == "-":
         sys.stdout.write(dumps(run.document))
         sys.stdout.flush()
+    elif csv == "-" and run.csv is not None:
+        sys.stdout.write(run.csv)
+        sys.stdout.flush()
     if not settings.quiet:
-        console = err if output == "-" else out
+        console = err if "-" in (output, csv) else out
         _show(console, solve_table(run.document, run.problem))
         for path in run.written:
             console.print(f"wrote {path}", markup=False)
@@ -180,10 +194,10 @@ def solve(
     for warning in run.document.get("warnings", []):
         settings.say(f"warning: {warning}")
     if run.document["status"] == Status.SOLVED and not settings.quiet:
-        (err if output == "-" else out).print(run.result.message, markup=False)
+        (err if "-" in (output, csv) else out).print(run.result.message, markup=False)
     if min_risk:
         if not settings.quiet:
-            console = err if output == "-" else out
+            console = err if "-" in (output, csv) else out
             if run.document["status"] != Status.SOLVED:
                 console.print(run.result.message, markup=False)
             for line in pipeline.describe_min_risk(run.document["min_risk"]):
@@ -198,7 +212,8 @@ def solve(
 def verify(
     ctx: typer.Context,
     problem: ProblemArg,
-    solution: Annotated[Path, typer.Argument(help="Solution JSON (only 'controls' is needed).")],
+    solution: Annotated[Path, typer.Argument(help="Solution JSON (only 'controls' is needed); '-' reads "
+                                             "it from stdin.")],
     samples: Samples = 1_000_000,
     seed: Annotated[int, typer.Option(min=0, help="Random seed.")] = 0,
     strict: Annotated[bool, typer.Option("--strict", help="Judge by the upper confidence limit.")] = False,
@@ -261,15 +276,22 @@ def check(
     verbose: Verbose = False,
     debug: Debug = False,
 ) -> None:
-    """Validate and compile without solving; print the moment basis and NLP sizes."""
+    """Validate and compile without solving; print the sizes of the moment system and the
+    NLP (with --verbose, every moment carried), and warn about likely mistakes."""
     settings = _settings(ctx, quiet, verbose, debug)
     from riskplan import pipeline
     from riskplan.report.tables import check_table
 
-    info = pipeline.check_file(problem)
+    info = pipeline.check_file(problem, basis=settings.verbose)
+    warnings = info.pop("warnings")
+    basis = info.pop("basis", None)
     if not settings.quiet:
         _show(out, check_table(info))
+        if basis is not None:
+            out.print("moments carried: " + ", ".join(f"E[{m}]" for m in basis), markup=False)
         out.print("valid: compiles to an exact moment system")
+    for warning in warnings:
+        settings.say(f"warning: {warning}")
 
 
 @app.command()
@@ -416,6 +438,8 @@ def main(argv: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         err.print("interrupted", markup=False)
         code = 130
+    except BrokenPipeError:
+        code = _closed_pipe()
     except RiskplanError as exc:
         if settings.debug:
             err.print_exception()
@@ -426,5 +450,22 @@ def main(argv: list[str] | None = None) -> None:
             err.print_exception()
         err.print(f"internal error: {type(exc).__name__}: {exc} (rerun with --debug)", markup=False)
         code = 5
-    sys.stdout.flush()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        code = _closed_pipe()
     raise SystemExit(code)
+
+
+def _closed_pipe() -> int:
+    """The reader of stdout went away (``| head -1``): stop quietly, as a tool killed by
+    SIGPIPE would (exit 141); stdout goes to /dev/null so that Python's own flush at exit
+    does not complain."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 141

@@ -22,6 +22,7 @@ class SolveRun:
     document: dict[str, Any]
     written: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    csv: str | None = None    # the trajectory CSV, when one was asked for
 
 
 def compile_file(path: str | Path, use_cache: bool = True):
@@ -174,9 +175,19 @@ def _is_solved_file(path: Path) -> bool:
         return False
 
 
+def _is_solved_csv(path: Path) -> bool:
+    """A trajectory CSV without a status column is a solved plan's."""
+    try:
+        with path.open(encoding="utf-8") as handle:
+            header = handle.readline().strip().split(",")
+    except (OSError, UnicodeDecodeError):
+        return False
+    return header[:1] == ["k"] and "status" not in header
+
+
 def write_solve_outputs(run: SolveRun, output: str | None, csv_path: str | None) -> SolveRun:
     """Write the solution JSON (and CSV), never replacing a solved file with a failed one.
-    ``output`` '-' means stdout (the caller prints ``run.document``)."""
+    ``output`` or ``csv_path`` '-' means stdout (the caller prints it; not both)."""
     from riskplan.report.files import write_atomic, write_json
     from riskplan.report.trajectory import trajectory_csv
 
@@ -189,12 +200,17 @@ def write_solve_outputs(run: SolveRun, output: str | None, csv_path: str | None)
         write_json(target, run.document)
         run.written.append(str(target))
     if csv_path:
-        if solved:
-            write_atomic(csv_path, trajectory_csv(run.problem, run.system, run.result.controls,
-                                                  run.document["risk_bounds"]))
-            run.written.append(str(csv_path))
-        else:
-            run.notes.append("trajectory CSV not written: the plan is not solved")
+        status = None if solved else str(run.document["status"])
+        run.csv = trajectory_csv(run.problem, run.system, run.result.controls, run.document["risk_bounds"], status)
+        if csv_path != "-":
+            target_csv = Path(csv_path)
+            if not solved and _is_solved_csv(target_csv):
+                target_csv = target_csv.with_name(target_csv.stem + ".failed" + target_csv.suffix)
+                run.notes.append(f"kept the solved plan's CSV in place; wrote this run's to {target_csv}")
+            write_atomic(target_csv, run.csv)
+            run.written.append(str(target_csv))
+        if not solved:
+            run.notes.append(f"the trajectory CSV is that of a plan that is not solved (status column: {status})")
     return run
 
 
@@ -237,10 +253,12 @@ def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, str
     return report
 
 
-def check_file(path: str | Path) -> dict[str, Any]:
+def check_file(path: str | Path, basis: bool = False) -> dict[str, Any]:
+    """The compiled system's sizes, the NLP's, and warnings; with ``basis`` the moments carried."""
     from riskplan.nlp.steps import step_functions
     from riskplan.nlp.transcription import auto_transcription, build
     from riskplan.solve import initial_guess
+    from riskplan.spec.advice import problem_warnings
 
     problem, system, timings = compile_file(path, use_cache=False)
     guess = initial_guess(system)
@@ -261,6 +279,9 @@ def check_file(path: str | Path) -> dict[str, Any]:
         v, g = program.size
         info[f"nlp_{transcription}"] = f"{v} variables, {g} constraints"
     info["transcription_auto"] = auto_transcription(system)
+    info["warnings"] = problem_warnings(problem)
+    if basis:
+        info["basis"] = [system.monomial_name(i) for i in range(system.size)]
     info["parse_s"] = round(timings["parse"], 3)
     info["compile_s"] = round(timings["compile"], 3)
     return info

@@ -116,10 +116,3 @@ def test_several_errors_in_one_file_are_all_named(cli, tmp_path):
     result = cli("check", path)
     assert result.code == 2
     assert f"{path}:6: initial.x.std" in result.stderr and f"{path}:7: risk" in result.stderr
-
-
-def test_csv_of_an_unsolved_plan_is_not_written_and_says_so(cli, tmp_path):
-    csv = tmp_path / "plan.csv"
-    result = cli("solve", PROBLEMS / "underwater.yaml", "-o", tmp_path / "plan.json", "--csv", csv)
-    assert result.code == 3
-    assert not csv.exists() and "trajectory CSV not written: the plan is not solved" in result.stderr

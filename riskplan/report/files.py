@@ -11,11 +11,23 @@ from typing import Any
 
 
 def write_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename; the file gets the
+    mode any tool's output gets (0666 less the umask: 0644 under umask 022)."""
+    from riskplan.errors import InputError, Location
+
     path = Path(path)
+    if path.is_dir():
+        raise InputError("is a directory, not a file", Location(str(path)),
+                         f"name a file, for example {path / 'out.json'}")
     folder = path.parent if str(path.parent) else Path(".")
-    folder.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except (NotADirectoryError, FileExistsError, PermissionError) as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}", Location(str(path)),
+                         "choose a path in a folder you can write to") from None
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
             handle.write(text)
             handle.flush()
@@ -27,6 +39,12 @@ def write_atomic(path: str | Path, text: str) -> None:
         except FileNotFoundError:
             pass
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)  # reading the umask means setting it; put it back at once
+    os.umask(mask)
+    return mask
 
 
 def dumps(data: Any) -> str:

@@ -139,13 +139,23 @@ def read_solution(path: str | Path, problem: Any) -> dict[str, Any]:
 
 
 def read_json(path: str | Path) -> Any:
-    path = Path(path)
+    """A JSON document from ``path``; '-' reads standard input."""
+    import sys
+
+    where = "<stdin>" if str(path) == "-" else str(path)
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        if str(path) == "-":
+            text = sys.stdin.buffer.read().decode("utf-8")
+        else:
+            text = Path(path).read_text(encoding="utf-8")
+        return json.loads(text)
     except FileNotFoundError:
-        raise InputError("solution file not found", Location(str(path))) from None
+        raise InputError("solution file not found", Location(where)) from None
+    except IsADirectoryError:
+        raise InputError("is a directory, not a solution file", Location(where)) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not a JSON file: {exc}", Location(str(path))) from None
+        raise InputError(f"not a JSON document: {exc}", Location(where),
+                         "give the solution JSON that `riskplan solve` wrote") from None
 
 
 def check_solution(data: Any, problem: Any, source: str) -> dict[str, Any]:

@@ -18,13 +18,18 @@ def state_statistics(system: Any, controls: np.ndarray) -> tuple[np.ndarray, np.
     return system.state_statistics(system.propagate(controls))
 
 
-def trajectory_csv(problem: Any, system: Any, controls: np.ndarray, risk_bounds: dict[str, Any]) -> str:
+def trajectory_csv(problem: Any, system: Any, controls: np.ndarray, risk_bounds: dict[str, Any],
+                   status: str | None = None) -> str:
+    """One row per step k = 0..T; ``status`` (of a plan that is not solved) is appended as a
+    last column, so the header scripts read stays a header."""
     mean, std = state_statistics(system, controls)
     T = problem.steps
     header = ["k", "t"] + problem.control_names
     for s in problem.states:
         header += [f"{s}_mean", f"{s}_std"]
     header += [f"risk_{o.name}" for o in problem.obstacles]
+    if status is not None:
+        header.append("status")
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(header)
@@ -36,9 +41,12 @@ def trajectory_csv(problem: Any, system: Any, controls: np.ndarray, risk_bounds:
         for o in problem.obstacles:
             values = risk_bounds["obstacles"].get(o.name)
             row.append("" if k == 0 or values is None else _num(values[k - 1]))
+        if status is not None:
+            row.append(status)
         writer.writerow(row)
     return out.getvalue()
 
 
 def _num(value: float) -> str:
-    return repr(float(value))
+    value = float(value)
+    return repr(value) if np.isfinite(value) else ""

@@ -13,6 +13,13 @@ from riskplan.errors import InputError, Location
 
 PathKey = tuple[str | int, ...]
 
+#: the most YAML nodes a file may expand to (aliases counted at every use): a problem file
+#: has hundreds; anchors and aliases that nest into millions are refused before anything
+#: walks them
+MAX_NODES = 100_000
+#: the deepest nesting accepted
+MAX_DEPTH = 64
+
 
 def format_path(path: PathKey) -> str:
     out = ""
@@ -45,6 +52,38 @@ class Document:
 
     def locate(self, path: PathKey) -> Location:
         return Location(self.file, format_path(path) or None, self.line(path))
+
+
+def _expanded_size(node: yaml.Node, file: str) -> int:
+    """How many nodes ``node`` expands to, each alias counted at every use; computed on the
+    node graph with a memo (so an alias bomb costs one pass over its distinct nodes), and
+    refused past MAX_NODES or MAX_DEPTH."""
+    memo: dict[int, int] = {}
+
+    def size(n: yaml.Node, depth: int) -> int:
+        if depth > MAX_DEPTH:
+            raise InputError(f"the file nests deeper than {MAX_DEPTH} levels",
+                             Location(file, None, n.start_mark.line + 1),
+                             "a problem file needs a few levels; look for runaway anchors or brackets")
+        key = id(n)
+        if key in memo:
+            return memo[key]
+        memo[key] = MAX_NODES + 1  # a node that contains itself expands without end
+        if isinstance(n, yaml.MappingNode):
+            total = 1 + sum(size(k, depth + 1) + size(v, depth + 1) for k, v in n.value)
+        elif isinstance(n, yaml.SequenceNode):
+            total = 1 + sum(size(item, depth + 1) for item in n.value)
+        else:
+            total = 1
+        memo[key] = min(total, MAX_NODES + 1)
+        return memo[key]
+
+    total = size(node, 0)
+    if total > MAX_NODES:
+        raise InputError(f"the file expands to more than {MAX_NODES:,} YAML nodes (anchors and aliases counted at "
+                         "every use)", Location(file), "a problem file has a few hundred: write the repeated parts out "
+                         "or shorten them")
+    return total
 
 
 def _record_lines(node: yaml.Node, path: PathKey, lines: dict[PathKey, int]) -> None:
@@ -86,6 +125,8 @@ def load_text(text: str, file: str = "<problem>") -> Document:
         loader = _UniqueKeyLoader(text)
         try:
             node = loader.get_single_node()
+            if node is not None:
+                _expanded_size(node, file)
             data = loader.construct_document(node) if node is not None else None
         finally:
             loader.dispose()

@@ -27,6 +27,12 @@ from riskplan.spec.expressions import RESERVED, ExpressionError, parse_number
 def _number(value: Any) -> Any:
     if isinstance(value, bool):
         raise ValueError("expected a number, got a boolean")
+    if isinstance(value, str) and value.strip().endswith("%"):
+        try:
+            share = float(value.strip()[:-1]) / 100
+        except ValueError:
+            share = None
+        raise ValueError(f"'{value}': write a probability as a number" + (f" ({share:g})" if share is not None else ""))
     if isinstance(value, str):
         try:
             return parse_number(value)
@@ -82,7 +88,8 @@ Expr = Annotated[
     }),
 ]
 
-Risk = Annotated[float, Field(gt=0.0, lt=1.0, description="acceptable probability, in (0, 1)")]
+Risk = Annotated[float, BeforeValidator(_number),
+                 Field(gt=0.0, lt=1.0, description="acceptable probability, in (0, 1)")]
 if TYPE_CHECKING:  # the registries' names are known only at run time
     BoundName = str
 else:
@@ -277,11 +284,19 @@ def make_distribution(spec: Any):
     return spec.build()
 
 
+def _integer(value: Any) -> Any:
+    if isinstance(value, bool):
+        raise ValueError("expected a whole number, got a boolean")
+    if isinstance(value, float) and not value.is_integer():
+        raise ValueError(f"expected a whole number, got {value:g}")
+    return value
+
+
 # --- the rest of the file ------------------------------------------------------------------
 
 
 class Horizon(_Strict):
-    steps: Annotated[int, Field(ge=1, le=10_000, description="number of steps T")]
+    steps: Annotated[int, BeforeValidator(_integer), Field(ge=1, le=10_000, description="number of steps T")]
     dt: Annotated[Number, Field(gt=0, description="time step; t = k*dt")]
 
 

@@ -1,0 +1,175 @@
+"""Inputs built to break riskplan, and the pipes and files of shell scripts: each ends with
+a clear answer (exit 2 naming where, in a few lines) or a documented success."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+
+import pytest
+from conftest import ASSETS, PROBLEMS, ROOT
+
+SMALL = (
+    "name: small\nhorizon: {steps: 5, dt: 0.1}\nstates: [x]\ncontrols: {u: {low: -1, high: 1}}\n"
+    "dynamics: {x: x + dt*u}\ninitial: {x: {dist: normal, mean: 0, std: 0.1}}\nrisk: 0.1\n"
+    "obstacles:\n  - {name: wall, p: 2 - x}\n"
+)
+
+
+def _env():
+    return dict(os.environ, PYTHONPATH=str(ROOT))
+
+
+def _riskplan(*args, stdin=None, shell_tail=None, cwd=None):
+    """The command in a subprocess (for pipes and signals)."""
+    command = [sys.executable, "-m", "riskplan", *[str(a) for a in args]]
+    return subprocess.run(command, input=stdin, capture_output=True, env=_env(), cwd=cwd, timeout=120)
+
+
+# --- hostile files -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("edit, where", [
+    (("steps: 5", "steps: true"), "horizon.steps"),
+    (("steps: 5", "steps: 10.5"), "horizon.steps"),
+    (("dt: 0.1", "dt: true"), "horizon.dt"),
+    (("std: 0.1", "std: false"), "initial.x.std"),
+    (("low: -1", "low: true"), "controls.u.low"),
+    (("risk: 0.1", "risk: true"), "risk"),
+    (("risk: 0.1", "risk: .nan"), "risk"),
+    (("std: 0.1", "std: .inf"), "initial.x.std"),
+])
+def test_booleans_and_non_numbers_in_numeric_fields_are_exit_2(cli, tmp_path, edit, where):
+    path = tmp_path / "bad.yaml"
+    path.write_text(SMALL.replace(*edit))
+    result = cli("check", path)
+    assert result.code == 2, result.stdout
+    assert where in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_percentage_gets_a_number_to_write_instead(cli, tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(SMALL.replace("risk: 0.1", "risk: 1%"))
+    result = cli("check", path)
+    assert result.code == 2 and "(0.01)" in result.stderr
+
+
+def _bomb(levels: int) -> str:
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    for i in range(1, levels):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]")
+    return "\n".join(lines) + f"\nname: bomb\nstates: [x]\nbomb: *a{levels - 1}\n"
+
+
+@pytest.mark.parametrize("name, content", [
+    ("alias bomb", _bomb(9).encode()),                                 # 10^9 nodes expanded
+    ("deep nesting", ("a: " + "[" * 500 + "]" * 500 + "\n").encode()),
+    ("python tag", b"name: !!python/object/apply:os.system ['true']\n"),
+    ("binary", bytes(range(256)) * 8),
+    ("utf-16", SMALL.encode("utf-16")),
+    ("huge power", SMALL.replace("x + dt*u", "x**99999 + dt*u").encode()),
+    ("huge horizon", SMALL.replace("steps: 5", "steps: 100000000").encode()),
+    ("empty", b""),
+])
+def test_hostile_files_are_exit_2_in_a_few_lines(cli, tmp_path, name, content):
+    path = tmp_path / "hostile.yaml"
+    path.write_bytes(content)
+    result = cli("check", path)
+    assert result.code == 2, (name, result.stdout[-500:])
+    assert "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) <= 12
+
+
+# --- output files --------------------------------------------------------------------------
+
+
+def test_output_onto_a_directory_is_exit_2_naming_it(cli, tmp_path):
+    problem = tmp_path / "small.yaml"
+    problem.write_text(SMALL)
+    result = cli("solve", problem, "-o", tmp_path)
+    assert result.code == 2 and str(tmp_path) in result.stderr and "directory" in result.stderr
+
+
+def test_outputs_follow_the_umask(cli, tmp_path):
+    problem = tmp_path / "small.yaml"
+    problem.write_text(SMALL)
+    old = os.umask(0o022)
+    try:
+        result = cli("solve", problem, "-o", tmp_path / "plan.json", "--csv", tmp_path / "plan.csv")
+    finally:
+        os.umask(old)
+    assert result.code == 0, result.stderr
+    for name in ("plan.json", "plan.csv"):
+        assert stat.S_IMODE((tmp_path / name).stat().st_mode) == 0o644
+
+
+def test_the_csv_of_a_plan_that_is_not_solved_is_written_with_its_status(cli, tmp_path):
+    csv = tmp_path / "plan.csv"
+    result = cli("solve", PROBLEMS / "underwater.yaml", "-o", tmp_path / "plan.json", "--csv", csv)
+    assert result.code == 3
+    lines = csv.read_text().splitlines()
+    assert lines[0].split(",")[0] == "k" and lines[0].split(",")[-1] == "status"
+    assert all(line.split(",")[-1] == "infeasible" for line in lines[1:]) and len(lines) == 1 + 11
+
+
+# --- pipes ---------------------------------------------------------------------------------
+
+
+def test_verify_reads_the_solution_from_stdin(tmp_path):
+    solved = _riskplan("solve", PROBLEMS / "underwater_feasible.yaml", "-o", "-", cwd=tmp_path)
+    assert solved.returncode == 0, solved.stderr
+    report = _riskplan("verify", PROBLEMS / "underwater_feasible.yaml", "-", "--json", "-n", "20000",
+                       stdin=solved.stdout, cwd=tmp_path)
+    assert report.returncode == 0, report.stderr
+    assert json.loads(report.stdout)["passed"] is True
+
+
+def test_csv_to_stdout_and_not_both_documents(cli, tmp_path):
+    problem = tmp_path / "small.yaml"
+    problem.write_text(SMALL)
+    result = cli("solve", problem, "-o", tmp_path / "plan.json", "--csv", "-")
+    assert result.code == 0, result.stderr
+    assert result.stdout.startswith("k,t,u,x_mean,x_std,risk_wall\n")
+    assert not (tmp_path / "-").exists()
+    both = cli("solve", problem, "-o", "-", "--csv", "-")
+    assert both.code == 2 and "two documents" in both.stderr
+
+
+@pytest.mark.parametrize("tail", ["true", "head -1"])
+def test_a_closed_pipe_ends_quietly(tmp_path, tail):
+    command = (f"{sys.executable} -m riskplan solve {PROBLEMS / 'underwater_feasible.yaml'} -o "
+               f"{'-' if 'head' in tail else tmp_path / 'plan.json'} | {tail}; echo \"rc=${{PIPESTATUS[0]}}\" >&2")
+    done = subprocess.run(["bash", "-c", command], capture_output=True, text=True, env=_env(), cwd=tmp_path,
+                          timeout=120)
+    assert "Traceback" not in done.stderr
+    code = int(done.stderr.strip().splitlines()[-1].split("=")[1])
+    assert code in (0, 141), done.stderr
+
+
+# --- check's advice ------------------------------------------------------------------------
+
+
+def test_check_warns_of_a_flipped_obstacle_and_a_guess_outside_its_bounds(cli, tmp_path):
+    text = (ASSETS / "homotopy" / "unicycle_ellipse.yaml").read_text()
+    flipped = text.replace("p: (x - 1 - cx)**2/0.3**2 + (y - cy)**2/0.2**2 - 1",
+                           "p: 1 - (x - 1 - cx)**2/0.3**2 - (y - cy)**2/0.2**2").replace("guess: 0.7", "guess: 2.5")
+    assert flipped != text
+    path = tmp_path / "flipped.yaml"
+    path.write_text(flipped)
+    result = cli("check", path)
+    assert result.code == 0
+    assert "obstacle 'ellipse' holds the initial mean" in result.stderr and "flip its sign" in result.stderr
+    assert "controls.v.guess" in result.stderr and "outside its bounds [0, 2]" in result.stderr
+    clean = tmp_path / "clean.yaml"
+    clean.write_text(text)
+    assert "warning" not in cli("check", clean).stderr
+
+
+def test_check_prints_the_basis_with_verbose(cli, tmp_path):
+    problem = tmp_path / "small.yaml"
+    problem.write_text(SMALL)
+    assert "moments carried: E[1], E[x], E[x^2]" in cli("check", problem, "--verbose").stdout
+    assert "E[x^2]" not in cli("check", problem).stdout
