@@ -2,7 +2,7 @@
 
 Exit codes are guaranteed by :func:`main`, the only entry point: 0
 success, 1 verification failed, 2 invalid input or usage, 3 nothing certifiable, 4 solver
-failure, 5 internal error, 130 interrupted.
+failure, 5 internal error, 130 interrupted, 141 stdout closed by its reader.
 """
 
 from __future__ import annotations
@@ -133,7 +133,7 @@ def _show(console: Console, table, wide: int = 120) -> None:
         console.width = narrow
 
 
-ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)]
+ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False, metavar="PROBLEM")]
 Samples = Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples.")]
 
 
@@ -213,7 +213,7 @@ def verify(
     ctx: typer.Context,
     problem: ProblemArg,
     solution: Annotated[Path, typer.Argument(help="Solution JSON (only 'controls' is needed); '-' reads "
-                                             "it from stdin.")],
+                                             "it from stdin.", metavar="SOLUTION")],
     samples: Samples = 1_000_000,
     seed: Annotated[int, typer.Option(min=0, help="Random seed.")] = 0,
     strict: Annotated[bool, typer.Option("--strict", help="Judge by the upper confidence limit.")] = False,
@@ -298,10 +298,11 @@ def check(
 def plot(
     ctx: typer.Context,
     problem: ProblemArg,
-    solution: Annotated[Path, typer.Argument(help="Solution JSON.")],
-    output: Annotated[str, typer.Option("-o", "--output", help="Image file (PNG, PDF, SVG).")] = "plan.png",
+    solution: Annotated[Path, typer.Argument(help="Solution JSON.", metavar="SOLUTION")],
+    output: Annotated[str | None, typer.Option("-o", "--output", help="Image file (PNG, PDF, SVG) [default: "
+                      "<problem stem>.png here].", show_default=False)] = None,
     samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples drawn.")] = 2000,
-    seed: Annotated[int, typer.Option(min=0)] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of the Monte Carlo samples.")] = 0,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
@@ -310,6 +311,7 @@ def plot(
     settings = _settings(ctx, quiet, verbose, debug)
     from riskplan import pipeline
 
+    output = output or f"{problem.stem}.png"
     pipeline.plot_file(problem, solution, output, samples, seed)
     settings.say(f"wrote {output}")
 
@@ -321,7 +323,8 @@ def bench(
                         "planning problems).")] = None,
     repeat: Annotated[int, typer.Option("--repeat", min=1, help="Runs per measurement.")] = 3,
     samples: Samples = 1_000_000,
-    output: Annotated[Path, typer.Option("-o", "--output", help="Results JSON.")] = Path("bench/results.json"),
+    output: Annotated[Path | None, typer.Option("-o", "--output", help="Results JSON [default: "
+                      "riskplan-bench-<date>-<time>.json here, a new file each run].", show_default=False)] = None,
     horizon: Annotated[Path | None, typer.Option("--horizon", help="Problem for the horizon series.")] = None,
     no_horizon: Annotated[bool, typer.Option("--no-horizon", help="Skip the horizon series.")] = False,
     quiet: Quiet = False,
@@ -344,6 +347,10 @@ def bench(
         if not path.exists():
             raise InputError("file not found", Location(str(path)))
     series = None if no_horizon else (horizon or problems[0])
+    if output is None:
+        import time as clock
+
+        output = Path(f"riskplan-bench-{clock.strftime('%Y%m%d-%H%M%S')}.json")
     data = bench_module.run(list(problems), repeat, samples, output, series, say=settings.say)
     if not settings.quiet:
         _show(out, bench_module.table(data), 190)

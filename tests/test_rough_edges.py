@@ -173,3 +173,54 @@ def test_check_prints_the_basis_with_verbose(cli, tmp_path):
     problem.write_text(SMALL)
     assert "moments carried: E[1], E[x], E[x^2]" in cli("check", problem, "--verbose").stdout
     assert "E[x^2]" not in cli("check", problem).stdout
+
+
+def test_variance_is_answered_with_std(cli, tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(SMALL.replace("std: 0.1", "variance: 0.01"))
+    result = cli("check", path)
+    assert result.code == 2 and "unknown key 'variance'" in result.stderr and "did you mean 'std'?" in result.stderr
+
+
+def test_verify_table_names_the_binding_step_and_steps_without_hits(cli, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", plan).code == 0
+    doc = json.loads(plan.read_text())
+    blob = doc["risk_bounds"]["obstacles"]["blob"]
+    binding = max(range(len(blob)), key=lambda i: blob[i]) + 1
+    result = cli("verify", PROBLEMS / "underwater_feasible.yaml", plan, "-n", "20000")
+    assert result.code == 0, result.stderr
+    row = next(line for line in result.stdout.splitlines() if "blob" in line)
+    assert f"{max(blob):.4f} (k={binding})" in row
+    assert any("none hit" in line for line in result.stdout.splitlines() if "disk" in line)
+
+
+def test_bench_and_plot_defaults_do_not_overwrite_tracked_files(cli, monkeypatch, tmp_path):
+    import importlib
+
+    bench = importlib.import_module("riskplan.bench")
+    seen = {}
+
+    def fake_run(problems, repeat, samples, output, series, say):
+        seen["output"] = output
+        return {"problems": [], "horizon": None}
+
+    monkeypatch.setattr(bench, "run", fake_run)
+    monkeypatch.setattr(bench, "table", lambda data: "", raising=False)
+    monkeypatch.chdir(tmp_path)
+    cli("bench", "--no-horizon", PROBLEMS / "underwater_feasible.yaml")
+    assert str(seen["output"]).startswith("riskplan-bench-") and str(seen["output"]).endswith(".json")
+    plan = tmp_path / "plan.json"
+    assert cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", plan).code == 0
+    result = cli("plot", PROBLEMS / "underwater_feasible.yaml", plan, "-n", "50")
+    assert result.code == 0, result.stderr
+    assert (tmp_path / "underwater_feasible.png").exists()
+
+
+def test_a_failing_value_is_printed_with_the_digits_that_tell_it_from_the_threshold():
+    from riskplan.numbers import digits
+
+    assert digits(0.050008, 0.05) == "0.05001" and digits(0.0500001, 0.05) == "0.0500001"
+    assert digits(0.0500, 0.05) == "0.0500"
+    assert digits(0.0213, 0.05) == "0.0213"
+    assert float(digits(0.1 + 1e-12, 0.1)) != 0.1

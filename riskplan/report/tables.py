@@ -6,6 +6,7 @@ from typing import Any
 
 from rich.table import Table
 
+from riskplan.numbers import digits
 from riskplan.status import Status
 
 
@@ -31,9 +32,12 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
         if values:
             worst = max(values)
             k = values.index(worst) + 1
-            table.add_row(f"{o.name} bound ({o.bound}, max over k)", f"{worst:.4f} (k={k})", f"<= {o.risk:g}")
+            table.add_row(f"{o.name} bound ({o.bound}, max over k)", f"{digits(worst, o.risk)} (k={k})",
+                          f"<= {o.risk:g}")
     if problem.goal is not None:
-        table.add_row(f"goal miss bound ({problem.goal.bound})", _fmt(rb.get("goal")), f"<= {problem.goal.risk:g}")
+        goal = rb.get("goal")
+        table.add_row(f"goal miss bound ({problem.goal.bound})",
+                      _fmt(goal) if goal is None else digits(goal, problem.goal.risk), f"<= {problem.goal.risk:g}")
     nlp = doc["nlp"]
     table.add_row("NLP", f"{nlp['variables']} variables, {nlp['constraints']} constraints, "
                   f"{nlp['transcription']} shooting, {nlp.get('moments', '?')} moments", "")
@@ -61,22 +65,29 @@ def starts_summary(doc: dict[str, Any]) -> str:
 def verify_table(report: dict[str, Any]) -> Table:
     table = Table(title=f"riskplan verify: {report['problem']} ({report['samples']:,} samples, seed "
                   f"{report['seed']}, 99.9% Clopper-Pearson)", title_justify="left")
-    for col in ("constraint", "worst step", "measured", "99.9% interval", "moment bound", "bound", "ok"):
+    for col in ("constraint", "worst step", "measured", "99.9% interval", "moment bound (binding step)", "bound",
+                "ok"):
         table.add_column(col, justify="right" if col != "constraint" else "left")
     strict = report["strict"]
     for name, ob in report["obstacles"].items():
-        row = next(r for r in ob["steps"] if r["k"] == ob["max_step"])
+        constrained = [r for r in ob["steps"] if r["constrained"]]
+        # the step that decides: the most hits (upper limits when judged strictly), or none
+        row = max(constrained, key=lambda r: (r["ci"][1] if strict else r["measured"], -r["k"]))
         judged = row["ci"][1] if strict else row["measured"]
         ok = judged <= ob["risk"]
-        table.add_row(name, str(row["k"]), f"{row['measured']:.5f}",
-                      f"[{row['ci'][0]:.5f}, {row['ci'][1]:.5f}]", _fmt(row["moment_bound"]),
+        bounded = [r for r in constrained if r["moment_bound"] is not None]
+        binding = max(bounded, key=lambda r: (r["moment_bound"], -r["k"])) if bounded else None
+        moment = f"{digits(binding['moment_bound'], ob['risk'])} (k={binding['k']})" if binding else "-"
+        table.add_row(name, str(row["k"]) if row["hits"] else "none hit", f"{row['measured']:.5f}",
+                      f"[{row['ci'][0]:.5f}, {row['ci'][1]:.5f}]", moment,
                       f"<= {ob['risk']:g}", "[green]yes[/]" if ok else "[red]no[/]")
     g = report.get("goal")
     if g is not None:
         judged = g["miss_ci"][1] if strict else g["miss"]
         ok = judged <= g["risk"]
         table.add_row("goal (miss)", "T", f"{g['miss']:.5f}", f"[{g['miss_ci'][0]:.5f}, {g['miss_ci'][1]:.5f}]",
-                      _fmt(g["moment_bound"]), f"<= {g['risk']:g}", "[green]yes[/]" if ok else "[red]no[/]")
+                      _fmt(g["moment_bound"]) if g["moment_bound"] is None else digits(g["moment_bound"], g["risk"]),
+                      f"<= {g['risk']:g}", "[green]yes[/]" if ok else "[red]no[/]")
     tr = report["trajectory_risk"]
     table.add_row("[dim]any obstacle, any step[/]", "", f"{tr['measured']:.5f}",
                   f"[{tr['ci'][0]:.5f}, {tr['ci'][1]:.5f}]", "", "[dim]info[/]", "")

@@ -17,6 +17,7 @@ from riskplan import bounds
 from riskplan.compile.centre import recentred
 from riskplan.compile.model import CompiledSystem
 from riskplan.nlp.transcription import Program, auto_transcription, build
+from riskplan.numbers import digits
 from riskplan.solve.certify import Certification, certify
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
 from riskplan.solve.multistart import choose, run_starts
@@ -96,8 +97,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
                 timings=timings, violations=[v], phase1=phase1,
                 message=(
                     f"no plan found that the bound certifies: the goal constraint cannot be met. "
-                    f"Best {goal.bound.upper()} bound on missing the goal: {best_risk:.3f} "
-                    f"(E[q]/sqrt(E[q^2]) = {ratio:.3f}); needed: <= {goal.risk:g} "
+                    f"Best {goal.bound.upper()} bound on missing the goal: {digits(best_risk, goal.risk, 3)} "
+                    f"(E[q]/sqrt(E[q^2]) = {digits(ratio, needed, 3)}); needed: <= {goal.risk:g} "
                     f"(ratio >= {needed:.3f})"
                 ),
             )
@@ -250,14 +251,5 @@ def _failed_result(system: CompiledSystem, transcription: str, controls: np.ndar
 
 def _describe(v: Violation) -> str:
     steps = ", ".join(str(k) for k in v.steps[:8]) + (" ..." if len(v.steps) > 8 else "")
-    text = f"{v.constraint} at step(s) {steps}: best bound {_digits(v.best, v.needed)}, needed <= {v.needed:g}"
+    text = f"{v.constraint} at step(s) {steps}: best bound {digits(v.best, v.needed)}, needed <= {v.needed:g}"
     return text + (f" ({v.reason})" if v.reason else "")
-
-
-def _digits(value: float, needed: float) -> str:
-    """``value`` with enough digits to tell it from ``needed`` (0.050008 is not 0.0500)."""
-    for digits in range(4, 16):
-        text = f"{value:.{digits}f}"
-        if float(text) != needed or value == needed:
-            return text
-    return repr(value)

@@ -26,6 +26,10 @@ from riskplan.spec.schema import (
 )
 
 KNOWN = ("t", "k", "dt")
+#: keys users write for the ones the schema knows
+SYNONYMS = {"variance": "std", "var": "std", "sigma": "std", "sd": "std", "stddev": "std", "stdev": "std",
+            "min": "low", "max": "high", "lower": "low", "upper": "high", "average": "mean", "mu": "mean",
+            "initial_guess": "guess", "init": "guess"}
 CONSTRAINT_SCOPE = "obstacles and the goal may use states, parameters, t, k, dt"
 
 
@@ -158,9 +162,11 @@ def _pydantic_errors(exc: ValidationError, doc: Document) -> list[InputError]:
         hint = None
         if kind == "extra_forbidden":
             key = str(path[-1]) if path else "?"
-            guess = ex.did_you_mean(key, vocabulary)
+            guess = SYNONYMS.get(key.lower()) or ex.did_you_mean(key, vocabulary)
             msg = f"unknown key '{key}'"
             hint = f"did you mean '{guess}'?" if guess else "remove it; see the README for the keys"
+            if key.lower() in ("variance", "var"):
+                hint = "did you mean 'std'? (the standard deviation: the square root of the variance)"
         elif kind == "missing":
             msg = f"missing required key '{path[-1]}'" if path else "missing required key"
         elif kind == "union_tag_invalid":

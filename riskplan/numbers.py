@@ -1,0 +1,13 @@
+"""Printing a number next to the threshold it is judged against."""
+
+from __future__ import annotations
+
+
+def digits(value: float, needed: float, least: int = 4) -> str:
+    """``value`` with at least ``least`` decimals and as many more as it takes to tell it
+    from ``needed`` (0.050008 against 0.05 is "0.050008", not "0.0500")."""
+    for places in range(least, 16):
+        text = f"{value:.{places}f}"
+        if float(text) != needed or value == needed:
+            return text
+    return repr(value)
