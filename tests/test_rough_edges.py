@@ -224,3 +224,23 @@ def test_a_failing_value_is_printed_with_the_digits_that_tell_it_from_the_thresh
     assert digits(0.0500, 0.05) == "0.0500"
     assert digits(0.0213, 0.05) == "0.0213"
     assert float(digits(0.1 + 1e-12, 0.1)) != 0.1
+
+
+def test_a_horizon_too_large_for_memory_is_exit_2_with_the_estimate(cli, monkeypatch, tmp_path):
+    import importlib
+
+    planner = importlib.import_module("riskplan.solve.planner")
+    monkeypatch.setattr(planner, "available_memory", lambda: 64 * 2**20)   # a machine with 64 MiB free
+    path = tmp_path / "long.yaml"
+    path.write_text((PROBLEMS / "underwater_feasible.yaml").read_text().replace(
+        "horizon: {steps: 10, dt: 0.1}", "horizon: {steps: 400, dt: 0.0025}"))
+    result = cli("solve", path, "-o", tmp_path / "plan.json")
+    assert result.code == 2, result.stderr
+    assert "horizon.steps" in result.stderr and "GiB" in result.stderr and "T = 400" in result.stderr
+    assert not (tmp_path / "plan.json").exists()
+    # the same horizon where the memory is there is not refused by the estimate
+    from riskplan.compile import compile_problem
+    from riskplan.nlp.transcription import memory_estimate
+    from riskplan.spec import load_problem
+
+    assert memory_estimate(compile_problem(load_problem(path)), "single") < 4 * 2**30

@@ -16,7 +16,8 @@ import numpy as np
 from riskplan import bounds
 from riskplan.compile.centre import recentred
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp.transcription import Program, auto_transcription, build
+from riskplan.errors import InputError, Location
+from riskplan.nlp.transcription import Program, auto_transcription, available_memory, build, memory_estimate
 from riskplan.numbers import digits
 from riskplan.solve.certify import Certification, certify
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
@@ -63,6 +64,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     say = progress or (lambda _msg: None)
     if transcription == "auto":
         transcription = auto_transcription(system)
+    _check_memory(system, transcription)
     timings = {"nlp_build": 0.0, "solve": 0.0}
     guess = initial_guess(system)  # the compiled system is centred on its deterministic twin
     phase1: dict[str, Any] = {}
@@ -253,3 +255,16 @@ def _describe(v: Violation) -> str:
     steps = ", ".join(str(k) for k in v.steps[:8]) + (" ..." if len(v.steps) > 8 else "")
     text = f"{v.constraint} at step(s) {steps}: best bound {digits(v.best, v.needed)}, needed <= {v.needed:g}"
     return text + (f" ({v.reason})" if v.reason else "")
+
+
+def _check_memory(system: CompiledSystem, transcription: str) -> None:
+    """A horizon whose NLP would not fit in memory is an input error, said before building."""
+    need, have = memory_estimate(system, transcription), available_memory()
+    if have is not None and need > 0.8 * have:
+        other = "multiple" if transcription == "single" else "single"
+        raise InputError(
+            f"the {transcription}-shooting NLP for T = {system.steps} ({system.size} moments) needs about "
+            f"{need / 2**30:.1f} GiB; {have / 2**30:.1f} GiB is available",
+            Location(None, "horizon.steps"),
+            f"shorten the horizon, or try --transcription {other} (about "
+            f"{memory_estimate(system, other) / 2**30:.2g} GiB)")
