@@ -300,7 +300,8 @@ def plot_file(problem_path: str | Path, solution_path: str | Path, output: str, 
     solution = read_solution(solution_path, problem)
     controls = controls_array(solution, problem)
     mean, _ = state_statistics(system, controls)
-    _, kept = simulate(problem, controls, samples, seed, keep=samples)
+    counts, kept = simulate(problem, controls, samples, seed, keep=samples)
     assert kept is not None  # asked for with keep
     status = solution.get("status", "plan")
-    plot_plan(problem, mean, kept, output, title=f"{problem.name} ({status})")
+    plot_plan(problem, mean, kept, output, title=f"{problem.name} ({status})", risk_bounds=solution.get("risk_bounds"),
+              counts=counts)
