@@ -41,6 +41,12 @@ def _riskplan(*args, stdin=None, shell_tail=None, cwd=None):
     (("risk: 0.1", "risk: true"), "risk"),
     (("risk: 0.1", "risk: .nan"), "risk"),
     (("std: 0.1", "std: .inf"), "initial.x.std"),
+    (("high: 1}", "high: 1, guess: true}"), "controls.u.guess"),
+    (("high: 1}", "high: 1, guess: [0, 0, false, 0, 0]}"), "controls.u.guess"),
+    (("p: 2 - x}", "p: 2 - x, risk: false}"), "obstacles[0].risk"),
+    (("risk: 0.1\n", "risk: 0.1\nparameters: {c: {dist: uniform, low: true, high: 1}}\n"), "parameters.c.low"),
+    (("risk: 0.1\n", "risk: 0.1\nnoise: {w: {dist: laplace, loc: 0, scale: .nan}}\n"), "noise.w.scale"),
+    (("risk: 0.1\n", "risk: 0.1\ngoal: {p: x - 1, risk: true}\n"), "goal.risk"),
 ])
 def test_booleans_and_non_numbers_in_numeric_fields_are_exit_2(cli, tmp_path, edit, where):
     path = tmp_path / "bad.yaml"
@@ -48,6 +54,14 @@ def test_booleans_and_non_numbers_in_numeric_fields_are_exit_2(cli, tmp_path, ed
     result = cli("check", path)
     assert result.code == 2, result.stdout
     assert where in result.stderr and "Traceback" not in result.stderr
+
+
+def test_contour_reads_a_planning_problem_too(cli, tmp_path):
+    """Contour needs only states, parameters and obstacles: the rest of the file must not matter."""
+    result = cli("contour", PROBLEMS / "underwater_feasible.yaml", "-o", tmp_path / "c.png", "--resolution", "40",
+                 "--risk", "0.1")
+    assert result.code == 0, result.stderr
+    assert (tmp_path / "c.png").exists()
 
 
 def test_a_percentage_gets_a_number_to_write_instead(cli, tmp_path):
