@@ -235,7 +235,7 @@ def test_a_failing_value_is_printed_with_the_digits_that_tell_it_from_the_thresh
     from riskplan.numbers import digits
 
     assert digits(0.050008, 0.05) == "0.05001" and digits(0.0500001, 0.05) == "0.0500001"
-    assert digits(0.0500, 0.05) == "0.0500"
+    assert digits(0.0500, 0.05) == "0.0500" and digits(0.0999999, 0.1) == "0.1000"
     assert digits(0.0213, 0.05) == "0.0213"
     assert float(digits(0.1 + 1e-12, 0.1)) != 0.1
 

@@ -363,6 +363,7 @@ def test_a_tiny_risk_is_judged_relative_to_itself():
 
     class Cert:
         constraints = [certificate(2e-6)]
+        mission_certified = True   # no mission risk
 
     assert certified_violations(Cert())[0].best == 2e-6
 

@@ -38,6 +38,15 @@ class Bound:
     def kappa(self, risk: float) -> float:
         return math.sqrt(max(1.0 - self.rho_max(risk), 0.0))
 
+    def rho_max_expr(self, risk: Any) -> Any:
+        """:meth:`rho_max` of a CasADi expression (a risk the NLP allocates)."""
+        raise NotImplementedError
+
+    def kappa_expr(self, risk: Any) -> Any:
+        import casadi as ca
+
+        return ca.sqrt(ca.fmax(1.0 - self.rho_max_expr(risk), 0.0))
+
     def value(self, mean: np.ndarray | float, second: np.ndarray | float) -> np.ndarray:
         """The bound on Prob(q <= 0). It is 1 (nothing certified) where E[q] <= 0, and
         where the numbers are not the moments of any distribution: NaN, E[q^2] <= 0, or

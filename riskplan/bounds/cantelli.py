@@ -12,5 +12,10 @@ class Cantelli(Bound):
     def rho_max(self, risk: float) -> float:
         return min(risk, 1.0)
 
+    def rho_max_expr(self, risk):
+        import casadi as ca
+
+        return ca.fmin(risk, 1.0)
+
     def risk_of_rho(self, rho):
         return rho

@@ -19,5 +19,10 @@ class VysochanskijPetunin(Bound):
     def rho_max(self, risk: float) -> float:
         return min(9.0 * risk / 4.0, (3.0 * risk + 1.0) / 4.0, 1.0)
 
+    def rho_max_expr(self, risk):
+        import casadi as ca
+
+        return ca.fmin(ca.fmin(9.0 * risk / 4.0, (3.0 * risk + 1.0) / 4.0), 1.0)
+
     def risk_of_rho(self, rho):
         return np.maximum(4.0 / 9.0 * rho, 4.0 / 3.0 * rho - 1.0 / 3.0)

@@ -77,6 +77,7 @@ class CompiledSystem:
     shifts: np.ndarray | None = None
     #: relative accuracy of the noise moments in the transition coefficients
     moment_accuracy: float = 1e-14
+    mission_risk: float | None = None     # the obstacles' per-step bounds must sum to at most this
     #: built CasADi functions, shared by every re-centred copy (they do not depend on r)
     functions: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 

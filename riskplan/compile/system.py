@@ -122,6 +122,7 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         shift_pattern=shift_pattern(basis, [aug.aug_names.index(x) for x in aug.shifted]),
         moment_accuracy=max([1e-14] + [LOGNORMAL_TOLERANCE for d in problem.noise.values()
                                        if isinstance(d, LogNormal)]),
+        mission_risk=problem.mission_risk,
     )
     return recentred(template, template.guess_controls())
 

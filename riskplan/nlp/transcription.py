@@ -15,7 +15,7 @@ guess: the probability is unchanged by a positive scale, but IPOPT's tolerances 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -65,6 +65,7 @@ class Program:
     tau: bool = False                        # a trailing max-min variable
     n_dynamics: int = 0                      # leading rows of g that are dynamics defects
     jac_g: Any = None                        # the hand-written constraint Jacobian, if any
+    allocation0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # mission risk: start of the deltas
 
     @property
     def method(self) -> Transcription:
@@ -78,7 +79,7 @@ class Program:
         """The NLP's initial point for a control sequence (moments propagated exactly)."""
         controls = np.asarray(controls, dtype=float).reshape(self.steps, self.n_controls)
         tail = [-1.0] if self.tau else []
-        return np.concatenate([self.method.start(system, self, controls), tail])
+        return np.concatenate([self.method.start(system, self, controls), tail, self.allocation0])
 
     def controls_of(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, dtype=float).ravel()[: self.steps * self.n_controls].reshape(
@@ -102,7 +103,8 @@ class Objective:
 def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 selected: list[int] | None, risks: dict[int, float] | None,
                 shared: dict[int, Any] | None = None, quadratic: bool = False,
-                tolerance: float = bounds.CONSTRAINT_TOLERANCE, widen: float = 1.0):
+                tolerance: float = bounds.CONSTRAINT_TOLERANCE, widen: float = 1.0,
+                allocated: dict[int, Any] | None = None):
     """Rows of the chance constraints, each aiming at its risk less a margin
     (:func:`~riskplan.bounds.target_risk`). ``quadratic`` writes each as the equivalent
     smooth pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose
@@ -115,8 +117,13 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         if selected is not None and ci not in selected:
             continue
         risk = risks.get(ci, c.risk) if risks else c.risk
-        kap = shared[ci] if shared and ci in shared else bounds.kappa(
-            bounds.target_risk(risk, tolerance, widen), c.bound)
+        if allocated and ci in allocated:  # each step's risk is an NLP variable (mission risk)
+            delta = allocated[ci]
+            target = ca.fmax(delta - widen * (1e-6 * delta + 3.0 * tolerance), 0.5 * delta)
+            kap = bounds.get(c.bound).kappa_expr(target)
+        else:
+            kap = shared[ci] if shared and ci in shared else bounds.kappa(
+                bounds.target_risk(risk, tolerance, widen), c.bound)
         # all steps of a constraint at once: column r of M is the moment vector at its step
         second_guess = np.einsum("rn,rn->r", c.second, guess_moments[c.steps])
         scale = np.sqrt(np.maximum(second_guess, 1e-12))
@@ -185,14 +192,29 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         x0 = np.concatenate([x0, [-1.0]])
     levels = [risks.get(ci, c.risk) if risks else c.risk for ci, c in enumerate(system.constraints)
               if constraints is None or ci in constraints]
+    if system.mission_risk is not None:
+        levels.append(system.mission_risk)
     tolerance = bounds.constraint_tolerance(levels)
+    allocated: dict[int, Any] = {}
+    allocation0 = np.zeros(0)
+    mission_rows: list[Any] = []
+    if system.mission_risk is not None and objective.kind == "cost":
+        allocated, allocation0, lower, upper, budget = _allocation(system, constraints, risks, tolerance, widen)
+        D = ca.vertcat(*allocated.values())
+        x = ca.vertcat(x, D)
+        lbx, ubx = np.concatenate([lbx, lower]), np.concatenate([ubx, upper])
+        x0 = np.concatenate([x0, allocation0])
+        mission_rows = [budget - ca.sum1(D)]   # Boole: the per-step risks sum to the mission's
 
     def risk_rows_of(at):
         return _risk_terms(system, at, guess_moments, constraints, risks, shared,
                            quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen)[1]
 
     rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
-                                   quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen)
+                                   quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen,
+                                   allocated=allocated)
+    risk_exprs = risk_exprs + mission_rows
+    rows = rows + [RiskRow(-1, 0, 0, float("nan"), 1.0)] * len(mission_rows)
     if objective.kind == "maxmin":
         f = -tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
     else:
@@ -203,11 +225,32 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     lbg = np.concatenate([np.zeros(n_dyn), np.zeros(len(rows))])
     ubg = np.concatenate([np.zeros(n_dyn), np.full(len(rows), np.inf)])
     jac_g = None
-    if objective.kind != "maxmin" and (risk_exprs or n_dyn):
+    if objective.kind != "maxmin" and not allocated and (risk_exprs or n_dyn):
         J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs))
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance,
-                   moment_scale=layout.moment_scale, tau=objective.kind == "maxmin", n_dynamics=n_dyn, jac_g=jac_g)
+                   moment_scale=layout.moment_scale, tau=objective.kind == "maxmin", n_dynamics=n_dyn, jac_g=jac_g,
+                   allocation0=allocation0)
+
+
+def _allocation(system: CompiledSystem, constraints: list[int] | None, risks: dict[int, float] | None,
+                tolerance: float, widen: float):
+    """The mission risk's allocation: one variable per obstacle and step, between 0 and the
+    obstacle's own risk (which the mission caps), starting from an even share; and the
+    budget their sum must stay under (the mission risk less the NLP's margin)."""
+    mission = float(system.mission_risk)  # type: ignore[arg-type]
+    chosen = [(ci, c) for ci, c in enumerate(system.constraints)
+              if c.kind == "obstacle" and (constraints is None or ci in constraints)]
+    count = sum(len(c.steps) for _, c in chosen)
+    allocated, lower, upper = {}, [], []
+    for ci, c in chosen:
+        cap = min(risks.get(ci, c.risk) if risks else c.risk, mission)
+        allocated[ci] = ca.MX.sym(f"delta{ci}", len(c.steps))
+        lower.append(np.full(len(c.steps), 1e-12))
+        upper.append(np.full(len(c.steps), cap))
+    lo, hi = np.concatenate(lower), np.concatenate(upper)
+    start = np.minimum(np.full(count, mission / max(count, 1)), hi)
+    return allocated, start, lo, hi, bounds.target_risk(mission, tolerance, widen)
 
 
 def memory_estimate(system: CompiledSystem, transcription: str) -> int:

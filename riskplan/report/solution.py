@@ -18,6 +18,8 @@ from riskplan.status import Status
 class RiskBounds(BaseModel):
     obstacles: dict[str, list[float]] = Field(description="bound per obstacle at k = 1..T")
     goal: float | None = Field(None, description="bound on missing the goal at k = T")
+    mission: float | None = Field(None, description="with mission_risk: Boole's bound on hitting any obstacle at "
+                                  "any step (the sum of the per-step bounds)")
 
 
 class NlpSize(BaseModel):
@@ -109,6 +111,7 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
         risk_bounds=RiskBounds(
             obstacles={k: [float(min(max(x, 0.0), 1.0)) for x in v] for k, v in bounds["obstacles"].items()},
             goal=_finite(bounds.get("goal")),
+            mission=_finite(bounds.get("mission")),
         ),
         nlp=NlpSize(variables=result.variables, constraints=result.constraints,
                     transcription=result.transcription),

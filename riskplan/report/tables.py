@@ -34,6 +34,9 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
             k = values.index(worst) + 1
             table.add_row(f"{o.name} bound ({o.bound}, max over k)", f"{digits(worst, o.risk)} (k={k})",
                           f"<= {o.risk:g}")
+    if rb.get("mission") is not None:
+        table.add_row("mission bound (Boole: sum over steps)", digits(rb["mission"], problem.mission_risk),
+                      f"<= {problem.mission_risk:g}")
     if problem.goal is not None:
         goal = rb.get("goal")
         table.add_row(f"goal miss bound ({problem.goal.bound})",
@@ -89,8 +92,16 @@ def verify_table(report: dict[str, Any]) -> Table:
                       _fmt(g["moment_bound"]) if g["moment_bound"] is None else digits(g["moment_bound"], g["risk"]),
                       f"<= {g['risk']:g}", "[green]yes[/]" if ok else "[red]no[/]")
     tr = report["trajectory_risk"]
-    table.add_row("[dim]any obstacle, any step[/]", "", f"{tr['measured']:.5f}",
-                  f"[{tr['ci'][0]:.5f}, {tr['ci'][1]:.5f}]", "", "[dim]info[/]", "")
+    if tr.get("risk") is not None:  # the mission risk judges it
+        judged = tr["ci"][1] if strict else tr["measured"]
+        mission = tr.get("moment_bound")
+        table.add_row("mission: any obstacle, any step", "", f"{tr['measured']:.5f}",
+                      f"[{tr['ci'][0]:.5f}, {tr['ci'][1]:.5f}]",
+                      "-" if mission is None else digits(mission, tr["risk"]),
+                      f"<= {tr['risk']:g}", "[green]yes[/]" if judged <= tr["risk"] else "[red]no[/]")
+    else:
+        table.add_row("[dim]any obstacle, any step[/]", "", f"{tr['measured']:.5f}",
+                      f"[{tr['ci'][0]:.5f}, {tr['ci'][1]:.5f}]", "", "[dim]info[/]", "")
     return table
 
 

@@ -88,7 +88,20 @@ class Certification:
 
     @property
     def certified(self) -> bool:
-        return all(c.certified for c in self.constraints)
+        return all(c.certified for c in self.constraints) and self.mission_certified
+
+    @property
+    def mission_bound(self) -> float | None:
+        """Boole's bound on Prob(any obstacle at any step): the sum of every obstacle's
+        certified per-step bounds (None without a mission risk)."""
+        if self.system.mission_risk is None:
+            return None
+        return float(sum(np.sum(c.upper) for c in self.constraints if c.kind == "obstacle"))
+
+    @property
+    def mission_certified(self) -> bool:
+        bound = self.mission_bound
+        return bound is None or bound <= float(self.system.mission_risk)  # type: ignore[arg-type]
 
     def risk_bounds(self) -> dict[str, Any]:
         obstacles: dict[str, list[float]] = {}
@@ -98,10 +111,18 @@ class Certification:
                 goal = float(c.upper[0])
             else:
                 obstacles[c.name] = [float(v) for v in c.upper]
-        return {"obstacles": obstacles, "goal": goal}
+        out: dict[str, Any] = {"obstacles": obstacles, "goal": goal}
+        if self.mission_bound is not None:
+            out["mission"] = self.mission_bound
+        return out
 
     def to_json(self) -> dict[str, Any]:
-        return {c.name: c.to_json() for c in self.constraints}
+        out: dict[str, Any] = {c.name: c.to_json() for c in self.constraints}
+        if self.mission_bound is not None:
+            out["mission"] = {"bound": self.mission_bound, "risk": self.system.mission_risk,
+                              "certified": self.mission_certified,
+                              "how": "Boole's inequality: the sum of the obstacles' certified per-step bounds"}
+        return out
 
 
 EXTENDED = np.longdouble

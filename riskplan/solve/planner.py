@@ -229,6 +229,11 @@ def certified_violations(cert: Certification) -> list[Violation]:
         if bad:
             out.append(Violation(c.name, bad, float(np.max(c.upper)), c.risk,
                                  next((c.reasons[k] for k in bad if k in c.reasons), None)))
+    if not cert.mission_certified:
+        assert cert.mission_bound is not None and cert.system.mission_risk is not None
+        out.append(Violation("mission (any obstacle, any step)", list(range(1, cert.system.steps + 1)),
+                             cert.mission_bound, cert.system.mission_risk,
+                             "the sum of the per-step bounds (Boole's inequality)"))
     return out
 
 

@@ -89,6 +89,7 @@ class Scene:
     cost_terminal: Expression | None
     bound: str
     document: Document = field(repr=False)
+    mission_risk: float | None = None   # Prob(any obstacle, any step), by Boole over allocated risks
     parse_seconds: float = field(default=0.0, repr=False, compare=False)
 
     @property
@@ -253,6 +254,7 @@ class _Builder:
             cost_terminal=terminal,
             bound=spec.bound,
             document=self.doc,
+            mission_risk=spec.mission_risk,
         )
         if spec.horizon is None:
             return Scene(**fields)
@@ -317,8 +319,10 @@ class _Builder:
             names_used.add(name)
             risk = ob.risk if ob.risk is not None else spec.risk
             if risk is None:
+                risk = spec.mission_risk  # each step's share is allocated, capped only by the mission's
+            if risk is None:
                 self.fail(f"no risk for obstacle '{name}'", ("obstacles", index),
-                          "set 'risk:' on the obstacle or at the top level")
+                          "set 'risk:' on the obstacle or at the top level, or 'mission_risk:'")
             e = self.expression(ob.p, ("obstacles", index, "p"), names, self.random, CONSTRAINT_SCOPE)
             if e is not None and risk is not None:
                 obstacles.append(Constraint(name, "obstacle", e, float(risk), ob.bound or spec.bound))

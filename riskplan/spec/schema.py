@@ -345,6 +345,9 @@ class ProblemFile(_Strict):
     initial: dict[str, DistSpec] = Field(default_factory=dict)
     parameters: dict[Identifier, DistSpec] = Field(default_factory=dict)
     risk: Risk | None = Field(None, description="default risk for obstacles and goal")
+    mission_risk: Risk | None = Field(
+        None, description="Prob(any obstacle hit at any step k = 1..T) <= this, through Boole's inequality over "
+        "per-step risks the optimizer allocates (each still capped by its obstacle's risk, if given)")
     bound: BoundName = "vp"
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
     goal: GoalSpec | None = None

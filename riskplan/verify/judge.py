@@ -108,6 +108,13 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
     goal = _goal(problem, counts, moment.get("goal"), strict, failures)
     notes = _resolution_notes(problem, obstacles, goal, n)
     tlo, thi = clopper_pearson(counts.trajectory_hits, n)
+    trajectory: dict[str, Any] = {"hits": counts.trajectory_hits, "measured": counts.trajectory_hits / n,
+                                  "ci": [tlo, thi]}
+    if problem.mission_risk is not None:
+        trajectory.update(risk=problem.mission_risk, moment_bound=moment.get("mission"))
+        if (thi if strict else counts.trajectory_hits / n) > problem.mission_risk:
+            failures.append(_failure("mission (any obstacle, any step)", counts.trajectory_hits / n, thi,
+                                     problem.mission_risk, n, strict))
     status = solution.get("status", Status.SOLVED.value)
     if status != Status.SOLVED:
         failures.insert(0, f"plan not solved (status {status})")
@@ -122,8 +129,7 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
         "strict": strict,
         "obstacles": obstacles,
         "goal": goal,
-        "trajectory_risk": {"hits": counts.trajectory_hits, "measured": counts.trajectory_hits / n,
-                            "ci": [tlo, thi]},
+        "trajectory_risk": trajectory,
         "state_mean": np.asarray(counts.state_mean).tolist(),
         "state_std": np.asarray(counts.state_std).tolist(),
         "resolution": resolution(n),

@@ -1,0 +1,73 @@
+"""mission_risk: Prob(any obstacle hit at any step) <= Delta through Boole's inequality over
+per-step risks the optimizer allocates; certified on the sum of the certified per-step
+bounds, and judged by verify on the measured trajectory risk."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import PROBLEMS
+
+from riskplan import api
+from riskplan.verify.montecarlo import clopper_pearson
+
+FILE = (PROBLEMS / "underwater_feasible.yaml").read_text()
+
+
+def _mission(risk: float, per_step: str | None = None) -> str:
+    text = FILE.replace("risk: 0.1                     # per obstacle and step",
+                        f"mission_risk: {risk}" + (f"\nrisk: {per_step}" if per_step else ""))
+    assert "mission_risk" in text
+    return text
+
+
+@pytest.mark.parametrize("transcription", ["single", "multiple"])
+def test_a_mission_plan_is_certified_on_the_sum_and_confirmed(transcription):
+    problem = api.parse_problem(_mission(0.3))
+    solution = api.solve(problem, transcription=transcription, cache=False)
+    assert solution.solved, solution.message
+    per_step = solution.risk_bounds["obstacles"]
+    total = sum(sum(v) for v in per_step.values())
+    assert solution.risk_bounds["mission"] == pytest.approx(total, rel=1e-9)
+    assert total <= 0.3
+    assert solution.bound_check["mission"]["certified"] is True
+    # the optimizer spends the budget where it is needed: not an even share
+    values = np.concatenate([np.asarray(v) for v in per_step.values()])
+    assert values.max() > 3 * 0.3 / values.size
+    report = api.verify(problem, solution, samples=50_000, seed=5)
+    assert report.passed, report.document["failures"]
+    hits = report.document["trajectory_risk"]["hits"]
+    assert clopper_pearson(hits, 50_000)[0] <= 0.3
+
+
+def test_the_mission_is_cheaper_to_meet_the_larger_it_is_and_capped_per_step():
+    loose = api.solve(api.parse_problem(_mission(0.3)), cache=False)
+    tight = api.solve(api.parse_problem(_mission(0.2)), cache=False)
+    assert loose.solved and tight.solved
+    assert loose.objective < tight.objective
+    capped = api.solve(api.parse_problem(_mission(0.3, per_step="0.03")), cache=False)
+    assert capped.solved, capped.message
+    assert max(max(v) for v in capped.risk_bounds["obstacles"].values()) <= 0.03
+    assert capped.objective > loose.objective
+
+
+def test_an_unreachable_mission_is_exit_3_naming_it(cli, tmp_path):
+    path = tmp_path / "mission.yaml"
+    path.write_text(_mission(0.02))
+    result = cli("solve", path, "-o", tmp_path / "plan.json", "--no-cache")
+    assert result.code == 3, result.stderr
+    assert "mission (any obstacle, any step)" in result.stderr + result.stdout
+
+
+def test_verify_judges_the_trajectory_risk_against_the_mission(cli, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", plan).code == 0
+    strict = tmp_path / "mission.yaml"
+    strict.write_text(_mission(0.001, per_step="0.1"))
+    result = cli("verify", strict, plan, "-n", "50000", "--json")
+    report = json.loads(result.stdout)
+    assert result.code == 1
+    assert any(f.startswith("mission (any obstacle, any step)") for f in report["failures"])
+    assert report["trajectory_risk"]["risk"] == 0.001
