@@ -135,7 +135,8 @@ class Report:
 
 
 def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = False, max_iter: int = 1000,
-          starts: int | None = None, seed: int = 0, jobs: int | None = None, cache: bool = True,
+          starts: int | None = None, seed: int = 0, jobs: int | None = None, bound: str | None = None,
+          cache: bool = True,
           progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
     """Compile ``problem`` into its moment NLP, solve it and certify the result. Never raises
     for an infeasible or failed solve: ``status`` says what happened (``run`` keeps what the
@@ -144,7 +145,7 @@ def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = Fal
     from riskplan import pipeline
 
     options = SolveOptions(transcription=transcription, max_iter=max_iter, starts=starts, seed=seed, jobs=jobs,
-                           verbose=verbose)
+                           verbose=verbose, bound=bound)
     run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache)
     if min_risk:
         if progress is not None:

@@ -154,6 +154,8 @@ def solve(
                       "[default: one per way round the obstacles the straight path crosses, at most 8; "
                       "else 1]", show_default=False)] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random starts.")] = 0,
+    bound: Annotated[str | None, typer.Option("--bound", help="Bound every chance constraint with this "
+                     "(vp | cantelli) instead of the file's.", show_default=False)] = None,
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Processes for the starts "
                     "[default: the cores, at most 8]; the plan does not depend on it.",
                     show_default=False)] = None,
@@ -174,7 +176,7 @@ def solve(
 
     with _StatusLine(err, "compiling", enabled=not settings.quiet) as status:
         solution = api.solve(api.load_problem(problem), transcription=transcription, min_risk=min_risk,
-                             max_iter=max_iter, starts=starts, seed=seed, jobs=jobs, cache=not no_cache,
+                             max_iter=max_iter, starts=starts, seed=seed, jobs=jobs, bound=bound, cache=not no_cache,
                              verbose=settings.verbose, progress=status.update if status.enabled else None)
     run = solution.run
     pipeline.write_solve_outputs(run, output, csv)
@@ -229,7 +231,7 @@ def verify(
 
     from riskplan import pipeline
     from riskplan.report.files import dumps, write_json
-    from riskplan.report.tables import verify_table
+    from riskplan.report.tables import tightness_line, verify_table
 
     # refreshed by each finished chunk, not by a thread of its own: the simulation forks
     # its workers only from a process without other threads
@@ -256,6 +258,7 @@ def verify(
     if not settings.quiet:
         console = err if as_json else out
         _show(console, verify_table(report))
+        console.print(tightness_line(report["tightness"]), markup=False)
         for warning in report.get("warnings", []):
             console.print(f"[yellow]warning:[/] {warning}")
         for note in report.get("notes", []):

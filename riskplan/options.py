@@ -23,6 +23,8 @@ class SolveOptions:
     seed: int = 0
     jobs: int | None = None
     verbose: bool = False
+    bound: str | None = None   # every chance constraint's bound, instead of the file's
+
 
     def __post_init__(self) -> None:
         if self.transcription not in TRANSCRIPTION_CHOICES:
@@ -34,3 +36,8 @@ class SolveOptions:
                 raise InputError(f"{name} must be a whole number >= 1 (got {value!r})")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError(f"seed must be a whole number >= 0 (got {self.seed!r})")
+        if self.bound is not None:
+            from riskplan.bounds import BOUNDS
+
+            if self.bound not in BOUNDS:
+                raise InputError(f"unknown bound '{self.bound}'", hint="bounds: " + ", ".join(BOUNDS))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -46,10 +47,15 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     from riskplan.report.solution import solution_document
     from riskplan.solve import solve
 
+    options = options or SolveOptions()
+    if options.bound is not None:
+        problem = problem.with_bound(options.bound)  # type: ignore[assignment]
     compiling = time.perf_counter()
     system, cache_hit = compiled(problem, use_cache)
+    if options.bound is not None:  # the bound is not part of the compiled moments (nor of the cache key)
+        system = dataclasses.replace(system, constraints=[dataclasses.replace(c, bound=options.bound)
+                                                          for c in system.constraints])
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
-    options = options or SolveOptions()
     result = solve(system, options.transcription, verbose=options.verbose, progress=progress,
                    max_iter=options.max_iter, starts=options.starts, seed=options.seed, jobs=options.jobs)
     timings["nlp_build"] = result.timings.get("nlp_build", 0.0)

@@ -71,3 +71,18 @@ def test_verify_judges_the_trajectory_risk_against_the_mission(cli, tmp_path):
     assert result.code == 1
     assert any(f.startswith("mission (any obstacle, any step)") for f in report["failures"])
     assert report["trajectory_risk"]["risk"] == 0.001
+
+
+def test_the_bound_option_overrides_the_file_like_an_edited_file(cli, tmp_path):
+    edited = tmp_path / "cantelli.yaml"
+    edited.write_text(FILE.replace("\nbound: vp", "\nbound: cantelli"))
+    assert "bound: cantelli" in edited.read_text()
+    assert cli("solve", edited, "-o", tmp_path / "a.json").code == 0
+    result = cli("solve", PROBLEMS / "underwater_feasible.yaml", "--bound", "cantelli", "-o", tmp_path / "b.json")
+    assert result.code == 0, result.stderr
+    a, b = (json.loads((tmp_path / n).read_text()) for n in ("a.json", "b.json"))
+    assert b["bound"] == "cantelli" and b["objective"] == pytest.approx(a["objective"], rel=1e-9)
+    for name in a["risk_bounds"]["obstacles"]:
+        assert np.allclose(a["risk_bounds"]["obstacles"][name], b["risk_bounds"]["obstacles"][name], rtol=1e-9)
+    wrong = cli("solve", PROBLEMS / "underwater_feasible.yaml", "--bound", "chebyshev")
+    assert wrong.code == 2 and "bounds: vp, cantelli" in wrong.stderr

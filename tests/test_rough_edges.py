@@ -258,3 +258,20 @@ def test_a_horizon_too_large_for_memory_is_exit_2_with_the_estimate(cli, monkeyp
     from riskplan.spec import load_problem
 
     assert memory_estimate(compile_problem(load_problem(path)), "single") < 4 * 2**30
+
+
+def test_verify_reports_tightness_and_never_calls_an_unresolved_one_met(cli, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", plan).code == 0
+    result = cli("verify", PROBLEMS / "underwater_feasible.yaml", plan, "-n", "100000", "--json")
+    report = json.loads(result.stdout)
+    goal = report["goal"]["tightness"]
+    assert goal["resolved"] and goal["hits"] >= 100
+    assert goal["ratio"] == pytest.approx(goal["bound"] / goal["measured"])
+    assert goal["interval"][0] <= goal["ratio"] <= goal["interval"][1]
+    disk3 = report["obstacles"]["disk3"]["tightness"]
+    assert not disk3["resolved"] and disk3["ratio"] is None and disk3["samples_needed"] > 100_000
+    summary = report["tightness"]
+    assert "disk3" in summary["unresolved"] and summary["worst"]["constraint"] in ("goal", "blob")
+    assert "tightness (bound / measured at the binding step)" in result.stderr
+    assert "disk3 (more than" in result.stderr

@@ -105,6 +105,19 @@ def verify_table(report: dict[str, Any]) -> Table:
     return table
 
 
+def tightness_line(summary: dict[str, Any]) -> str:
+    """One line: how far above the measured risks the bounds are, at their binding steps."""
+    parts = []
+    if summary["worst"] is not None:
+        parts.append(f"tightness (bound / measured at the binding step): worst {summary['worst']['ratio']:.3g}x "
+                     f"({summary['worst']['constraint']}), median {summary['median']:.3g}x")
+    if summary["unresolved"]:
+        needs = ", ".join(f"{name} ({'more than' if u['hits'] == 0 else 'about'} {u['samples_needed']:,} samples)"
+                          for name, u in summary["unresolved"].items())
+        parts.append(f"unresolved with these samples: {needs}")
+    return "; ".join(parts) or "tightness: no bounds to compare"
+
+
 def check_table(info: dict[str, Any]) -> Table:
     table = Table(title=f"riskplan check: {info['problem']}", title_justify="left")
     table.add_column("item")

@@ -96,6 +96,14 @@ class Scene:
     def control_names(self) -> list[str]:
         return [c.name for c in self.controls]
 
+    def with_bound(self, bound: str) -> Scene:
+        """The same problem with every chance constraint bounded by ``bound``."""
+        import dataclasses
+
+        return dataclasses.replace(
+            self, bound=bound, obstacles=[dataclasses.replace(o, bound=bound) for o in self.obstacles],
+            goal=dataclasses.replace(self.goal, bound=bound) if self.goal is not None else None)
+
     @property
     def constraints(self) -> list[Constraint]:
         return self.obstacles + ([self.goal] if self.goal is not None else [])

@@ -28,6 +28,39 @@ def _failure(what: str, measured: float, upper: float, risk: float, n: int, stri
     return f"{what}: measured {measured:.5f}{f' (upper {upper:.5f})' if strict else ''} > bound {risk:g}"
 
 
+#: hits that make a measured frequency (and so the tightness) resolved to about 10%
+RESOLVED_HITS = 100
+
+
+def _tightness(step: int, bound: float | None, hits: int, n: int) -> dict[str, Any] | None:
+    """bound / measured at the binding step, with its interval from the measured one's;
+    unresolved (with about the samples it needs) below RESOLVED_HITS hits."""
+    if bound is None:
+        return None
+    lo, hi = clopper_pearson(hits, n)
+    resolved = hits >= RESOLVED_HITS
+    needed = int(np.ceil(RESOLVED_HITS * n / hits)) if hits else int(np.ceil(RESOLVED_HITS / max(hi, 1e-300)))
+    return {
+        "step": step, "bound": bound, "hits": hits, "measured": hits / n,
+        "ratio": bound / (hits / n) if hits else None,
+        "interval": [bound / hi if hi > 0 else None, bound / lo if lo > 0 else None],
+        "resolved": resolved, "samples_needed": None if resolved else needed,
+    }
+
+
+def tightness_summary(obstacles: dict[str, Any], goal: dict[str, Any] | None) -> dict[str, Any]:
+    entries = {name: o.get("tightness") for name, o in obstacles.items()}
+    if goal is not None:
+        entries["goal"] = goal.get("tightness")
+    resolved = {k: t["ratio"] for k, t in entries.items() if t and t["resolved"]}
+    unresolved = {k: {"samples_needed": t["samples_needed"], "hits": t["hits"]}
+                  for k, t in entries.items() if t and not t["resolved"]}
+    worst = max(resolved, key=lambda k: resolved[k]) if resolved else None
+    return {"worst": None if worst is None else {"constraint": worst, "ratio": resolved[worst]},
+            "median": float(np.median(list(resolved.values()))) if resolved else None,
+            "unresolved": unresolved}
+
+
 def _resolution_notes(problem: Problem, obstacles: dict[str, Any], goal: dict[str, Any] | None,
                       n: int) -> list[str]:
     """Risks below what N samples resolve: 0 hits there confirm nothing by themselves."""
@@ -62,7 +95,11 @@ def _obstacle(problem: Problem, o: Any, counts: Counts, bounds: list[float] | No
             failures.append(_failure(f"{o.name} at step {k}", measured, hi, o.risk, n, strict))
     constrained = [r for r in rows if r["constrained"]]
     worst = max(constrained, key=lambda r: r["measured"])
+    bounded = [r for r in constrained if r["moment_bound"] is not None]
+    binding = max(bounded, key=lambda r: (r["moment_bound"], -r["k"])) if bounded else None
     return {"risk": o.risk, "bound_kind": o.bound, "steps": rows,
+            "tightness": None if binding is None else _tightness(binding["k"], binding["moment_bound"],
+                                                                 binding["hits"], n),
             "max_measured": worst["measured"], "max_step": worst["k"],
             "samples_needed": samples_needed(o.risk, worst["measured"]),
             "max_moment_bound": max((r["moment_bound"] or 0.0) for r in constrained)
@@ -91,6 +128,7 @@ def _goal(problem: Problem, counts: Counts, moment_bound: float | None, strict: 
         "reach": reached / n, "reach_ci": [lo, hi], "required_reach": 1 - risk,
         "miss": miss, "miss_ci": [mlo, mhi], "moment_bound": moment_bound,
         "ratio": _ratio(moment_bound, miss), "samples_needed": samples_needed(risk, miss),
+        "tightness": _tightness(problem.steps, moment_bound, n - reached, n),
     }
 
 
@@ -129,6 +167,7 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
         "strict": strict,
         "obstacles": obstacles,
         "goal": goal,
+        "tightness": tightness_summary(obstacles, goal),
         "trajectory_risk": trajectory,
         "state_mean": np.asarray(counts.state_mean).tolist(),
         "state_std": np.asarray(counts.state_std).tolist(),
