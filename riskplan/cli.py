@@ -362,6 +362,48 @@ def bench(
         out.print(f"wrote {output}", markup=False)
 
 
+@app.command()
+def sweep(
+    ctx: typer.Context,
+    problem: ProblemArg,
+    settings_: Annotated[list[str], typer.Option("--set", help="key=value1,value2 (repeat for a grid); keys: "
+                         "risk, bound, mission_risk, horizon.steps, goal.risk, obstacles.NAME.risk.",
+                         show_default=False)],
+    output: Annotated[str | None, typer.Option("-o", "--output", help="The CSV ('-' for stdout) [default: "
+                      "<problem stem>.sweep.csv here].", show_default=False)] = None,
+    plot_path: Annotated[str | None, typer.Option("--plot", help="Also draw cost against the first numeric key.",
+                         show_default=False)] = None,
+    samples: Annotated[int, typer.Option("--samples", "-n", min=0, help="Monte Carlo samples per solved point "
+                       "(0: none).")] = 100_000,
+    seed: Annotated[int, typer.Option(min=0, help="Random seed of the Monte Carlo.")] = 0,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Processes for the points [default: the "
+                    "cores, at most 8]; each point then solves its starts in one.", show_default=False)] = None,
+    quiet: Quiet = False,
+    verbose: Verbose = False,
+    debug: Debug = False,
+) -> None:
+    """Solve the problem over a grid of settings and verify each plan: one CSV row per point."""
+    settings = _settings(ctx, quiet, verbose, debug)
+    from riskplan import sweep as sweep_module
+    from riskplan.report.files import write_atomic
+
+    with _StatusLine(err, "sweeping", enabled=not settings.quiet) as status:
+        axes, rows = sweep_module.run(problem, settings_, samples, seed, jobs, status.update)
+    text = sweep_module.rows_csv(axes, rows)
+    if output == "-":
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        target = output or f"{problem.stem}.sweep.csv"
+        write_atomic(target, text)
+        settings.say(f"wrote {target}")
+    if plot_path:
+        sweep_module.plot(axes, rows, plot_path, f"{problem.stem}: cost against {axes[0].key}")
+        settings.say(f"wrote {plot_path}")
+    solved = sum(1 for r in rows if r.get("status") == Status.SOLVED)
+    settings.say(f"{len(rows)} points: {solved} solved")
+
+
 def _pair(text: str, option: str) -> tuple[float, float]:
     from riskplan.spec.expressions import ExpressionError, parse_number
 

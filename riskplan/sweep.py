@@ -1,0 +1,246 @@
+"""``riskplan sweep``: one problem solved over a grid of settings, each plan verified by
+Monte Carlo, one CSV row per point and a plot of cost against risk level.
+
+A point changes the problem file's data (``risk``, ``mission_risk``, ``horizon.steps``,
+``goal.risk``, ``obstacles.NAME.risk``) or the solve's options (``bound``), and is validated
+like a file. Points run in forked processes (``--jobs``), each with one process for its own
+starts and Monte Carlo, so the two never oversubscribe the cores; the rows do not depend on
+the number of processes.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import io
+import itertools
+import json
+import math
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from riskplan.errors import InputError, Location, RiskplanError
+from riskplan.options import SolveOptions
+from riskplan.spec.loader import Document, load_file
+from riskplan.status import Status
+
+KEYS = ("risk", "bound", "mission_risk", "horizon.steps", "goal.risk", "obstacles.NAME.risk")
+
+
+@dataclass(frozen=True)
+class Axis:
+    key: str
+    values: tuple[Any, ...]
+
+
+def parse_settings(settings: list[str], doc: Document) -> list[Axis]:
+    """``--set key=v1,v2`` options as axes; unknown keys and values are exit 2."""
+    from riskplan.bounds import BOUNDS
+
+    names = [o.get("name") or f"obstacle{i + 1}" for i, o in enumerate(doc.data.get("obstacles") or [])
+             if isinstance(o, dict)]
+    allowed = [k for k in KEYS if k != "obstacles.NAME.risk"] + [f"obstacles.{n}.risk" for n in names]
+    axes = []
+    for text in settings:
+        key, sep, values = text.partition("=")
+        key = key.strip()
+        if not sep or not values.strip():
+            raise InputError(f"--set takes key=value1,value2 (got '{text}')")
+        if key not in allowed:
+            raise InputError(f"--set: unknown key '{key}'", hint="keys: " + ", ".join(allowed))
+        parts = [v.strip() for v in values.split(",") if v.strip()]
+        if key == "bound":
+            bad = [v for v in parts if v not in BOUNDS]
+            if bad:
+                raise InputError(f"--set bound: unknown bound '{bad[0]}'", hint="bounds: " + ", ".join(BOUNDS))
+            axes.append(Axis(key, tuple(parts)))
+            continue
+        try:
+            numbers = tuple(int(v) if key == "horizon.steps" else float(v) for v in parts)
+        except ValueError:
+            raise InputError(f"--set {key}: '{values}' are not numbers") from None
+        axes.append(Axis(key, numbers))
+    if not axes:
+        raise InputError("sweep needs at least one --set key=value1,value2", hint="keys: " + ", ".join(allowed))
+    return axes
+
+
+def points(axes: list[Axis]) -> list[dict[str, Any]]:
+    return [dict(zip([a.key for a in axes], combo)) for combo in itertools.product(*[a.values for a in axes])]
+
+
+def point_document(doc: Document, point: dict[str, Any]) -> Document:
+    """The file's data with the point's settings (``bound`` is a solve option, not data)."""
+    data = copy.deepcopy(doc.data)
+    for key, value in point.items():
+        if key == "bound":
+            continue
+        if key == "horizon.steps":
+            horizon = data.setdefault("horizon", {})
+            total = float(horizon["steps"]) * float(horizon["dt"]) if "dt" in horizon and "steps" in horizon else None
+            horizon["steps"] = value
+            if total is not None:
+                horizon["dt"] = total / value  # the same total time, finer steps
+        elif key == "goal.risk":
+            data.setdefault("goal", {})["risk"] = value
+        elif key.startswith("obstacles."):
+            name = key.split(".")[1]
+            for i, o in enumerate(data.get("obstacles") or []):
+                if (o.get("name") or f"obstacle{i + 1}") == name:
+                    o["risk"] = value
+        else:
+            data[key] = value
+    label = ", ".join(f"{k}={v}" for k, v in point.items())
+    digest = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
+    return Document(data=data, file=f"{doc.file} [{label}]", sha256=digest, lines=doc.lines)
+
+
+def run(path: str | Path, settings: list[str], samples: int, seed: int, jobs: int | None,
+        say: Callable[[str], None]) -> tuple[list[Axis], list[dict[str, Any]]]:
+    """Every point solved and verified; rows in grid order."""
+    from riskplan.solve.multistart import default_jobs
+
+    doc = load_file(path)
+    axes = parse_settings(settings, doc)
+    grid = points(axes)
+    jobs = min(jobs or default_jobs(), len(grid))
+    task = _Task(doc, grid, samples, seed)
+    if jobs <= 1 or threading.active_count() > 1 or not sys.platform.startswith("linux"):
+        rows = []
+        for i in range(len(grid)):
+            say(f"point {i + 1}/{len(grid)}: {_label(grid[i])}")
+            rows.append(task.run(i))
+        return axes, rows
+    import multiprocessing
+
+    say(f"{len(grid)} points in {jobs} processes")
+    pool = multiprocessing.get_context("fork").Pool(jobs, initializer=_start_worker, initargs=(task,))
+    try:
+        pending = [pool.apply_async(_worker_run, (i,)) for i in range(len(grid))]
+        rows = []
+        for i, result in enumerate(pending):
+            rows.append(result.get())
+            say(f"point {i + 1}/{len(grid)} done")
+        pool.close()
+        return axes, rows
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+
+
+def _label(point: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in point.items())
+
+
+@dataclass
+class _Task:
+    doc: Document
+    grid: list[dict[str, Any]]
+    samples: int
+    seed: int
+
+    def run(self, index: int) -> dict[str, Any]:
+        from riskplan import pipeline
+        from riskplan.spec.problem import from_document, planning_problem
+        from riskplan.verify.montecarlo import simulate
+
+        point = self.grid[index]
+        row: dict[str, Any] = dict(point)
+        started = time.perf_counter()
+        try:
+            problem = planning_problem(from_document(point_document(self.doc, point)))
+            options = SolveOptions(jobs=1, bound=point.get("bound"))
+            run = pipeline.solve_problem(problem, options)
+        except RiskplanError as exc:
+            row.update(status="invalid", error=str(exc).splitlines()[0])
+            return row
+        document = run.document
+        row.update(status=str(document["status"]), cost=document.get("objective"),
+                   solve_s=round(time.perf_counter() - started, 3))
+        bounds = document["risk_bounds"]
+        row["worst_bound"] = max((max(v) for v in bounds["obstacles"].values()), default=None)
+        row["goal_bound"] = bounds.get("goal")
+        if document["status"] == Status.SOLVED and self.samples:
+            counts, _ = simulate(run.problem, run.result.controls, self.samples, self.seed, workers=1)
+            n = counts.samples
+            row["worst_measured"] = max((float(h[1:].max()) / n for h in counts.obstacle_hits.values()), default=None)
+            row["trajectory_measured"] = counts.trajectory_hits / n
+            row["goal_miss_measured"] = None if counts.goal_reached is None else 1 - counts.goal_reached / n
+        return row
+
+
+_WORKER_TASK: _Task | None = None
+
+
+def _start_worker(task: _Task) -> None:
+    import signal
+
+    global _WORKER_TASK
+    _WORKER_TASK = task
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_run(index: int) -> dict[str, Any]:
+    assert _WORKER_TASK is not None, "not a sweep worker"
+    return _WORKER_TASK.run(index)
+
+
+COLUMNS = ("status", "cost", "solve_s", "worst_bound", "worst_measured", "trajectory_measured", "goal_bound",
+           "goal_miss_measured", "error")
+
+
+def rows_csv(axes: list[Axis], rows: list[dict[str, Any]]) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    header = [a.key for a in axes] + list(COLUMNS)
+    writer.writerow(header)
+    for row in rows:
+        writer.writerow(["" if row.get(k) is None else _cell(row.get(k)) for k in header])
+    return out.getvalue()
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ""
+    return str(value)
+
+
+def plot(axes: list[Axis], rows: list[dict[str, Any]], output: str, title: str) -> None:
+    """Cost against the first numeric key, one line per combination of the others."""
+    from riskplan.report.plots import _pyplot
+
+    plt = _pyplot()
+    numeric = [a for a in axes if a.key != "bound"]
+    if not numeric:
+        raise InputError("the plot needs a numeric key (a risk or horizon.steps) among the --set keys",
+                         Location(None, None))
+    x_axis = numeric[0]
+    others = [a for a in axes if a is not x_axis]
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for combo in itertools.product(*[a.values for a in others]):
+        fixed = dict(zip([a.key for a in others], combo))
+        line = [r for r in rows if all(r[k] == v for k, v in fixed.items())]
+        xs = [r[x_axis.key] for r in line if r.get("status") == Status.SOLVED and r.get("cost") is not None]
+        ys = [r["cost"] for r in line if r.get("status") == Status.SOLVED and r.get("cost") is not None]
+        label = _label(fixed) or "cost"
+        ax.plot(xs, ys, "o-", label=label)
+        for r in line:
+            if r.get("status") != Status.SOLVED:
+                ax.plot([r[x_axis.key]], [ax.get_ylim()[1]], "x", color="0.4")
+    ax.set_xlabel(x_axis.key)
+    ax.set_ylabel("cost (certified plans)")
+    if x_axis.key != "horizon.steps":
+        ax.set_xscale("log")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(output, dpi=150)
+    plt.close(fig)
