@@ -8,9 +8,8 @@ failure, 5 internal error, 130 interrupted, 141 stdout closed by its reader.
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
@@ -18,10 +17,9 @@ try:  # typer >= 0.26 vendors click
     from typer._click import exceptions as click_exceptions
 except ImportError:  # pragma: no cover - older typer depends on click
     from click import exceptions as click_exceptions  # type: ignore[no-redef]
-from rich.console import Console
-
 from riskplan import __version__
-from riskplan.errors import InputError, RiskplanError, SolverFailure, VerificationFailed
+from riskplan.console import Settings, StatusLine, closed_pipe, err, out, print_solve, print_verify, show
+from riskplan.errors import InputError, RiskplanError
 from riskplan.status import Status
 
 app = typer.Typer(
@@ -33,31 +31,6 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
 )
-
-class _Console(Console):
-    """rich's console, but a closed pipe is left to :func:`main` (rich exits 1 itself)."""
-
-    def on_broken_pipe(self) -> None:
-        raise BrokenPipeError
-
-
-err = _Console(stderr=True, highlight=False)
-out = _Console(highlight=False)
-
-
-@dataclass
-class Settings:
-    """The global options of one run, created by :func:`main` and carried by typer's context
-    (``ctx.obj``); a subcommand's own ``-q``/``-v``/``--debug`` add to them."""
-
-    quiet: bool = False
-    verbose: bool = False
-    debug: bool = False
-
-    def say(self, message: str) -> None:
-        if not self.quiet:
-            err.print(message, markup=False)
-
 
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="Print only errors.")]
 Verbose = Annotated[bool, typer.Option("--verbose", "-v", help="Solver log to stderr.")]
@@ -90,47 +63,6 @@ def _root(
                                           help="Print the version.")] = False,
 ) -> None:
     _settings(ctx, quiet, verbose, debug)
-
-
-class _StatusLine:
-    """A spinner line on stderr, redrawn when its text changes. It runs no refresh thread,
-    so the solver may fork its worker processes while it shows."""
-
-    def __init__(self, console: Console, text: str, enabled: bool = True):
-        self.console, self.text, self.enabled = console, text, enabled
-        self.live: Any = None
-
-    def __enter__(self) -> _StatusLine:
-        if self.enabled:
-            from rich.live import Live
-            from rich.spinner import Spinner
-
-            self.live = Live(Spinner("dots", self.text), console=self.console, auto_refresh=False, transient=True)
-            self.live.start(refresh=True)
-        return self
-
-    def update(self, text: str) -> None:
-        if self.live is not None:
-            from rich.spinner import Spinner
-
-            self.live.update(Spinner("dots", text), refresh=True)
-
-    def __exit__(self, *exc: object) -> None:
-        if self.live is not None:
-            self.live.stop()
-
-
-def _show(console: Console, table, wide: int = 120) -> None:
-    """Tables in logs and pipes get a readable width; terminals keep theirs."""
-    if console.is_terminal:
-        console.print(table)
-        return
-    narrow = console.width
-    console.width = max(narrow, wide)
-    try:
-        console.print(table)
-    finally:
-        console.width = narrow
 
 
 ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False, metavar="PROBLEM")]
@@ -170,44 +102,13 @@ def solve(
     if output == "-" and csv == "-":
         raise InputError("-o - and --csv - both ask for stdout: two documents on one stream",
                          hint="write one of them to a file")
-    from riskplan import api, pipeline
-    from riskplan.report.files import dumps
-    from riskplan.report.tables import solve_table
+    from riskplan import api
 
-    with _StatusLine(err, "compiling", enabled=not settings.quiet) as status:
+    with StatusLine(err, "compiling", enabled=not settings.quiet) as status:
         solution = api.solve(api.load_problem(problem), transcription=transcription, min_risk=min_risk,
                              max_iter=max_iter, starts=starts, seed=seed, jobs=jobs, bound=bound, cache=not no_cache,
                              verbose=settings.verbose, progress=status.update if status.enabled else None)
-    run = solution.run
-    pipeline.write_solve_outputs(run, output, csv)
-    if output == "-":
-        sys.stdout.write(dumps(run.document))
-        sys.stdout.flush()
-    elif csv == "-" and run.csv is not None:
-        sys.stdout.write(run.csv)
-        sys.stdout.flush()
-    if not settings.quiet:
-        console = err if "-" in (output, csv) else out
-        _show(console, solve_table(run.document, run.problem))
-        for path in run.written:
-            console.print(f"wrote {path}", markup=False)
-    for note in run.notes:
-        settings.say(note)
-    for warning in run.document.get("warnings", []):
-        settings.say(f"warning: {warning}")
-    if run.document["status"] == Status.SOLVED and not settings.quiet:
-        (err if "-" in (output, csv) else out).print(run.result.message, markup=False)
-    if min_risk:
-        if not settings.quiet:
-            console = err if "-" in (output, csv) else out
-            if run.document["status"] != Status.SOLVED:
-                console.print(run.result.message, markup=False)
-            for line in pipeline.describe_min_risk(run.document["min_risk"]):
-                console.print(line, markup=False)
-        if not run.document["min_risk"].get("converged", True):
-            raise SolverFailure("--min-risk: the search did not converge")
-        return
-    pipeline.raise_for_status(run)
+    print_solve(solution.run, settings, output, csv, min_risk)
 
 
 @app.command()
@@ -230,8 +131,6 @@ def verify(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from riskplan import pipeline
-    from riskplan.report.files import dumps, write_json
-    from riskplan.report.tables import tightness_line, verify_table
 
     # refreshed by each finished chunk, not by a thread of its own: the simulation forks
     # its workers only from a process without other threads
@@ -250,25 +149,7 @@ def verify(
     with progress:
         task = progress.add_task("samples", total=samples)
         report = pipeline.verify_problem(plan, document, samples, seed, strict, advance, str(solution))
-    if output:
-        write_json(output, report)
-    if as_json:
-        sys.stdout.write(dumps(report))
-        sys.stdout.flush()
-    if not settings.quiet:
-        console = err if as_json else out
-        _show(console, verify_table(report))
-        console.print(tightness_line(report["tightness"]), markup=False)
-        for warning in report.get("warnings", []):
-            console.print(f"[yellow]warning:[/] {warning}")
-        for note in report.get("notes", []):
-            console.print(f"note: {note}", markup=False)
-        if output:
-            console.print(f"wrote {output}", markup=False)
-        if report["passed"]:
-            console.print("[green]passed:[/] every measured risk is within its bound")
-    if not report["passed"]:
-        raise VerificationFailed("verification failed: " + "; ".join(report["failures"]))
+    print_verify(report, settings, output, as_json)
 
 
 @app.command()
@@ -289,7 +170,7 @@ def check(
     warnings = info.pop("warnings")
     basis = info.pop("basis", None)
     if not settings.quiet:
-        _show(out, check_table(info))
+        show(out, check_table(info))
         if basis is not None:
             out.print("moments carried: " + ", ".join(f"E[{m}]" for m in basis), markup=False)
         out.print("valid: compiles to an exact moment system")
@@ -356,9 +237,9 @@ def bench(
         output = Path(f"riskplan-bench-{clock.strftime('%Y%m%d-%H%M%S')}.json")
     data = bench_module.run(list(problems), repeat, samples, output, series, say=settings.say)
     if not settings.quiet:
-        _show(out, bench_module.table(data), 190)
+        show(out, bench_module.table(data), 190)
         if "horizon" in data:
-            _show(out, bench_module.horizon_table(data["horizon"]))
+            show(out, bench_module.horizon_table(data["horizon"]))
         out.print(f"wrote {output}", markup=False)
 
 
@@ -387,7 +268,7 @@ def sweep(
     from riskplan import sweep as sweep_module
     from riskplan.report.files import write_atomic
 
-    with _StatusLine(err, "sweeping", enabled=not settings.quiet) as status:
+    with StatusLine(err, "sweeping", enabled=not settings.quiet) as status:
         axes, rows = sweep_module.run(problem, settings_, samples, seed, jobs, status.update)
     text = sweep_module.rows_csv(axes, rows)
     if output == "-":
@@ -491,7 +372,7 @@ def main(argv: list[str] | None = None) -> None:
         err.print("interrupted", markup=False)
         code = 130
     except BrokenPipeError:
-        code = _closed_pipe()
+        code = closed_pipe()
     except RiskplanError as exc:
         if settings.debug:
             err.print_exception()
@@ -505,19 +386,5 @@ def main(argv: list[str] | None = None) -> None:
     try:
         sys.stdout.flush()
     except BrokenPipeError:
-        code = _closed_pipe()
+        code = closed_pipe()
     raise SystemExit(code)
-
-
-def _closed_pipe() -> int:
-    """The reader of stdout went away (``| head -1``): stop quietly, as a tool killed by
-    SIGPIPE would (exit 141); stdout goes to /dev/null so that Python's own flush at exit
-    does not complain."""
-    import os
-
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-    except (OSError, ValueError):
-        pass
-    return 141

@@ -186,24 +186,17 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     if objective.kind == "maxmin":
         tau = ca.MX.sym("tau")
         shared = {ci: tau for ci in objective.shared}
-        x = ca.vertcat(x, tau)
-        lbx = np.concatenate([lbx, [-1.0]])
-        ubx = np.concatenate([ubx, [1.0]])
-        x0 = np.concatenate([x0, [-1.0]])
-    levels = [risks.get(ci, c.risk) if risks else c.risk for ci, c in enumerate(system.constraints)
-              if constraints is None or ci in constraints]
-    if system.mission_risk is not None:
-        levels.append(system.mission_risk)
-    tolerance = bounds.constraint_tolerance(levels)
+        x, lbx, ubx, x0 = _appended((x, lbx, ubx, x0), tau, [-1.0], [1.0], [-1.0])
+    tolerance = bounds.constraint_tolerance(
+        [risks.get(ci, c.risk) if risks else c.risk for ci, c in enumerate(system.constraints)
+         if constraints is None or ci in constraints] + ([system.mission_risk] if system.mission_risk else []))
     allocated: dict[int, Any] = {}
     allocation0 = np.zeros(0)
     mission_rows: list[Any] = []
     if system.mission_risk is not None and objective.kind == "cost":
         allocated, allocation0, lower, upper, budget = _allocation(system, constraints, risks, tolerance, widen)
         D = ca.vertcat(*allocated.values())
-        x = ca.vertcat(x, D)
-        lbx, ubx = np.concatenate([lbx, lower]), np.concatenate([ubx, upper])
-        x0 = np.concatenate([x0, allocation0])
+        x, lbx, ubx, x0 = _appended((x, lbx, ubx, x0), D, lower, upper, allocation0)
         mission_rows = [budget - ca.sum1(D)]   # Boole: the per-step risks sum to the mission's
 
     def risk_rows_of(at):
@@ -219,18 +212,30 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         f = -tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
     else:
         f = _objective(system, fns, objective, moments_at, U)
-    parts = g_dyn + ([ca.vertcat(*risk_exprs)] if risk_exprs else [])
-    g = ca.vertcat(*parts) if parts else ca.MX(0, 1)
-    n_dyn = int(sum(p.numel() for p in g_dyn))
-    lbg = np.concatenate([np.zeros(n_dyn), np.zeros(len(rows))])
-    ubg = np.concatenate([np.zeros(n_dyn), np.full(len(rows), np.inf)])
-    jac_g = None
+    g, lbg, ubg, n_dyn = _constraints_of(g_dyn, risk_exprs)
+    jac_g = None  # hand-written where the variables are the transcription's own; else CasADi's AD
     if objective.kind != "maxmin" and not allocated and (risk_exprs or n_dyn):
         J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs))
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance,
                    moment_scale=layout.moment_scale, tau=objective.kind == "maxmin", n_dynamics=n_dyn, jac_g=jac_g,
                    allocation0=allocation0)
+
+
+def _constraints_of(dynamics: list[Any], rows: list[Any]) -> tuple[Any, np.ndarray, np.ndarray, int]:
+    """g = [dynamics defects (= 0); risk rows (>= 0)], its bounds, and the defects' count."""
+    parts = dynamics + ([ca.vertcat(*rows)] if rows else [])
+    n_dyn = int(sum(p.numel() for p in dynamics))
+    n_rows = int(sum(r.numel() for r in rows))
+    g = ca.vertcat(*parts) if parts else ca.MX(0, 1)
+    return (g, np.zeros(n_dyn + n_rows), np.concatenate([np.zeros(n_dyn), np.full(n_rows, np.inf)]), n_dyn)
+
+
+def _appended(variables: tuple[Any, np.ndarray, np.ndarray, np.ndarray], extra: Any, lower, upper, start):
+    """(x, lbx, ubx, x0) with ``extra`` variables at the end."""
+    x, lbx, ubx, x0 = variables
+    return (ca.vertcat(x, extra), np.concatenate([lbx, lower]), np.concatenate([ubx, upper]),
+            np.concatenate([x0, start]))
 
 
 def _allocation(system: CompiledSystem, constraints: list[int] | None, risks: dict[int, float] | None,

@@ -67,43 +67,15 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     _check_memory(system, transcription)
     timings = {"nlp_build": 0.0, "solve": 0.0}
     guess = initial_guess(system)  # the compiled system is centred on its deterministic twin
-    phase1: dict[str, Any] = {}
     overflow = _overflow_step(system, guess)
     if overflow is not None:
         return _failed_result(
             system, transcription, guess, timings, "moments_not_finite",
             f"solver failed: the moment system overflows (NaN or Inf) at step {overflow} along the "
             "initial guess; the dynamics grow too fast for this horizon (shorten it, or scale the states)")
-    goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
-    if goal_index is not None:
-        say("phase 1: can the goal be certified?")
-        goal = system.constraints[goal_index]
-        needed = bounds.kappa(goal.risk, goal.bound)
-        margin = needed + 0.25 * (1.0 - needed)
-        ratio, guess, seconds = goal_phase1(system, "single", guess, verbose, enough=margin)
-        timings["phase1"] = seconds
-        if not np.isfinite(ratio):
-            return _failed_result(system, transcription, guess, timings, "phase1_not_finite",
-                                  "solver failed: the goal's moments are not finite (NaN or Inf) at every "
-                                  "starting point tried")
-        best_risk = bounds.risk_of_ratio(ratio, goal.bound)
-        phase1 = {"goal_ratio": ratio, "goal_ratio_needed": needed, "goal_best_bound": best_risk}
-        if ratio < needed - 1e-9:
-            risk_bounds, _ = exact_bounds(system, guess)
-            program = build(system, transcription, guess)
-            v = Violation("goal", [system.steps], best_risk, goal.risk)
-            return SolveResult(
-                status=Status.INFEASIBLE, solver_status="phase1_goal_unreachable", controls=guess,
-                objective=float("nan"), iterations=0, transcription=transcription,
-                variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
-                timings=timings, violations=[v], phase1=phase1,
-                message=(
-                    f"no plan found that the bound certifies: the goal constraint cannot be met. "
-                    f"Best {goal.bound.upper()} bound on missing the goal: {digits(best_risk, goal.risk, 3)} "
-                    f"(E[q]/sqrt(E[q^2]) = {digits(ratio, needed, 3)}); needed: <= {goal.risk:g} "
-                    f"(ratio >= {needed:.3f})"
-                ),
-            )
+    guess, phase1, failed = _phase1(system, transcription, guess, verbose, timings, say)
+    if failed is not None:
+        return failed
     started = time.perf_counter()
     points = starting_points(system, guess, starts, seed, verbose)
     timings["starts"] = time.perf_counter() - started
@@ -136,6 +108,44 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         result.message += (f" (from {len(points)} start{'s' if len(points) > 1 else ''}: try more with --starts N, "
                            "or give the controls a guess)")
     return result
+
+
+def _phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool,
+            timings: dict[str, float], say: Callable[[str], None]):
+    """Phase 1 on the goal: (the main solve's guess, what phase 1 found, or the result that
+    ends the solve when the goal cannot be certified or its moments are not finite)."""
+    phase1: dict[str, Any] = {}
+    goal_index = next((i for i, c in enumerate(system.constraints) if c.kind == "goal"), None)
+    if goal_index is not None:
+        say("phase 1: can the goal be certified?")
+        goal = system.constraints[goal_index]
+        needed = bounds.kappa(goal.risk, goal.bound)
+        margin = needed + 0.25 * (1.0 - needed)
+        ratio, guess, seconds = goal_phase1(system, "single", guess, verbose, enough=margin)
+        timings["phase1"] = seconds
+        if not np.isfinite(ratio):
+            return guess, phase1, _failed_result(
+                system, transcription, guess, timings, "phase1_not_finite",
+                "solver failed: the goal's moments are not finite (NaN or Inf) at every starting point tried")
+        best_risk = bounds.risk_of_ratio(ratio, goal.bound)
+        phase1 = {"goal_ratio": ratio, "goal_ratio_needed": needed, "goal_best_bound": best_risk}
+        if ratio < needed - 1e-9:
+            risk_bounds, _ = exact_bounds(system, guess)
+            program = build(system, transcription, guess)
+            v = Violation("goal", [system.steps], best_risk, goal.risk)
+            return guess, phase1, SolveResult(
+                status=Status.INFEASIBLE, solver_status="phase1_goal_unreachable", controls=guess,
+                objective=float("nan"), iterations=0, transcription=transcription,
+                variables=program.size[0], constraints=program.size[1], risk_bounds=risk_bounds,
+                timings=timings, violations=[v], phase1=phase1,
+                message=(
+                    f"no plan found that the bound certifies: the goal constraint cannot be met. "
+                    f"Best {goal.bound.upper()} bound on missing the goal: {digits(best_risk, goal.risk, 3)} "
+                    f"(E[q]/sqrt(E[q^2]) = {digits(ratio, needed, 3)}); needed: <= {goal.risk:g} "
+                    f"(ratio >= {needed:.3f})"
+                ),
+            )
+    return guess, phase1, None
 
 
 def _solve_from(system: CompiledSystem, transcription: str, program: Program, solvers: Solvers, start: Start,
