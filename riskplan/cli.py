@@ -66,7 +66,20 @@ def _root(
 
 
 ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False, metavar="PROBLEM")]
-Samples = Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples.")]
+def _count(text: str) -> int:
+    """A whole number of samples, also in scientific notation (1e6) or with underscores."""
+    value = str(text).strip().replace("_", "")
+    try:
+        number = float(value)
+    except ValueError:
+        raise typer.BadParameter(f"'{text}' is not a number of samples") from None
+    if not number.is_integer() or number < 1 or number > 1e15:
+        raise typer.BadParameter(f"'{text}' is not a whole number of samples >= 1")
+    return int(number)
+
+
+Samples = Annotated[int, typer.Option("--samples", "-n", parser=_count, help="Monte Carlo samples (1e6 and "
+                                      "1_000_000 are accepted).")]
 
 
 @app.command()

@@ -275,3 +275,13 @@ def test_verify_reports_tightness_and_never_calls_an_unresolved_one_met(cli, tmp
     assert "disk3" in summary["unresolved"] and summary["worst"]["constraint"] in ("goal", "blob")
     assert "tightness (bound / measured at the binding step)" in result.stderr
     assert "disk3 (more than" in result.stderr
+
+
+def test_sample_counts_in_scientific_notation(cli, tmp_path):
+    plan = tmp_path / "plan.json"
+    assert cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", plan).code == 0
+    result = cli("verify", PROBLEMS / "underwater_feasible.yaml", plan, "-n", "2e4", "--json")
+    assert result.code == 0, result.stderr
+    assert json.loads(result.stdout)["samples"] == 20_000
+    for bad in ("2.5", "0", "many"):
+        assert cli("verify", PROBLEMS / "underwater_feasible.yaml", plan, "-n", bad).code == 2
