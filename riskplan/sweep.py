@@ -17,8 +17,6 @@ import io
 import itertools
 import json
 import math
-import sys
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,6 +25,7 @@ from typing import Any
 
 from riskplan.errors import InputError, Location, RiskplanError
 from riskplan.options import SolveOptions
+from riskplan.parallel import run_indexed
 from riskplan.spec.loader import Document, load_file
 from riskplan.status import Status
 
@@ -96,7 +95,7 @@ def point_document(doc: Document, point: dict[str, Any]) -> Document:
                     o["risk"] = value
         else:
             data[key] = value
-    label = ", ".join(f"{k}={v}" for k, v in point.items())
+    label = _label(point)
     digest = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
     return Document(data=data, file=f"{doc.file} [{label}]", sha256=digest, lines=doc.lines)
 
@@ -104,36 +103,11 @@ def point_document(doc: Document, point: dict[str, Any]) -> Document:
 def run(path: str | Path, settings: list[str], samples: int, seed: int, jobs: int | None,
         say: Callable[[str], None]) -> tuple[list[Axis], list[dict[str, Any]]]:
     """Every point solved and verified; rows in grid order."""
-    from riskplan.solve.multistart import default_jobs
-
     doc = load_file(path)
     axes = parse_settings(settings, doc)
     grid = points(axes)
-    jobs = min(jobs or default_jobs(), len(grid))
     task = _Task(doc, grid, samples, seed)
-    if jobs <= 1 or threading.active_count() > 1 or not sys.platform.startswith("linux"):
-        rows = []
-        for i in range(len(grid)):
-            say(f"point {i + 1}/{len(grid)}: {_label(grid[i])}")
-            rows.append(task.run(i))
-        return axes, rows
-    import multiprocessing
-
-    say(f"{len(grid)} points in {jobs} processes")
-    pool = multiprocessing.get_context("fork").Pool(jobs, initializer=_start_worker, initargs=(task,))
-    try:
-        pending = [pool.apply_async(_worker_run, (i,)) for i in range(len(grid))]
-        rows = []
-        for i, result in enumerate(pending):
-            rows.append(result.get())
-            say(f"point {i + 1}/{len(grid)} done")
-        pool.close()
-        return axes, rows
-    except BaseException:
-        pool.terminate()
-        raise
-    finally:
-        pool.join()
+    return axes, run_indexed(task.run, len(grid), jobs, say, "point", lambda i: _label(grid[i]))
 
 
 def _label(point: dict[str, Any]) -> str:
@@ -175,22 +149,6 @@ class _Task:
             row["trajectory_measured"] = counts.trajectory_hits / n
             row["goal_miss_measured"] = None if counts.goal_reached is None else 1 - counts.goal_reached / n
         return row
-
-
-_WORKER_TASK: _Task | None = None
-
-
-def _start_worker(task: _Task) -> None:
-    import signal
-
-    global _WORKER_TASK
-    _WORKER_TASK = task
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _worker_run(index: int) -> dict[str, Any]:
-    assert _WORKER_TASK is not None, "not a sweep worker"
-    return _WORKER_TASK.run(index)
 
 
 COLUMNS = ("status", "cost", "solve_s", "worst_bound", "worst_measured", "trajectory_measured", "goal_bound",
