@@ -136,16 +136,18 @@ class Report:
 
 def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = False, max_iter: int = 1000,
           starts: int | None = None, seed: int = 0, jobs: int | None = None, bound: str | None = None,
-          cache: bool = True,
+          cache: bool = True, coarse: bool = True,
           progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
     """Compile ``problem`` into its moment NLP, solve it and certify the result. Never raises
     for an infeasible or failed solve: ``status`` says what happened (``run`` keeps what the
     CLI needs to write its outputs). ``starts``, ``seed`` and ``jobs``: see
-    :class:`riskplan.options.SolveOptions`; the plan depends on the first two, not on ``jobs``."""
+    :class:`riskplan.options.SolveOptions`; the plan depends on the first two, not on ``jobs``.
+    ``coarse``: a horizon of 40 steps or more starts from the plan of the same problem in
+    10 steps (see :mod:`riskplan.solve.coarse`)."""
     from riskplan import pipeline
 
     options = SolveOptions(transcription=transcription, max_iter=max_iter, starts=starts, seed=seed, jobs=jobs,
-                           verbose=verbose, bound=bound)
+                           verbose=verbose, bound=bound, coarse=coarse)
     run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache)
     if min_risk:
         if progress is not None:

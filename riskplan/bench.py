@@ -3,9 +3,9 @@
 Whole processes are timed the way users run them: *cold* is a new process with an empty
 compile cache, *warm* a new process whose compiled problem is in the cache. Each run is a
 child process (``os.wait4`` gives its own peak memory); the stage times come from the
-solution and report JSON that the run writes. The horizon series solves one problem with
-T = 10, 20, 40, 80 steps (dt = total time / T) in both transcriptions and fits the
-exponent of time ~ T^p.
+solution and report JSON that the run writes. The horizon series times warm solve
+processes of one problem with T = 10 ... 320 steps (dt = total time / T) with ``auto``,
+single and multiple shooting and fits the exponent of time ~ T^p.
 """
 
 from __future__ import annotations
@@ -25,9 +25,10 @@ from riskplan.status import Status
 
 #: seconds the paper reports (MATLAB + CasADi + IPOPT, i7 2.6 GHz)
 PAPER_SECONDS = {"underwater_feasible": 158.0, "underwater": 158.0, "aerial": 7.0, "ground_vehicle": 300.0}
-HORIZONS = (10, 20, 40, 80)
-#: a transcription whose solve took longer than this is not run at longer horizons
-SKIP_AFTER_S = 5.0
+HORIZONS = (10, 20, 40, 80, 160, 320)
+SERIES_TRANSCRIPTIONS = ("auto", "single", "multiple")
+#: a transcription whose solve process took longer than this is not run at longer horizons
+SKIP_AFTER_S = 60.0
 
 
 def _run(args: list[str], cache: str) -> tuple[float, int, int]:
@@ -125,14 +126,13 @@ def bench_problem(path: Path, repeat: int, samples: int, work: Path) -> dict[str
     return result
 
 
-def horizon_series(path: Path, horizons=HORIZONS) -> dict[str, Any]:
-    """Solve times (phase 1 + NLP build + IPOPT, in this process, compiled beforehand) for
-    growing horizons, and the fitted exponent p of time ~ T^p per transcription."""
+def horizon_series(path: Path, horizons=HORIZONS, transcriptions=SERIES_TRANSCRIPTIONS) -> dict[str, Any]:
+    """Whole warm ``riskplan solve`` processes (each configuration run once to fill the
+    compile cache, then timed) for growing horizons (dt = total time / T), per
+    transcription (``auto`` as users run it; a horizon of 40 steps or more starts from the
+    10-step plan), and the fitted exponent p of time ~ T^p. A transcription slower than
+    ``SKIP_AFTER_S`` is not run at longer horizons."""
     import numpy as np
-
-    from riskplan.compile import compile_problem
-    from riskplan.solve import solve
-    from riskplan.spec import problem_from_text
 
     text = path.read_text()
     match = re.search(r"horizon: \{steps: (\d+), dt: ([0-9.]+)\}", text)
@@ -141,32 +141,41 @@ def horizon_series(path: Path, horizons=HORIZONS) -> dict[str, Any]:
     total = int(match.group(1)) * float(match.group(2))
     rows = []
     slow: set[str] = set()
-    for T in horizons:
-        scaled = text.replace(match.group(0), f"horizon: {{steps: {T}, dt: {total / T!r}}}")
-        system = compile_problem(problem_from_text(scaled, str(path)))
-        for transcription in ("single", "multiple"):
-            if transcription in slow:
-                rows.append({"steps": T, "transcription": transcription, "seconds": None, "status": "skipped",
-                             "iterations": None, "objective": None, "variables": None, "constraints": None})
-                continue
-            started = time.perf_counter()
-            res = solve(system, transcription)
-            rows.append({"steps": T, "transcription": transcription, "seconds": time.perf_counter() - started,
-                         "status": res.status, "iterations": res.iterations, "objective": res.objective,
-                         "variables": res.variables, "constraints": res.constraints})
-            if rows[-1]["seconds"] > SKIP_AFTER_S:
-                slow.add(transcription)
+    with tempfile.TemporaryDirectory(prefix="riskplan-horizon-") as tmp:
+        work = Path(tmp)
+        for T in horizons:
+            scaled = work / f"{path.stem}-T{T}.yaml"
+            scaled.write_text(text.replace(match.group(0), f"horizon: {{steps: {T}, dt: {total / T!r}}}"))
+            for transcription in transcriptions:
+                if transcription in slow:
+                    rows.append({"steps": T, "transcription": transcription, "seconds": None, "status": "skipped"})
+                    continue
+                rows.append(_horizon_run(scaled, T, transcription, work))
+                if rows[-1]["seconds"] > SKIP_AFTER_S:
+                    slow.add(transcription)
     fits: dict[str, float | None] = {}
-    for transcription in ("single", "multiple"):
+    for transcription in transcriptions:
         pts = [(r["steps"], r["seconds"]) for r in rows
                if r["transcription"] == transcription and r["seconds"] is not None]
         if len(pts) < 2:
             fits[transcription] = None
             continue
-        x = np.log([p[0] for p in pts])
-        y = np.log([p[1] for p in pts])
-        fits[transcription] = float(np.polyfit(x, y, 1)[0])
+        fits[transcription] = float(np.polyfit(np.log([p[0] for p in pts]), np.log([p[1] for p in pts]), 1)[0])
     return {"problem": path.stem, "total_time": total, "runs": rows, "exponent": fits}
+
+
+def _horizon_run(problem: Path, steps: int, transcription: str, work: Path) -> dict[str, Any]:
+    out = work / f"{problem.stem}-{transcription}.json"
+    args = ["solve", str(problem), "-q", "-o", str(out), "--transcription", transcription]
+    cache = str(work / "cache")
+    _run(args, cache)                       # fills the compile cache (the coarse horizon's too)
+    seconds, code, _ = _run(args, cache)
+    doc = json.loads(out.read_text()) if out.exists() else {}
+    return {"steps": steps, "transcription": transcription, "seconds": seconds, "exit": code,
+            "status": doc.get("status", "error"), "iterations": doc.get("iterations"),
+            "objective": doc.get("objective"), "solved_with": (doc.get("nlp") or {}).get("transcription"),
+            "variables": (doc.get("nlp") or {}).get("variables"),
+            "coarse_start": bool((doc.get("coarse") or {}).get("used"))}
 
 
 def run(problems: list[Path], repeat: int, samples: int, output: Path, horizon: Path | None,
@@ -225,12 +234,16 @@ def horizon_table(series: dict[str, Any]):
 
     fits = ", ".join(f"{k} p = {v:.2f}" if v is not None else f"{k}: too few points"
                      for k, v in series["exponent"].items())
-    t = Table(title=f"horizon growth: {series['problem']} (time ~ T^p: {fits})", title_justify="left")
-    for col in ("T", "transcription", "seconds", "iterations", "variables", "status"):
+    t = Table(title=f"horizon growth: {series['problem']}, warm solve processes (time ~ T^p: {fits})",
+              title_justify="left")
+    for col in ("T", "transcription", "seconds", "vs T = 10", "iterations", "solved with", "variables", "status"):
         t.add_column(col, justify="right")
+    first = {r["transcription"]: r["seconds"] for r in series["runs"] if r["steps"] == series["runs"][0]["steps"]}
     for r in series["runs"]:
         seconds = "-" if r["seconds"] is None else f"{r['seconds']:.2f}"
-        t.add_row(str(r["steps"]), r["transcription"], seconds, str(r["iterations"]), str(r["variables"]),
-                  r["status"])
+        ratio = (f"{r['seconds'] / first[r['transcription']]:.1f}x"
+                 if r["seconds"] is not None and first.get(r["transcription"]) else "-")
+        how = (r.get("solved_with") or "-") + (" (coarse start)" if r.get("coarse_start") else "")
+        t.add_row(str(r["steps"]), r["transcription"], seconds, ratio, str(r.get("iterations")), how,
+                  str(r.get("variables")), r["status"])
     return t
-

@@ -104,6 +104,8 @@ def solve(
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Processes for the starts "
                     "[default: the cores, at most 8]; the plan does not depend on it.",
                     show_default=False)] = None,
+    coarse: Annotated[bool, typer.Option("--coarse/--no-coarse", help="Start a horizon of 40 steps or more "
+                      "from the plan of the same problem in 10 steps.")] = True,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
@@ -120,7 +122,8 @@ def solve(
     with StatusLine(err, "compiling", enabled=not settings.quiet) as status:
         solution = api.solve(api.load_problem(problem), transcription=transcription, min_risk=min_risk,
                              max_iter=max_iter, starts=starts, seed=seed, jobs=jobs, bound=bound, cache=not no_cache,
-                             verbose=settings.verbose, progress=status.update if status.enabled else None)
+                             coarse=coarse, verbose=settings.verbose,
+                             progress=status.update if status.enabled else None)
     print_solve(solution.run, settings, output, csv, min_risk)
 
 

@@ -15,7 +15,8 @@ class SolveOptions:
     """``starts``: how many starting points the main solve tries (None: one per way round
     the obstacles the deterministic twin crosses, or one when it crosses none); ``seed``
     draws the random ones; ``jobs``: processes that solve them (None: the cores, at most 8;
-    the plan does not depend on it)."""
+    the plan does not depend on it). On a long horizon the starts are made on the coarse
+    horizon, whose plan is the fine solve's one start (``coarse``)."""
 
     transcription: str = "auto"
     max_iter: int = 1000
@@ -24,6 +25,7 @@ class SolveOptions:
     jobs: int | None = None
     verbose: bool = False
     bound: str | None = None   # every chance constraint's bound, instead of the file's
+    coarse: bool = True        # a long horizon starts from a coarse horizon's plan (riskplan.solve.coarse)
 
 
     def __post_init__(self) -> None:

@@ -43,21 +43,17 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
                   started: float | None = None) -> SolveRun:
     """Compile (or load from the cache), solve, certify, and check VP's assumption."""
     started = time.perf_counter() - problem.parse_seconds if started is None else started
-    from riskplan.compile.cache import compiled
     from riskplan.report.solution import solution_document
-    from riskplan.solve import solve
 
     options = options or SolveOptions()
     if options.bound is not None:
         problem = problem.with_bound(options.bound)  # type: ignore[assignment]
     compiling = time.perf_counter()
-    system, cache_hit = compiled(problem, use_cache)
-    if options.bound is not None:  # the bound is not part of the compiled moments (nor of the cache key)
-        system = dataclasses.replace(system, constraints=[dataclasses.replace(c, bound=options.bound)
-                                                          for c in system.constraints])
+    system, cache_hit = _compiled(problem, options, use_cache)
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
-    result = solve(system, options.transcription, verbose=options.verbose, progress=progress,
-                   max_iter=options.max_iter, starts=options.starts, seed=options.seed, jobs=options.jobs)
+    result, coarse = _solved(problem, system, options, use_cache, progress)
+    if coarse is not None:
+        timings["coarse"] = coarse.seconds
     timings["nlp_build"] = result.timings.get("nlp_build", 0.0)
     timings["solve"] = result.timings.get("solve", 0.0) + result.timings.get("phase1", 0.0)
     for stage in ("phase1", "certify"):
@@ -75,7 +71,45 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     if unimodality:
         document["unimodality"] = [r.to_json() for r in unimodality]
     document["compile_cache"] = "hit" if cache_hit else ("miss" if use_cache else "off")
+    if coarse is not None:
+        document["coarse"] = coarse.to_json()
     return SolveRun(problem, result.system or system, result, document)
+
+
+def _compiled(problem: Problem, options: SolveOptions, use_cache: bool):
+    from riskplan.compile.cache import compiled
+
+    system, cache_hit = compiled(problem, use_cache)
+    if options.bound is not None:  # the bound is not part of the compiled moments (nor of the cache key)
+        system = dataclasses.replace(system, constraints=[dataclasses.replace(c, bound=options.bound)
+                                                          for c in system.constraints])
+    return system, cache_hit
+
+
+def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: bool,
+            progress: Callable[[str], None] | None):
+    """The planner's result, on a long horizon from a coarse plan (see
+    :mod:`riskplan.solve.coarse`); the fine problem is solved from its ordinary starts when
+    there is no coarse plan or the fine solve from it is not certified."""
+    from riskplan.solve import solve
+    from riskplan.solve.coarse import applies, coarse_start
+
+    def run(system: Any, guess: Any = None, transcription: str = options.transcription):
+        return solve(system, transcription, verbose=options.verbose, progress=progress, max_iter=options.max_iter,
+                     starts=options.starts, seed=options.seed, jobs=options.jobs, guess=guess)
+
+    coarse = None
+    if applies(problem.steps, options.coarse):
+        coarse = coarse_start(problem, lambda p: run(_compiled(p, options, use_cache)[0], transcription="auto"),
+                              progress or (lambda _msg: None))
+    if coarse is not None and coarse.controls is not None:
+        result = run(system, coarse.controls)
+        if result.status is Status.SOLVED:
+            return result, coarse
+        coarse.used = False
+        if progress is not None:
+            progress("the plan from the coarse horizon's start is not certified: solving from the usual starts")
+    return run(system), coarse
 
 
 def binding_steps(bound_check: dict[str, Any]) -> dict[str, int]:

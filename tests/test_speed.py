@@ -82,8 +82,9 @@ def test_bench_command(cli, tmp_path):
 def test_horizon_series_fits_an_exponent(tmp_path):
     from riskplan.bench import horizon_series
 
-    series = horizon_series(PROBLEMS / "ground_vehicle.yaml", horizons=(10, 20))
-    assert {r["steps"] for r in series["runs"]} == {10, 20}
-    assert set(series["exponent"]) == {"single", "multiple"}
-    assert all(r["status"] == "solved" for r in series["runs"] if r["transcription"] == "single")
+    series = horizon_series(PROBLEMS / "ground_vehicle.yaml", horizons=(10, 40), transcriptions=("auto", "single"))
+    assert {r["steps"] for r in series["runs"]} == {10, 40}
+    assert set(series["exponent"]) == {"auto", "single"}
+    assert all(r["status"] == "solved" and r["exit"] == 0 for r in series["runs"])
     assert series["exponent"]["single"] is not None
+    assert [r["coarse_start"] for r in series["runs"] if r["transcription"] == "auto"] == [False, True]

@@ -286,13 +286,31 @@ def available_memory() -> int | None:
     return None
 
 
-def auto_transcription(system: CompiledSystem) -> str:
-    """Single shooting: measured, it is the faster of the two on every shipped problem and
-    horizon tried. Underwater: 1.4 s against 5.0 s at T = 80, 6.0 s against 6.9 s at
-    T = 160, 33 s against 177 s at T = 320 (87 iterations); ground vehicle, whose 155
-    moments make the multiple-shooting KKT blocks costly to factor: 0.3 s against 17 s
-    at T = 40. Multiple shooting stays available on request."""
-    return "single"
+def auto_transcription(system: CompiledSystem, near: bool = False) -> str:
+    """Single shooting from the ordinary starts: measured, it is the faster of the two on
+    every shipped problem and horizon tried from them (underwater at T = 80: 1.4 s against
+    5.0 s; ground vehicle, whose 155 moments make the multiple-shooting KKT blocks costly
+    to factor: 0.3 s against 17 s at T = 40).
+
+    From a start ``near`` the plan (a coarse horizon's, see :mod:`riskplan.solve.coarse`)
+    both take a few Newton steps, and the cost of a step decides: single shooting's KKT
+    matrix is dense in the T * (controls + chance rows per step) unknowns, multiple
+    shooting's is block-banded with T blocks of (moments + controls). The factor
+    ``MULTIPLE_OVERHEAD`` puts the crossover where it was measured (warm solve processes,
+    single against multiple): underwater_feasible from its 10-step plan at T = 80 1.95 s /
+    2.81 s, T = 160 6.04 s / 5.66 s, T = 320 24.6 s / 12.4 s; the ground vehicle (155
+    moments) at T = 80: 2.2 s / 31.5 s."""
+    if not near:
+        return "single"
+    T, nu, n = system.steps, len(system.controls), system.size
+    rows = sum(len(c.steps) for c in system.constraints) / max(T, 1)
+    dense = (T * (nu + rows)) ** 3 / 3.0
+    banded = MULTIPLE_OVERHEAD * T * (n + nu) ** 3
+    return "multiple" if banded < dense else "single"
+
+
+#: see :func:`auto_transcription`
+MULTIPLE_OVERHEAD = 5.0
 
 
 def nominal_program(system: CompiledSystem, guess: np.ndarray, regularization: float = 1e-3,

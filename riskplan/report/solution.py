@@ -54,6 +54,15 @@ class StartOutcome(BaseModel):
     seconds: float
 
 
+class CoarsePlan(BaseModel):
+    steps: int = Field(description="the coarse horizon's steps (the same total time)")
+    dt: float
+    status: Literal["solved", "infeasible", "solver_failed"]
+    objective: float | None
+    seconds: float
+    used: bool = Field(description="whether the fine plan was solved from it (else from the usual starts)")
+
+
 class Solution(BaseModel):
     """A riskplan solution file."""
 
@@ -77,6 +86,8 @@ class Solution(BaseModel):
     warnings: list[str] = Field(default_factory=list, description="what the user should know about this plan")
     starts: list[StartOutcome] | None = Field(None, description="every start of the main solve")
     start: int | None = Field(None, description="the index of the start whose plan was kept")
+    coarse: CoarsePlan | None = Field(None, description="on a horizon of 40 steps or more: the plan of the same "
+                                      "problem in 10 steps that started the fine solve")
     bound_check: dict[str, Any] | None = Field(
         None, description="per constraint: the bound re-evaluated at the returned controls (value), its "
         "error estimate, and the bound with the error (upper) that decides 'certified'")

@@ -47,10 +47,21 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
     table.add_row("IPOPT iterations", str(doc["iterations"]), "")
     if len(doc.get("starts") or []) > 1:
         table.add_row("starts", starts_summary(doc), "")
+    if doc.get("coarse"):
+        table.add_row("coarse start", coarse_summary(doc["coarse"]), "")
     t = doc["timings_s"]
     table.add_row("time (s)", f"parse {t['parse']:.2f}, compile {t['compile']:.2f}, build {t['nlp_build']:.2f}, "
                   f"solve {t['solve']:.2f}, total {t['total']:.2f}", "")
     return table
+
+
+def coarse_summary(coarse: dict[str, Any]) -> str:
+    line = f"{coarse['steps']} steps of {coarse['dt']:g}: {coarse['status']} in {coarse['seconds']:.2f} s"
+    if coarse["status"] == "solved" and not coarse["used"]:
+        line += "; its fine plan was not certified, solved from the usual starts"
+    elif not coarse["used"]:
+        line += "; solved from the usual starts"
+    return line
 
 
 def starts_summary(doc: dict[str, Any]) -> str:

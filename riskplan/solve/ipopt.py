@@ -101,6 +101,12 @@ WARM_START = {
 }
 
 
+#: from a start near the plan, with exact Hessians: a monotone barrier from a small mu. Measured
+#: on underwater_feasible from its T = 10 plan, multiple shooting: 13 iterations at T = 320
+#: (6.3 s) against 29 with the adaptive barrier (17.5 s); 11-15 at every T from 40 to 320.
+NEAR = {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-3}
+
+
 def _one_blas_thread() -> None:
     """IPOPT's linear solver (MUMPS) calls the OpenBLAS bundled with CasADi, which is loaded
     with the IPOPT plugin at the first solve and by default keeps a spinning thread per core:
@@ -157,7 +163,7 @@ class _Progress(ca.Callback):
 
 def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
                 hessian: str | None = None, warm: bool = False,
-                progress: Callable[[int, float, float], None] | None = None) -> tuple[Any, float]:
+                progress: Callable[[int, float, float], None] | None = None, near: bool = False) -> tuple[Any, float]:
     """Single shooting: few variables, a deep graph: L-BFGS by default (exact Hessians cost
     more to build than they save on most problems). Multiple shooting: many variables, a
     shallow graph: the exact Hessian, on the MX graph (expanding it to SX costs seconds to
@@ -174,6 +180,8 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
     if hessian != "exact":
         options["ipopt.hessian_approximation"] = hessian
     options.update(program.method.ipopt_options())
+    if near and hessian == "exact":
+        options.update(NEAR)
     if program.jac_g is not None:
         options["jac_g"] = program.jac_g
     if warm:
@@ -212,8 +220,9 @@ class Solvers:
     The iteration limit counts both runs."""
 
     def __init__(self, program: Program, verbose: bool = False, max_iter: int = 1000,
-                 progress: Callable[[int, float, float], None] | None = None):
+                 progress: Callable[[int, float, float], None] | None = None, near: bool = False):
         self.program, self.verbose, self.max_iter, self.progress = program, verbose, max_iter, progress
+        self.near = near
         continues = program.method.continues_with_exact_hessian(program.steps)
         self.first_limit = min(max_iter, LBFGS_ITERATIONS) if continues else max_iter
         self._first: Any = None
@@ -224,7 +233,8 @@ class Solvers:
         """Build the solvers now (before worker processes fork and inherit them); the
         exact-Hessian continuation too if ``exact``, else when it is first needed."""
         if self._first is None:
-            self._first, seconds = make_solver(self.program, self.verbose, self.first_limit, progress=self.progress)
+            self._first, seconds = make_solver(self.program, self.verbose, self.first_limit, progress=self.progress,
+                                               near=self.near)
             self.built += seconds
         if exact and self._exact is None and self.first_limit < self.max_iter:
             self._exact, seconds = make_solver(self.program, self.verbose, self.max_iter - self.first_limit,

@@ -25,6 +25,7 @@ from riskplan.solve.multistart import choose, run_starts
 from riskplan.solve.search import (
     Violation,
     _diagnose_obstacles,
+    clip_to_bounds,
     exact_bounds,
     goal_phase1,
     initial_guess,
@@ -56,39 +57,46 @@ class SolveResult:
 
 def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False,
           max_iter: int = 1000, progress: Callable[[str], None] | None = None, starts: int | None = None,
-          seed: int = 0, jobs: int | None = None) -> SolveResult:
+          seed: int = 0, jobs: int | None = None, guess: np.ndarray | None = None) -> SolveResult:
     """Plan: phase 1 on the goal, then the full problem from ``starts`` starting points
     (None: one per way round the obstacles the twin crosses, else one; see
-    :mod:`riskplan.solve.starts`), in up to ``jobs`` processes. Never raises for an
-    infeasible or failed solve: the result's status says what happened."""
+    :mod:`riskplan.solve.starts`), in up to ``jobs`` processes. A ``guess`` (a coarse
+    horizon's plan, see :mod:`riskplan.solve.coarse`) is the one start instead, and ``auto``
+    then takes multiple shooting on a long horizon. Never raises for an infeasible or failed
+    solve: the result's status says what happened."""
     say = progress or (lambda _msg: None)
+    near = guess is not None
     if transcription == "auto":
-        transcription = auto_transcription(system)
+        transcription = auto_transcription(system, near)
     _check_memory(system, transcription)
     timings = {"nlp_build": 0.0, "solve": 0.0}
-    guess = initial_guess(system)  # the compiled system is centred on its deterministic twin
+    # the compiled system is centred on its deterministic twin
+    guess = initial_guess(system) if guess is None else clip_to_bounds(system, guess)
     overflow = _overflow_step(system, guess)
     if overflow is not None:
         return _failed_result(
             system, transcription, guess, timings, "moments_not_finite",
             f"solver failed: the moment system overflows (NaN or Inf) at step {overflow} along the "
             "initial guess; the dynamics grow too fast for this horizon (shorten it, or scale the states)")
-    guess, phase1, failed = _phase1(system, transcription, guess, verbose, timings, say)
-    if failed is not None:
-        return failed
-    started = time.perf_counter()
-    points = starting_points(system, guess, starts, seed, verbose)
-    timings["starts"] = time.perf_counter() - started
+    if near:
+        points, phase1 = [Start("coarse plan", guess)], {}
+    else:
+        guess, phase1, failed = _phase1(system, transcription, guess, verbose, timings, say)
+        if failed is not None:
+            return failed
+        points = _starting_points(system, guess, starts, seed, verbose, timings)
     say(f"solving ({transcription} shooting" + (f", {len(points)} starts)" if len(points) > 1 else ")"))
     system = recentred(system, guess)
     started = time.perf_counter()
     program = build(system, transcription, guess)
+
     def iterating(iteration: int, objective: float, violation: float) -> None:
         say(f"solving ({transcription} shooting): iteration {iteration}, objective {objective:.6g}, "
             f"constraint violation {violation:.2e}")
 
     # IPOPT's iterations on the status line when one start runs here (workers do not print)
-    solvers = Solvers(program, verbose, max_iter, iterating if progress is not None and len(points) == 1 else None)
+    solvers = Solvers(program, verbose, max_iter, iterating if progress is not None and len(points) == 1 else None,
+                      near=near)
     solvers.prepare(exact=len(points) > 1)  # built once, before the workers fork
     timings["nlp_build"] += time.perf_counter() - started
 
@@ -108,6 +116,14 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         result.message += (f" (from {len(points)} start{'s' if len(points) > 1 else ''}: try more with --starts N, "
                            "or give the controls a guess)")
     return result
+
+
+def _starting_points(system: CompiledSystem, guess: np.ndarray, starts: int | None, seed: int, verbose: bool,
+                     timings: dict[str, float]) -> list[Start]:
+    started = time.perf_counter()
+    points = starting_points(system, guess, starts, seed, verbose)
+    timings["starts"] = time.perf_counter() - started
+    return points
 
 
 def _phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool,

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 from riskplan.errors import InputError
 from riskplan.spec import expressions as ex
 from riskplan.spec.loader import Document, PathKey
-from riskplan.spec.schema import NO_MOMENTS, SUPPORTED_DISTRIBUTIONS, field_vocabulary
+from riskplan.spec.schema import DISTRIBUTIONS, NO_MOMENTS, SUPPORTED_DISTRIBUTIONS, field_vocabulary
 
 #: keys users write for the ones the schema knows
 SYNONYMS = {"variance": "std", "var": "std", "sigma": "std", "sd": "std", "stddev": "std", "stdev": "std",
@@ -40,6 +40,28 @@ def _clean_loc(loc: tuple[Any, ...], data: Any) -> PathKey:
     return tuple(out)
 
 
+def _unknown_key(path: PathKey, loc: tuple[Any, ...], vocabulary: Any) -> tuple[str, str]:
+    """The message and hint for a key the schema does not know at ``path``; inside a
+    distribution, the words are that distribution's keys (``mean`` is a key of normal, not
+    of laplace)."""
+    key = str(path[-1]) if path else "?"
+    tag = next((str(part) for part in loc[:-1] if str(part) in DISTRIBUTIONS), None)
+    keys = [k for k in DISTRIBUTIONS[tag].model_fields if k != "dist"] if tag else vocabulary
+    guess = SYNONYMS.get(key.lower()) if not tag or SYNONYMS.get(key.lower()) in keys else None
+    if tag and "loc" in keys and key.lower() in ("mean", "mu", "location", "average"):
+        guess = "loc"
+    guess = guess or ex.did_you_mean(key, keys)
+    if guess == key or (tag and guess not in keys):
+        guess = None
+    if key.lower() in ("variance", "var") and (not tag or "std" in keys):
+        return f"unknown key '{key}'", "did you mean 'std'? (the standard deviation: the square root of the variance)"
+    if guess:
+        return f"unknown key '{key}'", f"did you mean '{guess}'?"
+    if tag:
+        return f"unknown key '{key}' for a {tag} distribution", f"{tag} takes: {', '.join(keys)}"
+    return f"unknown key '{key}'", "remove it; see the README for the keys"
+
+
 def pydantic_errors(exc: ValidationError, doc: Document) -> list[InputError]:
     vocabulary = field_vocabulary()
     errors: list[InputError] = []
@@ -50,12 +72,7 @@ def pydantic_errors(exc: ValidationError, doc: Document) -> list[InputError]:
         msg = str(err["msg"]).removeprefix("Value error, ")
         hint = None
         if kind == "extra_forbidden":
-            key = str(path[-1]) if path else "?"
-            guess = SYNONYMS.get(key.lower()) or ex.did_you_mean(key, vocabulary)
-            msg = f"unknown key '{key}'"
-            hint = f"did you mean '{guess}'?" if guess else "remove it; see the README for the keys"
-            if key.lower() in ("variance", "var"):
-                hint = "did you mean 'std'? (the standard deviation: the square root of the variance)"
+            msg, hint = _unknown_key(path, tuple(err["loc"]), vocabulary)
         elif kind == "missing":
             msg = f"missing required key '{path[-1]}'" if path else "missing required key"
         elif kind == "union_tag_invalid":

@@ -111,6 +111,22 @@ class Problem(Scene):
     def times(self) -> list[float]:
         return [k * self.dt for k in range(self.steps + 1)]
 
+    def with_horizon(self, steps: int) -> Problem:
+        """The same problem over the same total time in ``steps`` steps (dt scaled; per-step
+        guesses resampled at the nearest step). Its content hash differs from this one's,
+        so the two never share a compile-cache entry."""
+        import dataclasses
+        import hashlib
+
+        def resampled(guess: float | list[float] | None) -> float | list[float] | None:
+            if not isinstance(guess, list):
+                return guess
+            return [guess[(k * self.steps) // steps] for k in range(steps)]
+
+        controls = [dataclasses.replace(c, guess=resampled(c.guess)) for c in self.controls]
+        sha = hashlib.sha256(f"{self.sha256}|horizon|{steps}".encode()).hexdigest()
+        return dataclasses.replace(self, steps=steps, dt=self.dt * self.steps / steps, controls=controls, sha256=sha)
+
 
 def planning_problem(scene: Scene) -> Problem:
     """``scene`` as a planning problem, or the error that says what it lacks."""
