@@ -136,7 +136,7 @@ class Report:
 
 def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = False, max_iter: int = 1000,
           starts: int | None = None, seed: int = 0, jobs: int | None = None, bound: str | None = None,
-          cache: bool = True, coarse: bool = True,
+          order: int | str | None = None, cache: bool = True, coarse: bool = True,
           progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
     """Compile ``problem`` into its moment NLP, solve it and certify the result. Never raises
     for an infeasible or failed solve: ``status`` says what happened (``run`` keeps what the
@@ -147,7 +147,10 @@ def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = Fal
     from riskplan import pipeline
 
     options = SolveOptions(transcription=transcription, max_iter=max_iter, starts=starts, seed=seed, jobs=jobs,
-                           verbose=verbose, bound=bound, coarse=coarse)
+                           verbose=verbose, bound=bound, order=order, coarse=coarse)
+    if min_risk and any(c.bound == "moments" for c in pipeline.with_options(problem, options).constraints):
+        raise InputError("--min-risk searches the two-moment bounds (vp, cantelli), not the moments bound",
+                         hint="add --bound cantelli (or vp) to find the smallest risks those certify")
     run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache)
     if min_risk:
         if progress is not None:

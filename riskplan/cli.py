@@ -82,6 +82,14 @@ Samples = Annotated[int, typer.Option("--samples", "-n", parser=_count, help="Mo
                                       "1_000_000 are accepted).")]
 
 
+def _order(text: str | None) -> int | str | None:
+    if text is None or text == "auto":
+        return text
+    if text.strip().isdigit():
+        return int(text)
+    raise InputError(f"--order must be 4, 6, 8 or auto (got '{text}')")
+
+
 @app.command()
 def solve(
     ctx: typer.Context,
@@ -100,7 +108,9 @@ def solve(
                       "else 1]", show_default=False)] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the random starts.")] = 0,
     bound: Annotated[str | None, typer.Option("--bound", help="Bound every chance constraint with this "
-                     "(vp | cantelli) instead of the file's.", show_default=False)] = None,
+                     "(vp | cantelli | moments) instead of the file's.", show_default=False)] = None,
+    order: Annotated[str | None, typer.Option("--order", help="The moments bound's number of moments of q "
+                     "(4 | 6 | 8 | auto) instead of the file's.", show_default=False)] = None,
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Processes for the starts "
                     "[default: the cores, at most 8]; the plan does not depend on it.",
                     show_default=False)] = None,
@@ -121,8 +131,8 @@ def solve(
 
     with StatusLine(err, "compiling", enabled=not settings.quiet) as status:
         solution = api.solve(api.load_problem(problem), transcription=transcription, min_risk=min_risk,
-                             max_iter=max_iter, starts=starts, seed=seed, jobs=jobs, bound=bound, cache=not no_cache,
-                             coarse=coarse, verbose=settings.verbose,
+                             max_iter=max_iter, starts=starts, seed=seed, jobs=jobs, bound=bound,
+                             order=_order(order), cache=not no_cache, coarse=coarse, verbose=settings.verbose,
                              progress=status.update if status.enabled else None)
     print_solve(solution.run, settings, output, csv, min_risk)
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from riskplan.errors import InputError
 
 TRANSCRIPTION_CHOICES = ("auto", "single", "multiple")
+ORDER_CHOICES = (4, 6, 8, "auto")
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,7 @@ class SolveOptions:
     jobs: int | None = None
     verbose: bool = False
     bound: str | None = None   # every chance constraint's bound, instead of the file's
+    order: int | str | None = None  # the moments bound's order (4, 6, 8 or "auto"), instead of the file's
     coarse: bool = True        # a long horizon starts from a coarse horizon's plan (riskplan.solve.coarse)
 
 
@@ -38,6 +40,8 @@ class SolveOptions:
                 raise InputError(f"{name} must be a whole number >= 1 (got {value!r})")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError(f"seed must be a whole number >= 0 (got {self.seed!r})")
+        if self.order is not None and self.order not in ORDER_CHOICES:
+            raise InputError(f"order must be 4, 6, 8 or auto (got {self.order!r})")
         if self.bound is not None:
             from riskplan.bounds import BOUNDS
 

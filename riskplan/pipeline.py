@@ -46,8 +46,7 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     from riskplan.report.solution import solution_document
 
     options = options or SolveOptions()
-    if options.bound is not None:
-        problem = problem.with_bound(options.bound)  # type: ignore[assignment]
+    problem = with_options(problem, options)
     compiling = time.perf_counter()
     system, cache_hit = _compiled(problem, options, use_cache)
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
@@ -74,6 +73,25 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     if coarse is not None:
         document["coarse"] = coarse.to_json()
     return SolveRun(problem, result.system or system, result, document)
+
+
+def with_options(problem: Problem, options: SolveOptions) -> Problem:
+    """``problem`` with the solve's ``bound`` and ``order`` in place of the file's."""
+    from riskplan.errors import InputError
+
+    if options.bound is not None:
+        problem = problem.with_bound(options.bound)  # type: ignore[assignment]
+    if options.order is not None:
+        if not any(c.bound == "moments" for c in problem.constraints):
+            raise InputError("--order sets the moments bound's order, and no constraint here uses it",
+                             hint="add --bound moments (or write bound: moments in the file)")
+        problem = dataclasses.replace(problem, obstacles=[_ordered(o, options.order) for o in problem.obstacles],
+                                      goal=_ordered(problem.goal, options.order) if problem.goal else None)
+    return problem
+
+
+def _ordered(c: Any, order: int | str) -> Any:
+    return dataclasses.replace(c, order=order) if c.bound == "moments" else c
 
 
 def _compiled(problem: Problem, options: SolveOptions, use_cache: bool):

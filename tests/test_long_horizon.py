@@ -136,7 +136,7 @@ def test_a_key_of_another_distribution_names_this_ones_keys(cli, tmp_path):
     path.write_text(text.replace("{dist: laplace, loc: 0, scale: 0.04}", "{dist: laplace, mean: 0, scale: 0.04}", 1))
     result = cli("check", path)
     assert result.code == 2 and "did you mean 'loc'?" in result.stderr and "did you mean 'mean'" not in result.stderr
-    path.write_text(text.replace("{dist: laplace, loc: 0, scale: 0.04}", "{dist: laplace, low: 0, scale: 0.04}", 1))
+    path.write_text(text.replace("{dist: laplace, loc: 0, scale: 0.04}", "{dist: laplace, width: 0, scale: 0.04}", 1))
     result = cli("check", path)
-    assert result.code == 2 and "unknown key 'low' for a laplace distribution" in result.stderr
-    assert "laplace takes: loc, scale" in result.stderr
+    assert result.code == 2 and "unknown key 'width' for a laplace distribution" in result.stderr
+    assert "laplace takes: loc, scale" in " ".join(result.stderr.split())

@@ -47,9 +47,11 @@ def test_the_mission_is_cheaper_to_meet_the_larger_it_is_and_capped_per_step():
     tight = api.solve(api.parse_problem(_mission(0.2)), cache=False)
     assert loose.solved and tight.solved
     assert loose.objective < tight.objective
-    capped = api.solve(api.parse_problem(_mission(0.3, per_step="0.03")), cache=False)
+    # a per-step cap below the largest step's share of the loose plan binds
+    cap = round(0.8 * max(max(v) for v in loose.risk_bounds["obstacles"].values()), 4)
+    capped = api.solve(api.parse_problem(_mission(0.3, per_step=str(cap))), cache=False)
     assert capped.solved, capped.message
-    assert max(max(v) for v in capped.risk_bounds["obstacles"].values()) <= 0.03
+    assert max(max(v) for v in capped.risk_bounds["obstacles"].values()) <= cap
     assert capped.objective > loose.objective
 
 

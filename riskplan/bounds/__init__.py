@@ -1,5 +1,6 @@
 """Bounds on Prob(q <= 0) from the moments of q, by name: ``vp`` (one-sided
-Vysochanskij-Petunin, q unimodal) and ``cantelli`` (distribution-free). The interface is
+Vysochanskij-Petunin, q unimodal), ``cantelli`` (distribution-free, two moments) and
+``moments`` (the best bound from 4, 6 or 8 moments, distribution-free). The interface is
 :class:`~riskplan.bounds.base.Bound`; the registry below holds one instance of each."""
 
 from __future__ import annotations
@@ -8,10 +9,11 @@ import numpy as np
 
 from riskplan.bounds.base import HANKEL_TOLERANCE, Bound
 from riskplan.bounds.cantelli import Cantelli
+from riskplan.bounds.moments import Moments
 from riskplan.bounds.vp import VysochanskijPetunin
 
 #: the registry: name -> bound, in the order the schema lists them
-REGISTRY: dict[str, Bound] = {b.name: b for b in (VysochanskijPetunin(), Cantelli())}
+REGISTRY: dict[str, Bound] = {b.name: b for b in (VysochanskijPetunin(), Cantelli(), Moments())}
 BOUNDS = tuple(REGISTRY)
 
 __all__ = ["BOUNDS", "HANKEL_TOLERANCE", "REGISTRY", "Bound", "constraint_tolerance", "get", "kappa",

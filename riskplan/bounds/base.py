@@ -27,6 +27,9 @@ class Bound:
     name = ""
     #: what "certified" means with this bound (the solution JSON's ``certification``)
     certification = ""
+    #: a ratio E[q]/sqrt(E[q^2]) below kappa(risk) proves the risk out of reach (false for
+    #: bounds that use more moments than these two)
+    ratio_is_necessary = True
 
     def rho_max(self, risk: float) -> float:
         """The largest Var/E[q^2] that the bound certifies at ``risk``."""

@@ -78,7 +78,8 @@ def bind(system: Any, reference: np.ndarray) -> Any:
             shifts = pattern["coefs"][None, :] * np.prod(steps[:, None, :] ** pattern["exps"][None, :, :], axis=2)
     evaluator = _Evaluator(system, reference)
     constraints = [
-        dataclasses.replace(c, mean=rows[0], second=rows[1], mean_mag=rows[2], second_mag=rows[3])
+        dataclasses.replace(c, mean=rows[0], second=rows[1], mean_mag=rows[2], second_mag=rows[3],
+                            powers=rows[4], powers_mag=rows[5])
         for c, rows in ((c, evaluator.constraint_rows(c)) for c in system.constraints)
     ]
     terminal = (evaluator.row(system.terminal_tree, system.steps, 1.0)[0]
@@ -195,11 +196,27 @@ class _Evaluator:
         rows, mags = self._expected_rows(self._poly(tree, [k], sign))
         return rows[0], mags[0]
 
-    def constraint_rows(self, c: Any) -> tuple[np.ndarray, ...]:
+    def constraint_rows(self, c: Any) -> tuple[Any, ...]:
+        """E[q] and E[q^2] as rows, their rounding bounds, and for the moments bound every
+        E[q^j], j = 0..order, stacked (else None)."""
         q = self._poly(c.tree, list(c.steps), c.sign)
         mean, mean_mag = self._expected_rows(q)
-        second, second_mag = self._expected_rows(q * q)
-        return mean, second, mean_mag, second_mag
+        square = q * q
+        second, second_mag = self._expected_rows(square)
+        if c.order <= 2:
+            return mean, second, mean_mag, second_mag, None, None
+        n = len(self.system.basis)
+        zero = np.zeros((len(c.steps), n))
+        one = zero.copy()
+        one[:, self.index[(0,) * self.n_aug]] = 1.0
+        rows, mags = [one, mean, second], [zero, mean_mag, second_mag]
+        power = square
+        for _ in range(3, c.order + 1):
+            power = power * q
+            row, mag = self._expected_rows(power)
+            rows.append(row)
+            mags.append(mag)
+        return mean, second, mean_mag, second_mag, np.stack(rows, axis=1), np.stack(mags, axis=1)
 
 
 class _Env(dict):

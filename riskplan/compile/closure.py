@@ -4,6 +4,7 @@ itself, and the transition that maps their expectations one step on."""
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -133,6 +134,9 @@ class Closure:
                     pending.append(tuple(lower))
 
     def run(self, seeds: list[Monomial]) -> tuple[list[Monomial], dict[Monomial, int], dict[str, np.ndarray]]:
+        increments = self._additive_increments()
+        if increments is not None:
+            return self._run_additive(seeds, increments)
         for m in sorted(set(seeds), key=grevlex):
             self.add(m)
         transition = _Transition()
@@ -142,6 +146,86 @@ class Closure:
             position += 1
             self._expand(alpha, transition)
         return self.basis, self.features, transition.as_arrays()
+
+    # -- additive dynamics: x' = x + d, d free of the state -----------------------------------
+
+    def _additive_increments(self) -> list[Poly] | None:
+        """The increments d_i when every augmented variable moves as x_i + d_i with d_i
+        independent of the state (noise and known inputs only), else None."""
+        out = []
+        for i, update in enumerate(self.updates):
+            exps = update.exponents()
+            state = exps[:, : self.n_aug]
+            own = np.all(state == np.eye(self.n_aug, dtype=np.int64)[i], axis=1)
+            if own.sum() != 1 or np.any(state[~own]):
+                return None
+            j = int(np.flatnonzero(own)[0])
+            if np.any(exps[j, self.n_aug:]) or update.coefs[j] != 1.0:
+                return None
+            rest = ~own
+            out.append(Poly(self.space, update.keys[rest], update.coefs[rest], update.mags[rest], update.degree,
+                            canonical=True))
+        return out
+
+    def _run_additive(self, seeds: list[Monomial], increments: list[Poly]):
+        """E[(x + d)^alpha] = sum over beta <= alpha of C(alpha, beta) E[x^beta] E[d^(alpha - beta)]:
+        the basis is the downward closure of the seeds, and each E[d^gamma] (a polynomial in the
+        known inputs) is computed once for every row it enters, instead of expanding
+        (x + d)^alpha in full for each alpha (measured: aerial at 129 moments 8.8 s -> ...)."""
+        basis = downward_closure(list(seeds), list(range(self.n_aug)))
+        if len(basis) > self.max_basis or max(sum(m) for m in basis) > MAX_ORDER:
+            self.basis = basis
+            raise self._no_closure()
+        for m in basis:
+            self.add(m)
+        self.increments = increments
+        self.increment_memo: dict[Monomial, Poly] = {(0,) * self.n_aug: Poly.constant(self.space, 1.0)}
+        moments: dict[Monomial, tuple[np.ndarray, np.ndarray]] = {}
+        transition = _Transition()
+        for alpha in self.basis:
+            cols, feats, coefs = [], [], []
+            for beta in itertools.product(*[range(e + 1) for e in alpha]):
+                gamma = tuple(a - b for a, b in zip(alpha, beta))
+                if gamma not in moments:
+                    moments[gamma] = self._increment_moment(gamma)
+                features, values = moments[gamma]
+                if not len(values):
+                    continue
+                weight = float(np.prod([math.comb(a, b) for a, b in zip(alpha, beta)]))
+                cols.append(np.full(len(values), self.index[beta], dtype=np.int64))
+                feats.append(features)
+                coefs.append(weight * values)
+            if coefs:
+                transition.rows.append(np.full(sum(len(c) for c in coefs), self.index[alpha], dtype=np.int64))
+                transition.cols.append(np.concatenate(cols))
+                transition.feats.append(np.concatenate(feats))
+                transition.coefs.append(np.concatenate(coefs))
+        return self.basis, self.features, transition.as_arrays()
+
+    def _increment_power(self, gamma: Monomial) -> Poly:
+        if gamma in self.increment_memo:
+            return self.increment_memo[gamma]
+        i = max(j for j, e in enumerate(gamma) if e)
+        prev = list(gamma)
+        prev[i] -= 1
+        poly = reduce_pythagorean(self._increment_power(tuple(prev)) * self.increments[i], self.aug.pairs)
+        self.increment_memo[gamma] = poly
+        return poly
+
+    def _increment_moment(self, gamma: Monomial) -> tuple[np.ndarray, np.ndarray]:
+        """E over the noise of d^gamma: (feature indices, coefficients)."""
+        try:
+            poly = self._increment_power(gamma)
+        except OverflowError:
+            raise self._no_closure() from None
+        exps, values = self.expect_noise(poly)
+        known = exps[:, self.n_aug:]
+        unique, inverse = np.unique(known, axis=0, return_inverse=True)
+        values = np.bincount(inverse.ravel(), weights=values, minlength=len(unique))
+        keep = np.abs(values) > 0
+        features = np.array([self.features.setdefault(tuple(int(e) for e in row), len(self.features))
+                             for row in unique[keep]], dtype=np.int64)
+        return features, values[keep]
 
     def _expand(self, alpha: Monomial, transition: _Transition) -> None:
         """One row of the transition: E[alpha(next state)] in this step's moments and known inputs."""

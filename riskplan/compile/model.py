@@ -41,6 +41,9 @@ class ConstraintRows:
     sign: float = 1.0    # q = sign * p
     mean_mag: np.ndarray | None = None    # rounding-error bounds of the row coefficients
     second_mag: np.ndarray | None = None
+    order: int = 2       # the moments of q the bound uses: E[q^j], j <= order
+    powers: np.ndarray | None = None      # order > 2: (len(steps), order + 1, n), E[q^j] = powers[r, j] . m
+    powers_mag: np.ndarray | None = None
 
 
 @dataclass

@@ -19,6 +19,10 @@ from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem, Scene
 
 DEFAULT_MAX_BASIS = 4000
+#: the moments bound with ``order: auto`` takes the highest order (8, 6, 4) whose closure
+#: carries at most this many moments (a count, not a time: the plan never depends on the machine)
+MOMENT_BUDGET = 250
+AUTO_ORDERS = (8, 6, 4, 2)
 
 
 # --- compilation -------------------------------------------------------------------------
@@ -80,13 +84,38 @@ class _Parsed:
     stage_cost: Poly | None
 
 
+def _orders(problem: Problem, auto: int) -> dict[str, int]:
+    """Each constraint's number of moments of q: 2 for the two-moment bounds, the file's
+    order for the moments bound, ``auto`` where it says auto."""
+    return {c.name: (2 if c.bound != "moments" else auto if c.order == "auto" else int(c.order))
+            for c in problem.constraints}
+
+
+def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials: list[dict[str, int]] | None):
+    """The parsed problem and its closure, at the highest automatic order within
+    ``MOMENT_BUDGET`` moments where a moments bound says ``order: auto``."""
+    has_auto = any(c.bound == "moments" and c.order == "auto" for c in problem.constraints)
+    attempts = AUTO_ORDERS if has_auto else AUTO_ORDERS[:1]
+    for i, auto in enumerate(attempts):
+        orders = _orders(problem, auto)
+        parsed = _parse(problem, pythagorean, extra_monomials, orders)
+        last = i == len(attempts) - 1
+        try:
+            return parsed, orders, Closure(parsed.aug, parsed.updates, max_basis if last else
+                                           min(max_basis, MOMENT_BUDGET)).run(parsed.seeds)
+        except InputError:
+            if last:
+                raise
+    raise AssertionError("unreachable")
+
+
 def _compile(problem: Problem, max_basis: int, pythagorean: bool,
              extra_monomials: list[dict[str, int]] | None) -> CompiledSystem:
     started = time.perf_counter()
-    parsed = _parse(problem, pythagorean, extra_monomials)
+    parsed, orders, closure = _closed(problem, max_basis, pythagorean, extra_monomials)
     t_parsed = time.perf_counter()
     aug = parsed.aug
-    basis, features, transition = _sorted(*Closure(aug, parsed.updates, max_basis).run(parsed.seeds))
+    basis, features, transition = _sorted(*closure)
     index = {m: i for i, m in enumerate(basis)}
     stage_cost = _stage_cost(parsed, index, features)
     feature_list: list[Monomial] = [()] * len(features)
@@ -108,7 +137,7 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         features=feature_list,
         transition=transition,
         m0=np.zeros(len(basis)),
-        constraints=_constraint_rows(problem, len(basis)),
+        constraints=_constraint_rows(problem, len(basis), orders),
         stage_cost=stage_cost,
         terminal_cost=np.zeros(len(basis)),
         report=_state_moments(problem, aug, index),
@@ -127,10 +156,11 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
     return recentred(template, template.guess_controls())
 
 
-def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, int]] | None) -> _Parsed:
+def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, int]] | None,
+           orders: dict[str, int]) -> _Parsed:
     """Rewrites dynamics, constraints and cost over the augmented state and collects the seeds:
-    every state's first two moments, the moments that the constraints' E[q], E[q^2] and the
-    cost need, and the requested extra monomials."""
+    every state's first two moments, the moments that the constraints' E[q^j] (j up to each
+    one's order) and the cost need, and the requested extra monomials."""
     aug = Augmenter(problem)
     rewritten = augment_dynamics(aug)
     constraint_exprs = []
@@ -167,6 +197,8 @@ def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, 
         q = aug.to_poly(expr, c.p)
         seeds += seeds_of(_expect_parameters(problem, aug, q * q))
         seeds += seeds_of(_expect_parameters(problem, aug, q))
+        if orders[c.name] > 2:  # E[q^j]: within the j-fold sums of q's monomials (no expansion needed)
+            seeds += downward_closure(_power_support(q.exponents()[:, :n_aug], orders[c.name]), shifted_cols)
     stage_cost = None
     if stage is not None and problem.cost_stage is not None:
         stage_cost = aug.to_poly(centre(aug, stage), problem.cost_stage)
@@ -174,6 +206,15 @@ def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, 
     if terminal is not None and problem.cost_terminal is not None:
         seeds += seeds_of(aug.to_poly(terminal, problem.cost_terminal))
     return _Parsed(aug, updates, seeds, stage_cost)
+
+
+def _power_support(support: np.ndarray, power: int) -> list[Monomial]:
+    """Every monomial of q^power given q's monomials (rows of exponents): the power-fold sums."""
+    base = {tuple(int(e) for e in row) for row in support}
+    out = set(base)
+    for _ in range(power - 1):
+        out = {tuple(a + b for a, b in zip(m, n)) for m in out for n in base}
+    return list(out)
 
 
 def _sorted(basis: list[Monomial], features: dict[Monomial, int], transition: dict[str, np.ndarray]):
@@ -185,7 +226,7 @@ def _sorted(basis: list[Monomial], features: dict[Monomial, int], transition: di
     return [basis[i] for i in order], features, transition
 
 
-def _constraint_rows(problem: Problem, n_basis: int) -> list[ConstraintRows]:
+def _constraint_rows(problem: Problem, n_basis: int, orders: dict[str, int]) -> list[ConstraintRows]:
     """Each constraint's steps; the rows themselves depend on the reference and are filled when
     the system is bound to one."""
     out = []
@@ -195,6 +236,7 @@ def _constraint_rows(problem: Problem, n_basis: int) -> list[ConstraintRows]:
         out.append(ConstraintRows(
             name=c.name, kind=c.kind, bound=c.bound, risk=c.risk, steps=steps, mean=empty,
             second=empty, text=c.p.text, tree=c.p.tree, sign=-1.0 if c.kind == "goal" else 1.0,
+            order=orders[c.name],
         ))
     return out
 

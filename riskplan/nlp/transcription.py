@@ -23,6 +23,7 @@ import numpy as np
 
 from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
+from riskplan.nlp.extras import Extras, appended, certificate_starts, one_square_value, row_scales
 from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
 from riskplan.nlp.steps import StepFunctions, control_bounds, step_functions
 from riskplan.spec.expressions import evaluate
@@ -66,6 +67,8 @@ class Program:
     n_dynamics: int = 0                      # leading rows of g that are dynamics defects
     jac_g: Any = None                        # the hand-written constraint Jacobian, if any
     allocation0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # mission risk: start of the deltas
+    #: constraints with one-square variables (last in x) and their rows' scales
+    certificates: dict[int, np.ndarray] = field(default_factory=dict)
 
     @property
     def method(self) -> Transcription:
@@ -79,7 +82,12 @@ class Program:
         """The NLP's initial point for a control sequence (moments propagated exactly)."""
         controls = np.asarray(controls, dtype=float).reshape(self.steps, self.n_controls)
         tail = [-1.0] if self.tau else []
-        return np.concatenate([self.method.start(system, self, controls), tail, self.allocation0])
+        parts: list[Any] = [self.method.start(system, self, controls), tail, self.allocation0]
+        if self.certificates:  # the best one-square coefficients at this start's moments
+            with np.errstate(all="ignore"):
+                moments = self.method.system_for(system).propagate(controls)
+            parts.append(certificate_starts(self.method.system_for(system), self.certificates, moments))
+        return np.concatenate(parts)
 
     def controls_of(self, x: np.ndarray) -> np.ndarray:
         return np.asarray(x, dtype=float).ravel()[: self.steps * self.n_controls].reshape(
@@ -104,30 +112,39 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 selected: list[int] | None, risks: dict[int, float] | None,
                 shared: dict[int, Any] | None = None, quadratic: bool = False,
                 tolerance: float = bounds.CONSTRAINT_TOLERANCE, widen: float = 1.0,
-                allocated: dict[int, Any] | None = None):
+                allocated: dict[int, Any] | None = None, certificates: dict[int, Any] | None = None):
     """Rows of the chance constraints, each aiming at its risk less a margin
     (:func:`~riskplan.bounds.target_risk`). ``quadratic`` writes each as the equivalent
     smooth pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose
     iterates do not obey the dynamics, so E[q^2] may be negative there and the sqrt form has
     a corner). Moments with E[q^2] < E[q]^2 are no distribution's: a smooth penalty on the
-    negative variance makes the rows reject them."""
+    negative variance makes the rows reject them. A moments bound (order > 2) with its
+    ``certificates`` variables is the one-square row (see :func:`_one_square_value`)."""
     rows: list[RiskRow] = []
     exprs = []
     for ci, c in enumerate(system.constraints):
         if selected is not None and ci not in selected:
             continue
         risk = risks.get(ci, c.risk) if risks else c.risk
-        if allocated and ci in allocated:  # each step's risk is an NLP variable (mission risk)
-            delta = allocated[ci]
-            target = ca.fmax(delta - widen * (1e-6 * delta + 3.0 * tolerance), 0.5 * delta)
-            kap = bounds.get(c.bound).kappa_expr(target)
+
+        def target_of(risk: float, ci: int = ci) -> Any:
+            if allocated and ci in allocated:  # each step's risk is an NLP variable (mission risk)
+                delta = allocated[ci]
+                return ca.fmax(delta - widen * (1e-6 * delta + 3.0 * tolerance), 0.5 * delta)
+            return bounds.target_risk(risk, tolerance, widen)
+
+        if allocated and ci in allocated:
+            kap = bounds.get(c.bound).kappa_expr(target_of(risk))
         else:
             kap = shared[ci] if shared and ci in shared else bounds.kappa(
                 bounds.target_risk(risk, tolerance, widen), c.bound)
         # all steps of a constraint at once: column r of M is the moment vector at its step
-        second_guess = np.einsum("rn,rn->r", c.second, guess_moments[c.steps])
-        scale = np.sqrt(np.maximum(second_guess, 1e-12))
+        scale = row_scales(c, guess_moments)
         M = ca.horzcat(*[moments_at(k) for k in c.steps])
+        if c.order > 2 and certificates is not None and ci in certificates:
+            exprs.append(target_of(risk) - one_square_value(c, M, scale, certificates[ci]))
+            rows += [RiskRow(ci, k, r, float("nan"), float(scale[r])) for r, k in enumerate(c.steps)]
+            continue
         mean = ca.sum1(ca.sparsify(ca.DM((c.mean / scale[:, None]).T)) * M).T
         second = ca.sum1(ca.sparsify(ca.DM((c.second / scale[:, None] ** 2).T)) * M).T
         fixed = kap if isinstance(kap, float) else float("nan")
@@ -186,18 +203,14 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     if objective.kind == "maxmin":
         tau = ca.MX.sym("tau")
         shared = {ci: tau for ci in objective.shared}
-        x, lbx, ubx, x0 = _appended((x, lbx, ubx, x0), tau, [-1.0], [1.0], [-1.0])
+        x, lbx, ubx, x0 = appended((x, lbx, ubx, x0), tau, [-1.0], [1.0], [-1.0])
     tolerance = bounds.constraint_tolerance(
         [risks.get(ci, c.risk) if risks else c.risk for ci, c in enumerate(system.constraints)
          if constraints is None or ci in constraints] + ([system.mission_risk] if system.mission_risk else []))
-    allocated: dict[int, Any] = {}
-    allocation0 = np.zeros(0)
-    mission_rows: list[Any] = []
-    if system.mission_risk is not None and objective.kind == "cost":
-        allocated, allocation0, lower, upper, budget = _allocation(system, constraints, risks, tolerance, widen)
-        D = ca.vertcat(*allocated.values())
-        x, lbx, ubx, x0 = _appended((x, lbx, ubx, x0), D, lower, upper, allocation0)
-        mission_rows = [budget - ca.sum1(D)]   # Boole: the per-step risks sum to the mission's
+    extra = Extras.of(system, (x, lbx, ubx, x0), objective, constraints, risks, tolerance, widen, guess_moments)
+    x, lbx, ubx, x0 = extra.variables
+    allocated, allocation0, mission_rows, certificates = (extra.allocated, extra.allocation0, extra.mission_rows,
+                                                          extra.certificates)
 
     def risk_rows_of(at):
         return _risk_terms(system, at, guess_moments, constraints, risks, shared,
@@ -205,7 +218,7 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
 
     rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
                                    quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen,
-                                   allocated=allocated)
+                                   allocated=allocated, certificates=certificates)
     risk_exprs = risk_exprs + mission_rows
     rows = rows + [RiskRow(-1, 0, 0, float("nan"), 1.0)] * len(mission_rows)
     if objective.kind == "maxmin":
@@ -214,12 +227,12 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         f = _objective(system, fns, objective, moments_at, U)
     g, lbg, ubg, n_dyn = _constraints_of(g_dyn, risk_exprs)
     jac_g = None  # hand-written where the variables are the transcription's own; else CasADi's AD
-    if objective.kind != "maxmin" and not allocated and (risk_exprs or n_dyn):
+    if objective.kind != "maxmin" and not allocated and not certificates and (risk_exprs or n_dyn):
         J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs))
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance,
                    moment_scale=layout.moment_scale, tau=objective.kind == "maxmin", n_dynamics=n_dyn, jac_g=jac_g,
-                   allocation0=allocation0)
+                   allocation0=allocation0, certificates=extra.scales)
 
 
 def _constraints_of(dynamics: list[Any], rows: list[Any]) -> tuple[Any, np.ndarray, np.ndarray, int]:
@@ -229,33 +242,6 @@ def _constraints_of(dynamics: list[Any], rows: list[Any]) -> tuple[Any, np.ndarr
     n_rows = int(sum(r.numel() for r in rows))
     g = ca.vertcat(*parts) if parts else ca.MX(0, 1)
     return (g, np.zeros(n_dyn + n_rows), np.concatenate([np.zeros(n_dyn), np.full(n_rows, np.inf)]), n_dyn)
-
-
-def _appended(variables: tuple[Any, np.ndarray, np.ndarray, np.ndarray], extra: Any, lower, upper, start):
-    """(x, lbx, ubx, x0) with ``extra`` variables at the end."""
-    x, lbx, ubx, x0 = variables
-    return (ca.vertcat(x, extra), np.concatenate([lbx, lower]), np.concatenate([ubx, upper]),
-            np.concatenate([x0, start]))
-
-
-def _allocation(system: CompiledSystem, constraints: list[int] | None, risks: dict[int, float] | None,
-                tolerance: float, widen: float):
-    """The mission risk's allocation: one variable per obstacle and step, between 0 and the
-    obstacle's own risk (which the mission caps), starting from an even share; and the
-    budget their sum must stay under (the mission risk less the NLP's margin)."""
-    mission = float(system.mission_risk)  # type: ignore[arg-type]
-    chosen = [(ci, c) for ci, c in enumerate(system.constraints)
-              if c.kind == "obstacle" and (constraints is None or ci in constraints)]
-    count = sum(len(c.steps) for _, c in chosen)
-    allocated, lower, upper = {}, [], []
-    for ci, c in chosen:
-        cap = min(risks.get(ci, c.risk) if risks else c.risk, mission)
-        allocated[ci] = ca.MX.sym(f"delta{ci}", len(c.steps))
-        lower.append(np.full(len(c.steps), 1e-12))
-        upper.append(np.full(len(c.steps), cap))
-    lo, hi = np.concatenate(lower), np.concatenate(upper)
-    start = np.minimum(np.full(count, mission / max(count, 1)), hi)
-    return allocated, start, lo, hi, bounds.target_risk(mission, tolerance, widen)
 
 
 def memory_estimate(system: CompiledSystem, transcription: str) -> int:

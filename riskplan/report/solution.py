@@ -72,7 +72,7 @@ class Solution(BaseModel):
     solver_status: str
     controls: dict[str, list[float | None]] = Field(description="per control, T numbers for k = 0..T-1")
     objective: float | None
-    bound: str = Field(description="the problem's default bound: vp or cantelli")
+    bound: str = Field(description="the problem's default bound: vp, cantelli or moments")
     risk_bounds: RiskBounds
     nlp: NlpSize
     iterations: int
@@ -88,6 +88,10 @@ class Solution(BaseModel):
     start: int | None = Field(None, description="the index of the start whose plan was kept")
     coarse: CoarsePlan | None = Field(None, description="on a horizon of 40 steps or more: the plan of the same "
                                       "problem in 10 steps that started the fine solve")
+    certificates: dict[str, Any] | None = Field(
+        None, description="per constraint with bound: moments, per step: the polynomial g (coefficients of "
+        "q^0..q^order) with g >= 0 and g >= 1 on q <= 0, the moments E[q^j] and their error estimate; "
+        "Prob(q <= 0) <= sum_j g_j E[q^j] + sum_j |g_j| error_j, the certified bound")
     bound_check: dict[str, Any] | None = Field(
         None, description="per constraint: the bound re-evaluated at the returned controls (value), its "
         "error estimate, and the bound with the error (upper) that decides 'certified'")
@@ -141,6 +145,8 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
         doc["start"] = result.start
     if getattr(result, "bound_check", None):
         doc["bound_check"] = result.bound_check
+    if getattr(result, "certificates", None):
+        doc["certificates"] = result.certificates
     if result.phase1:
         doc["phase1"] = {k: _finite(v) if isinstance(v, float) else v for k, v in result.phase1.items()}
     return doc

@@ -48,6 +48,9 @@ class ConstraintCertificate:
     reasons: dict[int, str] = field(default_factory=dict)  # step -> why nothing is certified there
     mean: np.ndarray | None = None      # E[q] and E[q^2] at each step
     second: np.ndarray | None = None
+    order: int = 2
+    certificates: list[Any] | None = None   # moments bound: per step, the polynomial g (or None)
+    moment_errors: np.ndarray | None = None  # moments bound: (steps, order + 1) errors of E[q^j]
 
     @property
     def well_conditioned(self) -> bool:
@@ -74,6 +77,8 @@ class ConstraintCertificate:
             "error": _finite(float(self.upper[r] - self.values[r])),
             "moment_error": {"mean": _finite(self.mean_error[r]), "second": _finite(self.second_error[r])},
         }
+        if self.order > 2:
+            out["order"] = self.order
         if self.reasons:
             out["not_certified"] = {str(step): why for step, why in sorted(self.reasons.items())}
         return out
@@ -114,6 +119,24 @@ class Certification:
         out: dict[str, Any] = {"obstacles": obstacles, "goal": goal}
         if self.mission_bound is not None:
             out["mission"] = self.mission_bound
+        return out
+
+    def certificates_json(self) -> dict[str, Any]:
+        """Per moments-bound constraint and step: the polynomial g (powers of q) with g >= 0
+        and g >= 1 on q <= 0, the moments E[q^j] it was evaluated at, their error estimate,
+        and the bound E[g(q)] plus the error that was certified."""
+        out: dict[str, Any] = {}
+        for c in self.constraints:
+            if c.certificates is None:
+                continue
+            steps = {}
+            assert c.moment_errors is not None
+            for r, k in enumerate(c.steps):
+                cert = c.certificates[r]
+                if cert is not None:
+                    steps[str(k)] = {**cert.to_json(), "moment_error": [float(v) for v in c.moment_errors[r]],
+                                     "bound": float(c.upper[r])}
+            out[c.name] = {"order": c.order, "risk": c.risk, "steps": steps}
         return out
 
     def to_json(self) -> dict[str, Any]:
@@ -207,6 +230,9 @@ def _certify_in(system: CompiledSystem, controls: np.ndarray) -> Certification:
     m, e = propagate_with_error(system, controls)
     out = []
     for c in system.constraints:
+        if c.order > 2:
+            out.append(_moments_certificate(c, m, e))
+            continue
         mean, mean_err = _row_values(c.mean, c.mean_mag, m, e, c.steps)
         second, second_err = _row_values(c.second, c.second_mag, m, e, c.steps)
         values = np.asarray(bounds.risk_bound(mean, second, c.bound), dtype=float)
@@ -216,6 +242,46 @@ def _certify_in(system: CompiledSystem, controls: np.ndarray) -> Certification:
             {c.steps[r]: why for r, why in reasons.items()}, mean, second,
         ))
     return Certification(system, m, e, out)
+
+
+def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCertificate:
+    """The moments bound at every step: ``values`` is the best bound from E[q^j], j <= order
+    (Chebyshev-Markov-Stieltjes), ``upper`` what a certificate polynomial g proves with the
+    moments' errors: E[g(q)] + sum_j |g_j| err(E[q^j]). Nothing is certified where the
+    moments are not finite or their Hankel matrix is not positive definite within their
+    errors (not the moments of a distribution)."""
+    from riskplan.bounds import moments as mb
+
+    columns = [_row_values(c.powers[:, j, :], c.powers_mag[:, j, :] if c.powers_mag is not None else None,
+                           m, e, c.steps) for j in range(c.order + 1)]
+    E = np.stack([v for v, _ in columns], axis=1)
+    err = np.stack([x for _, x in columns], axis=1)
+    R = len(c.steps)
+    values, upper = np.ones(R), np.ones(R)
+    reasons: dict[int, str] = {}
+    certificates: list[Any] = [None] * R
+    for r in range(R):
+        moments, errors = E[r], err[r]
+        if not (np.all(np.isfinite(moments)) and np.all(np.isfinite(errors))):
+            reasons[c.steps[r]] = "moments are not finite"
+            continue
+        mu, s = mb.normalized(moments)
+        spread = np.linalg.norm(mb.hankel(errors / s ** np.arange(len(errors))))
+        if moments[2] <= 0 or mb.smallest_hankel_eigenvalue(mu) <= spread:
+            reasons[c.steps[r]] = ("the Hankel matrix of the moments of q is not positive definite within their "
+                                   "error: not the moments of a distribution")
+            continue
+        values[r] = mb.best_bound(moments)
+        cert = mb.certificate(moments)
+        if cert is None:
+            reasons[c.steps[r]] = "no certificate polynomial found at these moments"
+            continue
+        certificates[r] = cert
+        g = cert.g
+        rounding = (len(g) + 2) * UNIT * float(np.dot(np.abs(g), np.abs(moments[: len(g)])))
+        upper[r] = min(cert.value(moments) + float(np.dot(np.abs(g), errors[: len(g)])) + rounding, 1.0)
+    return ConstraintCertificate(c.name, c.kind, c.bound, c.risk, list(c.steps), values, upper, err[:, 1],
+                                 err[:, 2], reasons, E[:, 1], E[:, 2], c.order, certificates, err)
 
 
 def _row_values(rows: np.ndarray, mags: np.ndarray | None, m: np.ndarray, e: np.ndarray,

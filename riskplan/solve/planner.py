@@ -51,6 +51,7 @@ class SolveResult:
     phase1: dict[str, Any] = field(default_factory=dict)
     system: CompiledSystem | None = None           # centred on the returned plan
     bound_check: dict[str, Any] | None = None      # per constraint: the certified bound and its error
+    certificates: dict[str, Any] | None = None     # moments bounds: the polynomial g and moments per step
     starts: list[dict[str, Any]] = field(default_factory=list)  # every start's outcome
     start: int = 0                                  # the index of the start kept
 
@@ -145,7 +146,8 @@ def _phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, verbo
                 "solver failed: the goal's moments are not finite (NaN or Inf) at every starting point tried")
         best_risk = bounds.risk_of_ratio(ratio, goal.bound)
         phase1 = {"goal_ratio": ratio, "goal_ratio_needed": needed, "goal_best_bound": best_risk}
-        if ratio < needed - 1e-9:
+        # with more moments than two, a short ratio proves nothing: the main solve decides
+        if ratio < needed - 1e-9 and bounds.get(goal.bound).ratio_is_necessary:
             risk_bounds, _ = exact_bounds(system, guess)
             program = build(system, transcription, guess)
             v = Violation("goal", [system.steps], best_risk, goal.risk)
@@ -230,7 +232,8 @@ def _judged(system, transcription, attempt, size, cert, guess, verbose, timings,
         if viol:
             message += "; at the last iterate " + "; ".join(_describe(v) for v in viol)
     has_obstacles = any(c.kind == "obstacle" for c in system.constraints)
-    if status is not Status.SOLVED and finite and viol and has_obstacles:
+    ratios_decide = all(bounds.get(c.bound).ratio_is_necessary for c in system.constraints)
+    if status is not Status.SOLVED and finite and viol and has_obstacles and ratios_decide:
         say("diagnosing: can the obstacles be certified together with the goal?")
         # the search runs in single shooting, whose iterates always carry consistent moments
         diagnosis = _diagnose_obstacles(system, "single", guess, verbose)
@@ -244,6 +247,7 @@ def _judged(system, transcription, attempt, size, cert, guess, verbose, timings,
         timings=timings, message=message, violations=viol, phase1=phase1,
         system=cert.system if cert is not None else system,
         bound_check=cert.to_json() if cert is not None else None,
+        certificates=cert.certificates_json() if cert is not None else None,
     )
 
 

@@ -65,9 +65,14 @@ def exact_bounds(system: CompiledSystem, controls: np.ndarray) -> tuple[dict[str
     goal: float | None = None
     per_constraint = []
     for c in system.constraints:
-        mean = np.array([c.mean[r] @ moments[k] for r, k in enumerate(c.steps)])
-        second = np.array([c.second[r] @ moments[k] for r, k in enumerate(c.steps)])
-        b = bounds.risk_bound(mean, second, c.bound)
+        if c.order > 2 and c.powers is not None:
+            from riskplan.bounds.moments import best_bound
+
+            b = np.array([best_bound(c.powers[r] @ moments[k]) for r, k in enumerate(c.steps)])
+        else:
+            mean = np.array([c.mean[r] @ moments[k] for r, k in enumerate(c.steps)])
+            second = np.array([c.second[r] @ moments[k] for r, k in enumerate(c.steps)])
+            b = bounds.risk_bound(mean, second, c.bound)
         per_constraint.append(b)
         if c.kind == "goal":
             goal = float(b[0])

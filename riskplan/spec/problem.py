@@ -56,6 +56,7 @@ class Constraint:
     p: Expression
     risk: float
     bound: str
+    order: int | str = "auto"   # the moments bound's number of moments of q (4, 6, 8 or "auto")
 
 
 @dataclass(kw_only=True)
@@ -86,13 +87,17 @@ class Scene:
     def control_names(self) -> list[str]:
         return [c.name for c in self.controls]
 
-    def with_bound(self, bound: str) -> Scene:
-        """The same problem with every chance constraint bounded by ``bound``."""
+    def with_bound(self, bound: str, order: int | str | None = None) -> Scene:
+        """The same problem with every chance constraint bounded by ``bound`` (with the
+        moments bound, of ``order`` if given, else each constraint's own)."""
         import dataclasses
 
+        def changed(c: Constraint) -> Constraint:
+            return dataclasses.replace(c, bound=bound, order=order if order is not None else c.order)
+
         return dataclasses.replace(
-            self, bound=bound, obstacles=[dataclasses.replace(o, bound=bound) for o in self.obstacles],
-            goal=dataclasses.replace(self.goal, bound=bound) if self.goal is not None else None)
+            self, bound=bound, obstacles=[changed(o) for o in self.obstacles],
+            goal=changed(self.goal) if self.goal is not None else None)
 
     @property
     def constraints(self) -> list[Constraint]:
@@ -276,7 +281,8 @@ class _Builder:
                           "set 'risk:' on the obstacle or at the top level, or 'mission_risk:'")
             e = self.expression(ob.p, ("obstacles", index, "p"), names, self.random, CONSTRAINT_SCOPE)
             if e is not None and risk is not None:
-                obstacles.append(Constraint(name, "obstacle", e, float(risk), ob.bound or spec.bound))
+                obstacles.append(Constraint(name, "obstacle", e, float(risk), ob.bound or spec.bound,
+                                            ob.order or spec.order))
         goal = None
         if spec.goal is not None:
             risk = spec.goal.risk if spec.goal.risk is not None else spec.risk
@@ -284,7 +290,8 @@ class _Builder:
                 self.fail("no risk for the goal", ("goal",), "set 'risk:' on the goal or at the top level")
             e = self.expression(spec.goal.p, ("goal", "p"), names, self.random, CONSTRAINT_SCOPE)
             if e is not None and risk is not None:
-                goal = Constraint("goal", "goal", e, float(risk), spec.goal.bound or spec.bound)
+                goal = Constraint("goal", "goal", e, float(risk), spec.goal.bound or spec.bound,
+                                  spec.goal.order or spec.order)
         return obstacles, goal
 
     def _cost(self) -> tuple[Expression | None, Expression | None]:

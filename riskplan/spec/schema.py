@@ -313,17 +313,24 @@ class ControlSpec(_Strict):
         return self
 
 
+#: how many moments of q the ``moments`` bound uses: 4, 6, 8, or the most the moment budget allows
+Order = Literal[4, 6, 8, "auto"]
+ORDER_DESCRIPTION = "with bound: moments, the number of moments of q used (4, 6, 8 or auto)"
+
+
 class ObstacleSpec(_Strict):
     name: Identifier | None = None
     p: Expr = Field(description="unsafe set {p <= 0}; polynomial in states and parameters")
     risk: Risk | None = None
     bound: BoundName | None = None
+    order: Order | None = Field(None, description=ORDER_DESCRIPTION)
 
 
 class GoalSpec(_Strict):
     p: Expr = Field(description="goal set {p <= 0} at k = T; polynomial in states and parameters")
     risk: Risk | None = None
     bound: BoundName | None = None
+    order: Order | None = Field(None, description=ORDER_DESCRIPTION)
 
 
 class CostSpec(_Strict):
@@ -349,6 +356,7 @@ class ProblemFile(_Strict):
         None, description="Prob(any obstacle hit at any step k = 1..T) <= this, through Boole's inequality over "
         "per-step risks the optimizer allocates (each still capped by its obstacle's risk, if given)")
     bound: BoundName = "vp"
+    order: Order = Field("auto", description=ORDER_DESCRIPTION)
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
     goal: GoalSpec | None = None
     cost: CostSpec | None = None

@@ -132,6 +132,26 @@ def _goal(problem: Problem, counts: Counts, moment_bound: float | None, strict: 
     }
 
 
+def _recheck_certificates(problem: Problem, exported: dict[str, Any] | None, failures: list[str]) -> dict[str, Any]:
+    """Every exported moments-bound certificate recomputed from its polynomial and moments:
+    g >= 0, g >= 1 on q <= 0, and E[g(q)] plus the moments' error within the bound and the risk."""
+    from riskplan.bounds.moments import recheck
+
+    out: dict[str, Any] = {}
+    risks = {c.name: c.risk for c in problem.constraints}
+    for name, entry in (exported or {}).items():
+        bad = {}
+        for step, cert in entry.get("steps", {}).items():
+            why = recheck(cert)
+            if why is None and name in risks and float(cert["bound"]) > risks[name]:
+                why = f"the bound {float(cert['bound']):.6g} exceeds the risk {risks[name]:g}"
+            if why is not None:
+                bad[step] = why
+        out[name] = {"checked": len(entry.get("steps", {})), "valid": not bad, **({"failures": bad} if bad else {})}
+        failures += [f"certificate of {name} at step {k}: {why}" for k, why in bad.items()]
+    return out
+
+
 def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
           strict: bool = False) -> dict[str, Any]:
     """The report: per obstacle and step the measured frequency, its 99.9% Clopper-Pearson
@@ -153,6 +173,7 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
         if (thi if strict else counts.trajectory_hits / n) > problem.mission_risk:
             failures.append(_failure("mission (any obstacle, any step)", counts.trajectory_hits / n, thi,
                                      problem.mission_risk, n, strict))
+    certificates = _recheck_certificates(problem, solution.get("certificates"), failures)
     status = solution.get("status", Status.SOLVED.value)
     if status != Status.SOLVED:
         failures.insert(0, f"plan not solved (status {status})")
@@ -168,6 +189,7 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
         "obstacles": obstacles,
         "goal": goal,
         "tightness": tightness_summary(obstacles, goal),
+        **({"certificates": certificates} if certificates else {}),
         "trajectory_risk": trajectory,
         "state_mean": np.asarray(counts.state_mean).tolist(),
         "state_std": np.asarray(counts.state_std).tolist(),

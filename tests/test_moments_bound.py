@@ -1,0 +1,182 @@
+"""The moments bound: the best bound on Prob(q <= 0) from E[q^j], j <= 2d, its certificates,
+the compiler's E[q^j] rows against Monte Carlo, the automatic order, and plans that it
+certifies and Monte Carlo confirms (tests/assets/moments)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import ASSETS, PROBLEMS
+from scipy import stats
+
+from riskplan import api
+from riskplan.bounds import moments as mb
+from riskplan.compile import compile_problem
+from riskplan.spec import load_problem
+from riskplan.verify.unimodality import sample_constraints
+
+MOMENTS = ASSETS / "moments"
+
+
+def _moments(dist, order: int) -> np.ndarray:
+    if dist.dist.name == "laplace":  # exact: E[(m + bX)^j] with E[X^k] = k! for even k (scipy integrates)
+        m, b = dist.mean(), dist.std() / np.sqrt(2)
+        return np.array([sum(math.comb(j, k) * m ** (j - k) * b**k * math.factorial(k) for k in range(0, j + 1, 2))
+                         for j in range(order + 1)])
+    return np.array([dist.moment(j) for j in range(order + 1)])
+
+
+def _mixture(order: int) -> np.ndarray:
+    return 0.97 * _moments(stats.norm(3, 0.5), order) + 0.03 * _moments(stats.norm(-1, 0.3), order)
+
+
+@pytest.mark.parametrize("order, expected", [(4, 0.0238), (6, 0.0104), (8, 0.0075)])
+def test_the_best_bound_of_a_gaussian_three_sigmas_out(order, expected):
+    assert mb.best_bound(_moments(stats.norm(3, 1), order)) == pytest.approx(expected, abs=5e-5)
+
+
+def test_one_square_is_cantelli_at_order_two_and_weaker_where_the_worst_case_has_mass_below_zero():
+    mu, _ = mb.normalized(_moments(stats.norm(3, 1), 2))
+    assert mb.one_square_coefficients(mu)[1] == pytest.approx(0.1)
+    cases = [(_moments(stats.norm(1.856, 1), 8), 0.133, 0.1127), (_mixture(6), 0.0778, 0.0392)]
+    for moments, one_square, best in cases:
+        mu, _ = mb.normalized(moments)
+        assert mb.one_square_coefficients(mu)[1] == pytest.approx(one_square, abs=5e-4)
+        assert mb.best_bound(moments) == pytest.approx(best, abs=5e-4)
+        cert = mb.certificate(moments)
+        assert cert is not None and cert.kind == "optimal"
+        assert cert.value(moments) == pytest.approx(mb.best_bound(moments), rel=1e-8)
+
+
+def test_one_square_equals_the_best_bound_when_every_other_node_is_positive():
+    for moments in (_moments(stats.norm(3, 1), 8), _moments(stats.gamma(4, loc=-0.5), 6),
+                    _moments(stats.uniform(-0.2, 3), 4)):
+        mu, _ = mb.normalized(moments)
+        nodes, _ = mb.canonical_through_zero(mu)
+        assert np.all(nodes[np.abs(nodes) > 1e-9] > 0)
+        assert mb.one_square_coefficients(mu)[1] == pytest.approx(mb.best_bound(moments), rel=1e-6)
+
+
+DISTRIBUTIONS = [stats.norm(2, 1), stats.norm(0.5, 1), stats.uniform(-0.3, 2), stats.expon(loc=-0.2),
+                 stats.laplace(1.5, 0.6), stats.beta(0.5, 0.5, loc=-0.2, scale=1.5), stats.t(6, loc=2)]
+
+
+@pytest.mark.parametrize("dist", DISTRIBUTIONS, ids=lambda d: d.dist.name)
+@pytest.mark.parametrize("order", [4, 6, 8])
+def test_the_bound_holds_and_is_attained_by_the_canonical_representation(dist, order):
+    if dist.dist.name == "t" and order > 4:
+        pytest.skip("t with 6 degrees of freedom has no moments beyond the fifth")
+    moments = _moments(dist, order)
+    bound = mb.best_bound(moments)
+    assert dist.cdf(0.0) <= bound + 1e-12
+    mu, s = mb.normalized(moments)
+    nodes, weights = mb.canonical_through_zero(mu)
+    np.testing.assert_allclose([np.sum(weights * nodes**j) for j in range(order + 1)], mu, rtol=1e-7, atol=1e-9)
+    assert np.any(np.abs(nodes) <= 1e-9) and np.all(weights > 0)
+    assert bound == pytest.approx(np.sum(weights[nodes <= 1e-9]))
+    cert = mb.certificate(moments)
+    grid = np.linspace(-20 * s, 20 * s, 20001)
+    g = np.polynomial.polynomial.polyval(grid, cert.g)
+    assert np.all(g >= -1e-12) and np.all(g[grid <= 0] >= 1 - 1e-12)
+    assert cert.value(moments) == pytest.approx(bound, rel=1e-6, abs=1e-12)
+
+
+def test_moments_of_no_distribution_certify_nothing():
+    impossible = np.array([1.0, 1.0, 0.9, 1.0, 1.0])      # E[q^2] < E[q]^2
+    flat = np.array([1.0, 0.0, 1.0, 0.0, 0.5])             # E[q^4] < E[q^2]^2
+    for moments in (impossible, flat):
+        assert mb.best_bound(moments) == 1.0 and mb.certificate(moments) is None
+
+
+def test_a_bad_certificate_is_caught_when_rechecked():
+    moments = _moments(stats.norm(3, 1), 4)
+    cert = mb.certificate(moments)
+    entry = {"g": cert.g.tolist(), "moments": moments.tolist(), "moment_error": [0.0] * 5,
+             "bound": cert.value(moments) * (1 + 1e-12)}
+    assert mb.recheck(entry) is None
+    assert "exceeds" in mb.recheck({**entry, "bound": 0.5 * entry["bound"]})
+    shifted = np.array(entry["g"])
+    shifted[0] -= 0.5
+    assert "g is not" in mb.recheck({**entry, "g": shifted.tolist()})
+
+
+def test_exact_moments_of_q_agree_with_monte_carlo():
+    problem = load_problem(MOMENTS / "point_bimodal.yaml")
+    system = compile_problem(problem)
+    post = next(c for c in system.constraints if c.name == "post")
+    assert post.order == 8 and post.powers.shape == (problem.steps, 9, system.size)
+    controls = np.column_stack([np.full(problem.steps, 1.4), np.linspace(-0.6, 0.6, problem.steps)])
+    from riskplan.compile.centre import recentred
+
+    system = recentred(system, controls)
+    post = next(c for c in system.constraints if c.name == "post")
+    moments = system.propagate(controls)
+    for k in (4, 8, 12):
+        exact = post.powers[k - 1] @ moments[k]
+        q = sample_constraints(problem, controls, {"post": k}, 400_000, seed=3)["post"]
+        for j in range(1, 9):
+            sample = q**j
+            assert abs(sample.mean() - exact[j]) <= 6 * sample.std() / np.sqrt(len(q)) + 1e-12, (k, j)
+
+
+def test_auto_takes_the_highest_order_within_the_moment_budget():
+    from riskplan.compile.system import MOMENT_BUDGET
+
+    def orders(path):
+        system = compile_problem(load_problem(path).with_bound("moments"))
+        return system.size, {c.order for c in system.constraints}
+
+    size, chosen = orders(MOMENTS / "point_bimodal.yaml")   # discs: degree 16 moments in (x, y)
+    assert chosen == {8} and size <= MOMENT_BUDGET
+    size, chosen = orders(PROBLEMS / "underwater_feasible.yaml")   # the degree-5 blob: degree 20 at order 4
+    assert chosen == {4} and size <= MOMENT_BUDGET
+    size, chosen = orders(PROBLEMS / "ground_vehicle.yaml")   # 155 moments already at two
+    assert chosen == {2}
+    explicit = compile_problem(load_problem(PROBLEMS / "ground_vehicle.yaml").with_bound("moments", 4))
+    assert {c.order for c in explicit.constraints} == {4} and explicit.size > MOMENT_BUDGET
+
+
+def test_a_bimodal_problem_is_certified_by_moments_where_two_moments_are_not(tmp_path):
+    problem = load_problem(MOMENTS / "point_bimodal.yaml")
+    solution = api.solve(problem)
+    assert solution.solved
+    assert {v["order"] for v in solution.document["bound_check"].values()} == {8}
+    certificates = solution.document["certificates"]
+    assert set(certificates) == {"post", "goal"} and len(certificates["post"]["steps"]) == problem.steps
+    for entry in certificates["post"]["steps"].values():
+        assert mb.recheck(entry) is None and entry["bound"] <= problem.obstacles[0].risk
+    for bound in ("cantelli", "vp"):
+        other = api.solve(problem, bound=bound)
+        assert not other.solved or other.objective >= solution.objective
+    report = api.verify(problem, solution, samples=40_000, seed=7)
+    assert report.passed
+    assert report.document["certificates"] == {"post": {"checked": 12, "valid": True},
+                                               "goal": {"checked": 1, "valid": True}}
+    tampered = json.loads(solution.to_json())
+    tampered["certificates"]["post"]["steps"]["3"]["bound"] *= 0.5
+    assert not api.verify(problem, tampered, samples=2_000, seed=7).passed
+
+
+def test_moments_cost_less_than_cantelli_on_a_shipped_problem():
+    problem = load_problem(PROBLEMS / "underwater_feasible.yaml")
+    problem = dataclasses.replace(problem, obstacles=[dataclasses.replace(o, risk=0.05) for o in problem.obstacles])
+    moments = api.solve(problem, bound="moments")
+    cantelli = api.solve(problem, bound="cantelli")
+    assert moments.solved and cantelli.solved
+    assert moments.objective < cantelli.objective
+    assert api.verify(problem, moments, samples=20_000, seed=2).passed
+
+
+def test_the_cli_takes_an_order_and_refuses_it_without_the_moments_bound(cli, tmp_path):
+    out = tmp_path / "plan.json"
+    result = cli("solve", MOMENTS / "point_bimodal.yaml", "-o", out, "--order", "4")
+    assert result.code == 0
+    assert {v["order"] for v in json.loads(out.read_text())["bound_check"].values()} == {4}
+    result = cli("solve", PROBLEMS / "underwater_feasible.yaml", "-o", out, "--order", "4")
+    assert result.code == 2 and "--order" in result.stderr and "moments" in result.stderr
+    result = cli("solve", MOMENTS / "point_bimodal.yaml", "-o", out, "--min-risk")
+    assert result.code == 2 and "min-risk" in result.stderr
