@@ -148,9 +148,6 @@ def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = Fal
 
     options = SolveOptions(transcription=transcription, max_iter=max_iter, starts=starts, seed=seed, jobs=jobs,
                            verbose=verbose, bound=bound, order=order, coarse=coarse)
-    if min_risk and any(c.bound == "moments" for c in pipeline.with_options(problem, options).constraints):
-        raise InputError("--min-risk searches the two-moment bounds (vp, cantelli), not the moments bound",
-                         hint="add --bound cantelli (or vp) to find the smallest risks those certify")
     run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache)
     if min_risk:
         if progress is not None:

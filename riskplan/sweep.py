@@ -29,7 +29,7 @@ from riskplan.parallel import run_indexed
 from riskplan.spec.loader import Document, load_file
 from riskplan.status import Status
 
-KEYS = ("risk", "bound", "mission_risk", "horizon.steps", "goal.risk", "obstacles.NAME.risk")
+KEYS = ("risk", "bound", "order", "mission_risk", "horizon.steps", "goal.risk", "obstacles.NAME.risk")
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,12 @@ def parse_settings(settings: list[str], doc: Document) -> list[Axis]:
                 raise InputError(f"--set bound: unknown bound '{bad[0]}'", hint="bounds: " + ", ".join(BOUNDS))
             axes.append(Axis(key, tuple(parts)))
             continue
+        if key == "order":
+            bad = [v for v in parts if v not in ("4", "6", "8", "auto")]
+            if bad:
+                raise InputError(f"--set order: '{bad[0]}' is not 4, 6, 8 or auto")
+            axes.append(Axis(key, tuple(v if v == "auto" else int(v) for v in parts)))
+            continue
         try:
             numbers = tuple(int(v) if key == "horizon.steps" else float(v) for v in parts)
         except ValueError:
@@ -78,7 +84,7 @@ def point_document(doc: Document, point: dict[str, Any]) -> Document:
     """The file's data with the point's settings (``bound`` is a solve option, not data)."""
     data = copy.deepcopy(doc.data)
     for key, value in point.items():
-        if key == "bound":
+        if key in ("bound", "order"):
             continue
         if key == "horizon.steps":
             horizon = data.setdefault("horizon", {})
@@ -131,7 +137,7 @@ class _Task:
         started = time.perf_counter()
         try:
             problem = planning_problem(from_document(point_document(self.doc, point)))
-            options = SolveOptions(jobs=1, bound=point.get("bound"))
+            options = SolveOptions(jobs=1, bound=point.get("bound"), order=point.get("order"))
             run = pipeline.solve_problem(problem, options)
         except RiskplanError as exc:
             row.update(status="invalid", error=str(exc).splitlines()[0])

@@ -33,6 +33,19 @@ def run_cli(*args: str) -> CliResult:
     return CliResult(code, out.getvalue(), err.getvalue())
 
 
+def assert_confirmed(problem, controls, samples: int = 20_000, seed: int = 11) -> None:
+    """Monte Carlo does not refute any risk of the plan: the lower end of every measured
+    risk's 99.9% interval is within it."""
+    from riskplan.verify.montecarlo import clopper_pearson, simulate
+
+    counts, _ = simulate(problem, controls, samples, seed=seed)
+    for o in problem.obstacles:
+        hits = int(counts.obstacle_hits[o.name][1:].max())
+        assert clopper_pearson(hits, samples)[0] <= o.risk, (o.name, hits)
+    if problem.goal is not None:
+        assert clopper_pearson(samples - counts.goal_reached, samples)[0] <= problem.goal.risk
+
+
 @pytest.fixture
 def cli():
     return run_cli

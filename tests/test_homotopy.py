@@ -10,18 +10,16 @@ import math
 import numpy as np
 import pytest
 import yaml
-from conftest import ROOT
+from conftest import ROOT, assert_confirmed
 
 from riskplan import api
 from riskplan.compile import compile_problem
 from riskplan.solve import planner
 from riskplan.solve.starts import crossings, starting_points
 from riskplan.spec import problem_from_text
-from riskplan.verify.montecarlo import clopper_pearson, simulate
 
 HOMOTOPY = ROOT / "tests" / "assets" / "homotopy"
 FILES = sorted(p.name for p in HOMOTOPY.glob("*.yaml"))
-SAMPLES = 20_000
 
 #: where the obstacles sit along x, for the explicit side guesses of the planar problems
 POSTS = {
@@ -34,14 +32,6 @@ POSTS = {
 
 def test_there_are_at_least_six_such_problems():
     assert len(FILES) >= 6
-
-
-def _confirmed(problem, controls):
-    counts, _ = simulate(problem, controls, SAMPLES, seed=11)
-    for o in problem.obstacles:
-        hits = int(counts.obstacle_hits[o.name][1:].max())
-        assert clopper_pearson(hits, SAMPLES)[0] <= o.risk, (o.name, hits)
-    assert clopper_pearson(SAMPLES - counts.goal_reached, SAMPLES)[0] <= problem.goal.risk
 
 
 def _side_guess(name: str, text: str, sides: tuple[int, ...]) -> str:
@@ -77,7 +67,7 @@ def test_default_solve_is_certified_confirmed_and_cheapest(name):
     problem = problem_from_text(text, name)
     solution = api.solve(problem, cache=False)
     assert solution.solved, solution.message
-    _confirmed(problem, solution.controls)
+    assert_confirmed(problem, solution.controls)
     if name not in POSTS:
         return
     explicit = []

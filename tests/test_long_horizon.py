@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ASSETS, PROBLEMS
+from conftest import ASSETS, PROBLEMS, assert_confirmed
 
 from riskplan import api
 from riskplan.compile import compile_problem
@@ -18,18 +18,8 @@ from riskplan.nlp.transcription import auto_transcription
 from riskplan.solve.coarse import COARSE_STEPS, LONG_HORIZON, held
 from riskplan.spec import load_problem, problem_from_text
 from riskplan.status import Status
-from riskplan.verify.montecarlo import clopper_pearson, simulate
 
 LONG = ASSETS / "long"
-SAMPLES = 20_000
-
-
-def _confirmed(problem, controls):
-    counts, _ = simulate(problem, controls, SAMPLES, seed=5)
-    for o in problem.obstacles:
-        hits = int(counts.obstacle_hits[o.name][1:].max())
-        assert clopper_pearson(hits, SAMPLES)[0] <= o.risk, (o.name, hits)
-    assert clopper_pearson(SAMPLES - counts.goal_reached, SAMPLES)[0] <= problem.goal.risk
 
 
 def _with_steps(path, steps: int):
@@ -79,7 +69,7 @@ def test_a_long_horizon_gets_the_same_plan_with_or_without_the_coarse_start(name
     assert "coarse" not in without.document
     assert with_coarse.objective == pytest.approx(without.objective, rel=1e-5)
     np.testing.assert_allclose(with_coarse.controls, without.controls, atol=2e-3)
-    _confirmed(problem, with_coarse.controls)
+    assert_confirmed(problem, with_coarse.controls, seed=5)
 
 
 def test_a_fine_solve_from_the_coarse_plan_that_fails_falls_back_to_the_usual_starts(monkeypatch):
@@ -98,7 +88,7 @@ def test_a_fine_solve_from_the_coarse_plan_that_fails_falls_back_to_the_usual_st
     assert calls == [False, True, False]   # the coarse solve, the fine one from its plan, the fallback
     assert solution.solved
     assert solution.document["coarse"] == {**solution.document["coarse"], "status": "solved", "used": False}
-    _confirmed(problem, solution.controls)
+    assert_confirmed(problem, solution.controls, seed=5)
 
 
 def test_multiple_shooting_from_the_coarse_plan_reaches_the_single_shooting_plan():

@@ -136,8 +136,6 @@ def test_auto_takes_the_highest_order_within_the_moment_budget():
     assert chosen == {4} and size <= MOMENT_BUDGET
     size, chosen = orders(PROBLEMS / "ground_vehicle.yaml")   # 155 moments already at two
     assert chosen == {2}
-    explicit = compile_problem(load_problem(PROBLEMS / "ground_vehicle.yaml").with_bound("moments", 4))
-    assert {c.order for c in explicit.constraints} == {4} and explicit.size > MOMENT_BUDGET
 
 
 def test_a_bimodal_problem_is_certified_by_moments_where_two_moments_are_not(tmp_path):
@@ -180,3 +178,13 @@ def test_the_cli_takes_an_order_and_refuses_it_without_the_moments_bound(cli, tm
     assert result.code == 2 and "--order" in result.stderr and "moments" in result.stderr
     result = cli("solve", MOMENTS / "point_bimodal.yaml", "-o", out, "--min-risk")
     assert result.code == 2 and "min-risk" in result.stderr
+
+
+def test_a_problem_changed_in_python_is_not_served_from_the_cache_of_its_file(tmp_path, monkeypatch):
+    monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(tmp_path))
+    problem = load_problem(PROBLEMS / "underwater_feasible.yaml")
+    tighter = dataclasses.replace(problem, obstacles=[dataclasses.replace(o, risk=0.01) for o in problem.obstacles])
+    assert api.solve(problem).solved
+    again = api.solve(tighter)
+    assert again.document["compile_cache"] == "miss"
+    assert not again.solved and "needed <= 0.01" in again.message     # VP cannot certify 0.01 there

@@ -77,10 +77,9 @@ def store(key: str, system: CompiledSystem) -> None:
 
 def compiled(problem, use_cache: bool = True) -> tuple[CompiledSystem, bool]:
     """The compiled system of ``problem`` and whether it came from the cache."""
-    # what the compiled moments depend on beyond the file: the orders of moments bounds
-    # (``--bound moments`` changes them without changing the file)
-    key = cache_key(problem.sha256, ";".join(f"{c.name}:{c.bound}:{c.order}" for c in problem.constraints
-                                             if c.bound == "moments"))
+    # everything the compiled moments depend on, not only the file: ``--bound moments`` and a
+    # problem changed in Python change them without changing the file
+    key = cache_key(problem.fingerprint())
     if use_cache:
         system = load(key)
         if system is not None:

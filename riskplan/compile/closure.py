@@ -84,13 +84,17 @@ class Closure:
 
     def product(self, alpha: Monomial) -> Poly:
         """The monomial ``alpha`` of the next step's state, as a polynomial of this step's."""
-        if alpha in self.memo:
-            return self.memo[alpha]
+        return self._power(alpha, self.updates, self.memo)
+
+    def _power(self, alpha: Monomial, factors: list[Poly], memo: dict[Monomial, Poly]) -> Poly:
+        """prod_i factors[i]^alpha_i, built from the memoized product one power lower."""
+        if alpha in memo:
+            return memo[alpha]
         i = max(j for j, e in enumerate(alpha) if e)
         prev = list(alpha)
         prev[i] -= 1
-        poly = reduce_pythagorean(self.product(tuple(prev)) * self.updates[i], self.aug.pairs)
-        self.memo[alpha] = poly
+        poly = reduce_pythagorean(self._power(tuple(prev), factors, memo) * factors[i], self.aug.pairs)
+        memo[alpha] = poly
         return poly
 
     def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray]:
@@ -139,6 +143,8 @@ class Closure:
             return self._run_additive(seeds, increments)
         for m in sorted(set(seeds), key=grevlex):
             self.add(m)
+        if len(self.basis) > self.max_basis:  # before expanding any of them (high powers cost the most)
+            raise self._no_closure()
         transition = _Transition()
         position = 0
         while position < len(self.queue):
@@ -171,7 +177,9 @@ class Closure:
         """E[(x + d)^alpha] = sum over beta <= alpha of C(alpha, beta) E[x^beta] E[d^(alpha - beta)]:
         the basis is the downward closure of the seeds, and each E[d^gamma] (a polynomial in the
         known inputs) is computed once for every row it enters, instead of expanding
-        (x + d)^alpha in full for each alpha (measured: aerial at 129 moments 8.8 s -> ...)."""
+        (x + d)^alpha in full for each alpha (measured, the same moments to 1e-12: aerial at
+        order 4, 129 moments, 8.1 s -> 2.2 s; underwater_feasible at order 4, 231 moments,
+        24.7 s -> 1.5 s)."""
         basis = downward_closure(list(seeds), list(range(self.n_aug)))
         if len(basis) > self.max_basis or max(sum(m) for m in basis) > MAX_ORDER:
             self.basis = basis
@@ -202,20 +210,10 @@ class Closure:
                 transition.coefs.append(np.concatenate(coefs))
         return self.basis, self.features, transition.as_arrays()
 
-    def _increment_power(self, gamma: Monomial) -> Poly:
-        if gamma in self.increment_memo:
-            return self.increment_memo[gamma]
-        i = max(j for j, e in enumerate(gamma) if e)
-        prev = list(gamma)
-        prev[i] -= 1
-        poly = reduce_pythagorean(self._increment_power(tuple(prev)) * self.increments[i], self.aug.pairs)
-        self.increment_memo[gamma] = poly
-        return poly
-
     def _increment_moment(self, gamma: Monomial) -> tuple[np.ndarray, np.ndarray]:
         """E over the noise of d^gamma: (feature indices, coefficients)."""
         try:
-            poly = self._increment_power(gamma)
+            poly = self._power(gamma, self.increments, self.increment_memo)
         except OverflowError:
             raise self._no_closure() from None
         exps, values = self.expect_noise(poly)

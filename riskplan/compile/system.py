@@ -101,12 +101,33 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
         parsed = _parse(problem, pythagorean, extra_monomials, orders)
         last = i == len(attempts) - 1
         try:
-            return parsed, orders, Closure(parsed.aug, parsed.updates, max_basis if last else
-                                           min(max_basis, MOMENT_BUDGET)).run(parsed.seeds)
+            closure = Closure(parsed.aug, parsed.updates, max_basis if last else
+                              min(max_basis, MOMENT_BUDGET)).run(parsed.seeds)
         except InputError:
             if last:
                 raise
+            continue
+        trig = _trig_power(parsed.aug.aug_names, closure[0])
+        if trig <= MAX_TRIG_POWER or max(orders.values()) <= 2:
+            return parsed, orders, closure
+        if last or not has_auto:
+            raise InputError(
+                f"the moments bound of this order needs moments of sin/cos of an angle state up to power {trig}, "
+                f"whose transition loses accuracy past power {MAX_TRIG_POWER} (sin^2 = 1 - cos^2 cancels)",
+                Location(problem.file), "use a lower order (or order: auto, which stays within it)")
     raise AssertionError("unreachable")
+
+
+#: the highest power of an angle state's sin/cos that a higher-order moments bound may carry:
+#: rewriting sin^2 as 1 - cos^2 cancels in the transition's coefficients (measured: E[cos(h)^10]
+#: one step on, relative error 1e-9; E[cos(h)^19] 5e-3), beyond what the certification's
+#: error estimate assumes of them
+MAX_TRIG_POWER = 10
+
+
+def _trig_power(names: list[str], basis: list[Monomial]) -> int:
+    columns = [i for i, name in enumerate(names) if name.startswith(("cos(", "sin("))]
+    return max((sum(m[i] for i in columns) for m in basis), default=0) if columns else 0
 
 
 def _compile(problem: Problem, max_basis: int, pythagorean: bool,

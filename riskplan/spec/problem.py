@@ -103,6 +103,23 @@ class Scene:
     def constraints(self) -> list[Constraint]:
         return self.obstacles + ([self.goal] if self.goal is not None else [])
 
+    def fingerprint(self) -> str:
+        """A hash of everything the compiled moments depend on (the file's hash stays with the
+        file: a problem changed in Python, ``dataclasses.replace`` with other risks, gets a
+        new fingerprint)."""
+        import hashlib
+
+        def text(e: Expression | None) -> str:
+            return "" if e is None else e.text
+
+        parts = [self.sha256, repr(getattr(self, "steps", None)), repr(getattr(self, "dt", None)),
+                 repr(self.states), repr([(c.name, c.low, c.high, c.guess) for c in self.controls]),
+                 repr(sorted(self.noise.items())), repr(sorted(self.initial.items())),
+                 repr(sorted(self.parameters.items())), repr(sorted((k, text(v)) for k, v in self.dynamics.items())),
+                 repr([(c.name, c.kind, text(c.p), c.risk, c.bound, c.order) for c in self.constraints]),
+                 text(self.cost_stage), text(self.cost_terminal), repr(self.mission_risk)]
+        return hashlib.sha256("|".join(parts).encode()).hexdigest()
+
 
 @dataclass(kw_only=True)
 class Problem(Scene):
