@@ -18,6 +18,9 @@ try:  # typer >= 0.26 vendors click
 except ImportError:  # pragma: no cover - older typer depends on click
     from click import exceptions as click_exceptions  # type: ignore[no-redef]
 from riskplan import __version__
+from riskplan.arguments import count
+from riskplan.arguments import order as parse_order
+from riskplan.arguments import pair as parse_pair
 from riskplan.console import Settings, StatusLine, closed_pipe, err, out, print_solve, print_verify, show
 from riskplan.errors import InputError, RiskplanError
 from riskplan.status import Status
@@ -66,28 +69,10 @@ def _root(
 
 
 ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False, metavar="PROBLEM")]
-def _count(text: str) -> int:
-    """A whole number of samples, also in scientific notation (1e6) or with underscores."""
-    value = str(text).strip().replace("_", "")
-    try:
-        number = float(value)
-    except ValueError:
-        raise typer.BadParameter(f"'{text}' is not a number of samples") from None
-    if not number.is_integer() or number < 1 or number > 1e15:
-        raise typer.BadParameter(f"'{text}' is not a whole number of samples >= 1")
-    return int(number)
 
 
-Samples = Annotated[int, typer.Option("--samples", "-n", parser=_count, help="Monte Carlo samples (1e6 and "
+Samples = Annotated[int, typer.Option("--samples", "-n", parser=count, help="Monte Carlo samples (1e6 and "
                                       "1_000_000 are accepted).")]
-
-
-def _order(text: str | None) -> int | str | None:
-    if text is None or text == "auto":
-        return text
-    if text.strip().isdigit():
-        return int(text)
-    raise InputError(f"--order must be 4, 6, 8 or auto (got '{text}')")
 
 
 @app.command()
@@ -132,7 +117,7 @@ def solve(
     with StatusLine(err, "compiling", enabled=not settings.quiet) as status:
         solution = api.solve(api.load_problem(problem), transcription=transcription, min_risk=min_risk,
                              max_iter=max_iter, starts=starts, seed=seed, jobs=jobs, bound=bound,
-                             order=_order(order), cache=not no_cache, coarse=coarse, verbose=settings.verbose,
+                             order=parse_order(order), cache=not no_cache, coarse=coarse, verbose=settings.verbose,
                              progress=status.update if status.enabled else None)
     print_solve(solution.run, settings, output, csv, min_risk)
 
@@ -311,19 +296,6 @@ def sweep(
     settings.say(f"{len(rows)} points: {solved} solved")
 
 
-def _pair(text: str, option: str) -> tuple[float, float]:
-    from riskplan.spec.expressions import ExpressionError, parse_number
-
-    parts = text.split(",")
-    try:
-        lo, hi = (parse_number(p) for p in parts)
-    except (ValueError, ExpressionError):
-        raise InputError(f"{option} takes two numbers 'low,high' (got '{text}')") from None
-    if not lo < hi:
-        raise InputError(f"{option} needs low < high (got '{text}')")
-    return lo, hi
-
-
 @app.command()
 def contour(
     ctx: typer.Context,
@@ -354,8 +326,8 @@ def contour(
         raise InputError(f"--risk levels must lie in (0, 1) (got '{risk}')")
     pair = tuple(a.strip() for a in axes.split(",")) if axes else None
     spec = load_scene(problem)
-    result = risk_contours(spec, levels, pair, _pair(xlim, "--xlim"), _pair(ylim, "--ylim"), resolution,
-                           obstacle, time)
+    result = risk_contours(spec, levels, pair, parse_pair(xlim, "--xlim"), parse_pair(ylim, "--ylim"),
+                           resolution, obstacle, time)
     plot_contours(result, output, title=f"{spec.name}: {result['obstacle']}, true risk "
                   f"{result['true_risk_method'].split(' (')[0]}")
     if not settings.quiet:

@@ -105,9 +105,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         return _solve_from(system, transcription, program, solvers, start, verbose, max_iter)
 
     outcomes = run_starts(points, jobs, lambda s: realized(system, guess, s, verbose), solve_one, say)
-    for o in outcomes:
-        for key, value in o.timings.items():
-            timings[key] = timings.get(key, 0.0) + value
+    _add_timings(timings, outcomes)
     best = choose(outcomes)
     result = _judged(system, transcription, best.attempt, best.size, best.cert, best.start,
                      verbose, timings, phase1, say)
@@ -117,6 +115,12 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         result.message += (f" (from {len(points)} start{'s' if len(points) > 1 else ''}: try more with --starts N, "
                            "or give the controls a guess)")
     return result
+
+
+def _add_timings(timings: dict[str, float], outcomes: list[Any]) -> None:
+    for o in outcomes:
+        for key, value in o.timings.items():
+            timings[key] = timings.get(key, 0.0) + value
 
 
 def _starting_points(system: CompiledSystem, guess: np.ndarray, starts: int | None, seed: int, verbose: bool,
