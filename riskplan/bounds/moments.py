@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from riskplan.bounds.cantelli import Cantelli
+
 #: the orders offered (number of moments of q used)
 ORDERS = (4, 6, 8)
 #: a node within this (normalized units) of 0 counts as at 0
@@ -218,9 +220,6 @@ def certificate(moments: np.ndarray) -> Certificate | None:
 
 # --- the registered bound ------------------------------------------------------------------
 
-from riskplan.bounds.base import Bound  # noqa: E402
-from riskplan.bounds.cantelli import Cantelli  # noqa: E402
-
 
 class Moments(Cantelli):
     """The best bound from E[q^j], j <= order (see the module). Where only E[q] and E[q^2]
@@ -232,7 +231,7 @@ class Moments(Cantelli):
     ratio_is_necessary = False
 
 
-__all__ = ["ORDERS", "Bound", "Certificate", "Moments", "best_bound", "certificate", "one_square_coefficients"]
+__all__ = ["ORDERS", "Certificate", "Moments", "best_bound", "certificate", "one_square_coefficients", "recheck"]
 
 
 def recheck(entry: dict) -> str | None:
