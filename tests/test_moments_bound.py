@@ -188,3 +188,55 @@ def test_a_problem_changed_in_python_is_not_served_from_the_cache_of_its_file(tm
     again = api.solve(tighter)
     assert again.document["compile_cache"] == "miss"
     assert not again.solved and "needed <= 0.01" in again.message     # VP cannot certify 0.01 there
+
+
+CANCELLING = """
+name: angle-powers
+horizon: {steps: 1, dt: 0.2}
+states: [x, y, h]
+controls: {u: {}}
+noise:
+  w1: {dist: uniform, low: 0.0, high: 0.25}
+  w2: {dist: uniform, low: 0.0, high: 0.25}
+dynamics:
+  x: dt*u + dt*cos(h + w2)
+  y: dt*u*w1 + dt*sin(2*h)
+  h: h + dt*(u + w1)
+initial:
+  x: {dist: uniform, low: 0.0, high: 0.25}
+  y: {dist: uniform, low: 0.0, high: 0.25}
+  h: {dist: uniform, low: 0.0, high: 0.25}
+parameters:
+  r: {dist: uniform, low: 0.0, high: 0.25}
+risk: 0.1
+bound: moments
+order: 8
+obstacles:
+  - {name: o, p: (x - 1)**2 + (y + r)**2 - 0.25}
+"""
+
+
+def test_the_error_estimate_covers_the_cancellation_of_high_trigonometric_powers(monkeypatch):
+    """sin^2 = 1 - cos^2 at high powers cancels in the transition's coefficients: E[cos(h)^19]
+    one step on comes out 0.7793 against 0.7829. Such orders are refused; and where they are
+    let through, the certification's error estimate covers the error."""
+    from scipy import integrate
+
+    from riskplan.compile import system as compiler
+    from riskplan.compile.centre import recentred
+    from riskplan.solve.certify import propagate_with_error
+    from riskplan.spec import problem_from_text
+
+    problem = problem_from_text(CANCELLING)
+    with pytest.raises(Exception, match="power"):
+        compile_problem(problem)
+    monkeypatch.setattr(compiler, "MAX_TRIG_POWER", 99)
+    system = recentred(compile_problem(problem), np.zeros((1, 1)))
+    column = system.aug_vars.index("cos(h)")
+    power = max(m[column] for m in system.basis)
+    assert power > 10
+    i = system.basis.index(tuple(power if j == column else 0 for j in range(len(system.aug_vars))))
+    m, error = propagate_with_error(system, np.zeros((1, 1)))
+    true = integrate.dblquad(lambda b, a: np.cos(a + 0.2 * b) ** power, 0, 0.25, 0, 0.25)[0] / 0.0625
+    assert abs(m[1, i] - true) > 1e-4                   # the cancellation is real ...
+    assert abs(m[1, i] - true) <= error[1, i]           # ... and the estimate covers it

@@ -43,13 +43,15 @@ class _Transition:
     cols: list[np.ndarray] = field(default_factory=list)
     feats: list[np.ndarray] = field(default_factory=list)
     coefs: list[np.ndarray] = field(default_factory=list)
+    mags: list[np.ndarray] = field(default_factory=list)   # sum of |contributions| of each coefficient
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         def joined(parts: list[np.ndarray], dtype) -> np.ndarray:
             return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
 
         return {"rows": joined(self.rows, np.int64), "cols": joined(self.cols, np.int64),
-                "feats": joined(self.feats, np.int64), "coefs": joined(self.coefs, float)}
+                "feats": joined(self.feats, np.int64), "coefs": joined(self.coefs, float),
+                "mags": joined(self.mags, float)}
 
 
 class Closure:
@@ -97,14 +99,16 @@ class Closure:
         memo[alpha] = poly
         return poly
 
-    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray]:
+    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(exponents without the noise, coefficients, their sums of |contributions|)."""
         exps = poly.exponents()
-        coefs = poly.coefs.copy()
+        coefs, mags = poly.coefs.copy(), poly.mags.copy()
         if self.noise_cols:
             patterns, inverse = np.unique(exps[:, self.noise_cols], axis=0, return_inverse=True)
             values = np.array([self._noise_value(tuple(int(v) for v in row), row) for row in patterns])
             coefs = coefs * values[inverse.ravel()]
-        return exps[:, : self.n_aug + self.n_known], coefs
+            mags = mags * np.abs(values[inverse.ravel()])
+        return exps[:, : self.n_aug + self.n_known], coefs, mags
 
     def _noise_value(self, key: Monomial, row: np.ndarray) -> float:
         if key in self.noise_cache:
@@ -188,42 +192,45 @@ class Closure:
             self.add(m)
         self.increments = increments
         self.increment_memo: dict[Monomial, Poly] = {(0,) * self.n_aug: Poly.constant(self.space, 1.0)}
-        moments: dict[Monomial, tuple[np.ndarray, np.ndarray]] = {}
+        moments: dict[Monomial, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         transition = _Transition()
         for alpha in self.basis:
-            cols, feats, coefs = [], [], []
+            cols, feats, coefs, mags = [], [], [], []
             for beta in itertools.product(*[range(e + 1) for e in alpha]):
                 gamma = tuple(a - b for a, b in zip(alpha, beta))
                 if gamma not in moments:
                     moments[gamma] = self._increment_moment(gamma)
-                features, values = moments[gamma]
+                features, values, sizes = moments[gamma]
                 if not len(values):
                     continue
                 weight = float(np.prod([math.comb(a, b) for a, b in zip(alpha, beta)]))
                 cols.append(np.full(len(values), self.index[beta], dtype=np.int64))
                 feats.append(features)
                 coefs.append(weight * values)
+                mags.append(weight * sizes)
             if coefs:
                 transition.rows.append(np.full(sum(len(c) for c in coefs), self.index[alpha], dtype=np.int64))
                 transition.cols.append(np.concatenate(cols))
                 transition.feats.append(np.concatenate(feats))
                 transition.coefs.append(np.concatenate(coefs))
+                transition.mags.append(np.concatenate(mags))
         return self.basis, self.features, transition.as_arrays()
 
-    def _increment_moment(self, gamma: Monomial) -> tuple[np.ndarray, np.ndarray]:
-        """E over the noise of d^gamma: (feature indices, coefficients)."""
+    def _increment_moment(self, gamma: Monomial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """E over the noise of d^gamma: (feature indices, coefficients, their |contributions|)."""
         try:
             poly = self._power(gamma, self.increments, self.increment_memo)
         except OverflowError:
             raise self._no_closure() from None
-        exps, values = self.expect_noise(poly)
+        exps, values, mags = self.expect_noise(poly)
         known = exps[:, self.n_aug:]
         unique, inverse = np.unique(known, axis=0, return_inverse=True)
         values = np.bincount(inverse.ravel(), weights=values, minlength=len(unique))
+        mags = np.bincount(inverse.ravel(), weights=mags, minlength=len(unique))
         keep = np.abs(values) > 0
         features = np.array([self.features.setdefault(tuple(int(e) for e in row), len(self.features))
                              for row in unique[keep]], dtype=np.int64)
-        return features, values[keep]
+        return features, values[keep], mags[keep]
 
     def _expand(self, alpha: Monomial, transition: _Transition) -> None:
         """One row of the transition: E[alpha(next state)] in this step's moments and known inputs."""
@@ -231,12 +238,13 @@ class Closure:
             poly = self.product(alpha)
         except OverflowError:
             raise self._no_closure() from None
-        exps, values = self.expect_noise(poly)
+        exps, values, mags = self.expect_noise(poly)
         # terms that differed only in their noise factors now coincide: add them up
         combined, inverse = np.unique(exps, axis=0, return_inverse=True)
         values = np.bincount(inverse.ravel(), weights=values, minlength=len(combined))
+        mags = np.bincount(inverse.ravel(), weights=mags, minlength=len(combined))
         keep = np.abs(values) > 0
-        combined, values = combined[keep], values[keep]
+        combined, values, mags = combined[keep], values[keep], mags[keep]
         states_u, states_inv = np.unique(combined[:, : self.n_aug], axis=0, return_inverse=True)
         known_u, known_inv = np.unique(combined[:, self.n_aug:], axis=0, return_inverse=True)
         state_index = np.empty(len(states_u), dtype=np.int64)
@@ -252,6 +260,7 @@ class Closure:
         transition.cols.append(state_index[states_inv.ravel()])
         transition.feats.append(feature_index[known_inv.ravel()])
         transition.coefs.append(values)
+        transition.mags.append(mags)
 
     def _no_closure(self) -> InputError:
         arr = np.array(self.basis)

@@ -189,11 +189,31 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any,
     return m
 
 
+#: a transition coefficient computed through cancellation is known to this many units of
+#: rounding times the sum of the magnitudes of what was added up to it
+COEFFICIENT_ROUNDING = 16 * UNIT
+
+
+def coefficient_accuracy(system: CompiledSystem) -> np.ndarray:
+    """Each transition coefficient's relative accuracy: the noise moments' stated accuracy,
+    or the rounding of the compiler's sums where they cancelled more (sin^2 = 1 - cos^2 at
+    high powers of an angle state: coefficients 1e9 times smaller than their parts)."""
+    tr = system.transition
+    coefs = np.abs(tr["coefs"])
+    mags = tr.get("mags")
+    if mags is None or len(mags) != len(coefs):
+        return np.full(len(coefs), system.moment_accuracy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cancellation = np.where(coefs > 0, COEFFICIENT_ROUNDING * mags / coefs, 0.0)
+    return np.maximum(system.moment_accuracy, cancellation)
+
+
 def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Moments m(k) in double precision and an estimate of their error, k = 0..T: the
     difference to the same propagation in extended precision (rounding), plus three times
     the change that perturbing every transition coefficient by its stated accuracy makes
-    (the noise moments' own error). Where no extended type exists, a second double run
+    (the noise moments' own error, or the compiler's where its sums cancelled: see
+    :func:`coefficient_accuracy`). Where no extended type exists, a second double run
     with the perturbation alone."""
     controls = np.asarray(controls, dtype=float).reshape(system.steps, -1)
     m = system.propagate(controls)
@@ -204,7 +224,7 @@ def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[
     # costs 13 ms to import)
     hashed = (np.arange(len(system.transition["coefs"]), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2**32)
     signs = np.where(hashed < 2**31, 1.0, -1.0)
-    probe = _propagate(system, features, wide, 1.0 + system.moment_accuracy * signs)
+    probe = _propagate(system, features, wide, 1.0 + coefficient_accuracy(system) * signs)
     with np.errstate(all="ignore"):
         error = (np.abs(m - exact) + 3.0 * np.abs(exact - probe)).astype(float)
         if not HAS_EXTENDED:
