@@ -84,9 +84,10 @@ class Program:
         tail = [-1.0] if self.tau else []
         parts: list[Any] = [self.method.start(system, self, controls), tail, self.allocation0]
         if self.certificates:  # the best one-square coefficients at this start's moments
+            own = self.method.system_for(system)
             with np.errstate(all="ignore"):
-                moments = self.method.system_for(system).propagate(controls)
-            parts.append(certificate_starts(self.method.system_for(system), self.certificates, moments))
+                moments = own.propagate(controls)
+            parts.append(certificate_starts(own, self.certificates, moments))
         return np.concatenate(parts)
 
     def controls_of(self, x: np.ndarray) -> np.ndarray:
