@@ -285,12 +285,12 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
         if not (np.all(np.isfinite(moments)) and np.all(np.isfinite(errors))):
             reasons[c.steps[r]] = "moments are not finite"
             continue
-        mu, s = mb.normalized(moments)
-        spread = np.linalg.norm(mb.hankel(errors / s ** np.arange(len(errors))))
-        if moments[2] <= 0 or mb.smallest_hankel_eigenvalue(mu) <= spread:
+        used = _usable_moments(moments, errors)
+        if used is None:
             reasons[c.steps[r]] = ("the Hankel matrix of the moments of q is not positive definite within their "
                                    "error: not the moments of a distribution")
             continue
+        moments, errors = moments[:used], errors[:used]
         values[r] = mb.best_bound(moments)
         cert = mb.certificate(moments)
         if cert is None:
@@ -302,6 +302,23 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
         upper[r] = min(cert.value(moments) + float(np.dot(np.abs(g), errors[: len(g)])) + rounding, 1.0)
     return ConstraintCertificate(c.name, c.kind, c.bound, c.risk, list(c.steps), values, upper, err[:, 1],
                                  err[:, 2], reasons, E[:, 1], E[:, 2], c.order, certificates, err)
+
+
+def _usable_moments(moments: np.ndarray, errors: np.ndarray) -> int | None:
+    """How many of E[q^0..q^order] to use: the most (an odd count, down to E[q^2]) whose Hankel
+    matrix of normalized moments is positive definite by more than the norm of their errors.
+    A nearly deterministic q makes the high-order Hankel matrix nearly singular; fewer moments
+    of it are still moments, and their bound still holds. None if not even two will do."""
+    from riskplan.bounds import moments as mb
+
+    if moments[2] <= 0:
+        return None
+    for count in range(len(moments), 2, -2):
+        mu, s = mb.normalized(moments[:count])
+        spread = np.linalg.norm(mb.hankel(errors[:count] / s ** np.arange(count)))
+        if mb.smallest_hankel_eigenvalue(mu) > spread:
+            return count
+    return None
 
 
 def _row_values(rows: np.ndarray, mags: np.ndarray | None, m: np.ndarray, e: np.ndarray,
