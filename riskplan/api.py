@@ -136,18 +136,20 @@ class Report:
 
 def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = False, max_iter: int = 1000,
           starts: int | None = None, seed: int = 0, jobs: int | None = None, bound: str | None = None,
-          order: int | str | None = None, cache: bool = True, coarse: bool = True,
-          progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
+          order: int | str | None = None, cache: bool = True, coarse: bool = True, method: str = "moments",
+          scenarios: int | None = None, progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
     """Compile ``problem`` into its moment NLP, solve it and certify the result. Never raises
     for an infeasible or failed solve: ``status`` says what happened (``run`` keeps what the
     CLI needs to write its outputs). ``starts``, ``seed`` and ``jobs``: see
     :class:`riskplan.options.SolveOptions`; the plan depends on the first two, not on ``jobs``.
     ``coarse``: a horizon of 40 steps or more starts from the plan of the same problem in
-    10 steps (see :mod:`riskplan.solve.coarse`)."""
+    10 steps (see :mod:`riskplan.solve.coarse`). ``method`` 'gaussian' or 'scenario' plans with
+    a baseline that certifies nothing (``scenarios``: its samples; see :mod:`riskplan.methods`)."""
     from riskplan import pipeline
 
     options = SolveOptions(transcription=transcription, max_iter=max_iter, starts=starts, seed=seed, jobs=jobs,
-                           verbose=verbose, bound=bound, order=order, coarse=coarse)
+                           verbose=verbose, bound=bound, order=order, coarse=coarse, method=method,
+                           scenarios=scenarios)
     run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache)
     if min_risk:
         if progress is not None:

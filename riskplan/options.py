@@ -28,13 +28,16 @@ class SolveOptions:
     bound: str | None = None   # every chance constraint's bound, instead of the file's
     order: int | str | None = None  # the moments bound's order (4, 6, 8 or "auto"), instead of the file's
     coarse: bool = True        # a long horizon starts from a coarse horizon's plan (riskplan.solve.coarse)
+    method: str = "moments"    # moments (certified) | gaussian | scenario (baselines, see riskplan.methods)
+    scenarios: int | None = None  # the scenario method's samples (None: its default)
 
 
     def __post_init__(self) -> None:
         if self.transcription not in TRANSCRIPTION_CHOICES:
             raise InputError(f"transcription must be {', '.join(TRANSCRIPTION_CHOICES[:-1])} or "
                              f"{TRANSCRIPTION_CHOICES[-1]} (got '{self.transcription}')")
-        for name in ("max_iter", "starts", "jobs"):
+        self._check_method()
+        for name in ("max_iter", "starts", "jobs", "scenarios"):
             value = getattr(self, name)
             if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
                 raise InputError(f"{name} must be a whole number >= 1 (got {value!r})")
@@ -47,3 +50,17 @@ class SolveOptions:
 
             if self.bound not in BOUNDS:
                 raise InputError(f"unknown bound '{self.bound}'", hint="bounds: " + ", ".join(BOUNDS))
+
+    def _check_method(self) -> None:
+        from riskplan.methods import METHODS
+
+        if self.method not in METHODS:
+            raise InputError(f"unknown method '{self.method}'", hint="methods: " + ", ".join(METHODS))
+        if self.method != "moments":
+            given = [flag for flag, value in (("--bound", self.bound), ("--order", self.order)) if value is not None]
+            if given:
+                raise InputError(f"{' and '.join(given)} set the moment bound, which the {self.method} method "
+                                 "does not use", hint="drop it, or use --method moments")
+        if self.scenarios is not None and self.method != "scenario":
+            raise InputError("--scenarios is the scenario method's number of samples",
+                             hint="add --method scenario, or drop --scenarios")

@@ -46,6 +46,8 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     from riskplan.report.solution import solution_document
 
     options = options or SolveOptions()
+    if options.method != "moments":
+        return _baseline_run(problem, options, progress, use_cache, started)
     problem = with_options(problem, options)
     compiling = time.perf_counter()
     system, cache_hit = _compiled(problem, options, use_cache)
@@ -73,6 +75,37 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     if coarse is not None:
         document["coarse"] = coarse.to_json()
     return SolveRun(problem, result.system or system, result, document)
+
+
+def _baseline_run(problem: Problem, options: SolveOptions, progress: Callable[[str], None] | None,
+                  use_cache: bool, started: float) -> SolveRun:
+    """A baseline's plan (see :mod:`riskplan.methods`); the problem compiled with two moments
+    gives the moment planner's starting points, so the methods start from the same places."""
+    from riskplan.compile.cache import compiled
+    from riskplan.methods import NOT_CERTIFIED
+    from riskplan.methods.planner import solve_baseline
+    from riskplan.report.solution import solution_document
+
+    compiling = time.perf_counter()
+    system, cache_hit = compiled(problem.with_bound("cantelli"), use_cache)  # type: ignore[arg-type]
+    timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
+    result = solve_baseline(problem, options.method, system, options.starts, options.seed, options.scenarios,
+                            options.jobs, options.verbose, options.max_iter, progress)
+    timings.update(nlp_build=result.timings["nlp_build"], solve=result.timings["solve"],
+                   total=time.perf_counter() - started)
+    document = solution_document(problem, system, result, timings)
+    document["method"] = options.method
+    if options.method == "scenario":
+        from riskplan.methods import DEFAULT_SCENARIOS
+
+        document["scenarios"] = options.scenarios or DEFAULT_SCENARIOS
+    document["certified"] = False
+    document["certification"] = {c.name: NOT_CERTIFIED[options.method] for c in problem.constraints}
+    document["nlp"].pop("moments", None)
+    document["warnings"] = [f"the {options.method} method certifies nothing for the true system: run riskplan "
+                            "verify to measure the plan's risks"]
+    document["compile_cache"] = "hit" if cache_hit else ("miss" if use_cache else "off")
+    return SolveRun(problem, system, result, document)
 
 
 def with_options(problem: Problem, options: SolveOptions) -> Problem:

@@ -49,6 +49,8 @@ class StartOutcome(BaseModel):
                        "or 'random N'")
     objective: float | None
     certified: bool
+    constraints_hold: bool | None = Field(None, description="baselines: whether the method's own constraints "
+                                          "hold at the start's plan (they certify nothing)")
     solver_status: str
     iterations: int
     seconds: float
@@ -83,6 +85,11 @@ class Solution(BaseModel):
     problem: str | None = None
     message: str | None = None
     certification: dict[str, str] | None = None
+    method: Literal["moments", "gaussian", "scenario"] = Field(
+        "moments", description="moments: exact moments and a bound (certified); gaussian, scenario: baselines "
+        "that certify nothing")
+    certified: bool = Field(False, description="whether every risk is certified for the true system")
+    scenarios: int | None = Field(None, description="the scenario method's number of samples")
     warnings: list[str] = Field(default_factory=list, description="what the user should know about this plan")
     starts: list[StartOutcome] | None = Field(None, description="every start of the main solve")
     start: int | None = Field(None, description="the index of the start whose plan was kept")
@@ -137,11 +144,13 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
         problem=problem.name,
         message=result.message,
         certification=certification(problem.constraints, result.status == Status.SOLVED),
+        certified=result.status == Status.SOLVED,
     ).model_dump(exclude_none=True)
     doc["objective"] = _finite(result.objective)  # required, null when there is none (a phase-1 failure)
     doc["nlp"]["moments"] = system.size
     if getattr(result, "starts", None):
-        doc["starts"] = [StartOutcome(**s).model_dump() for s in result.starts]
+        doc["starts"] = [StartOutcome(**s).model_dump(exclude={"constraints_hold"} if "constraints_hold" not in s
+                                                      else set()) for s in result.starts]
         doc["start"] = result.start
     if getattr(result, "bound_check", None):
         doc["bound_check"] = result.bound_check

@@ -27,23 +27,27 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
     table.add_row("solver status", doc["solver_status"], "")
     table.add_row("objective", _fmt(doc.get("objective")), "")
     rb = doc["risk_bounds"]
+    method = doc.get("method", "moments")
     for o in problem.obstacles:
         values = rb["obstacles"].get(o.name)
         if values:
             worst = max(values)
             k = values.index(worst) + 1
-            table.add_row(f"{o.name} bound ({o.bound}, max over k)", f"{digits(worst, o.risk)} (k={k})",
+            what = f"bound ({o.bound}," if method == "moments" else f"{method} estimate ("
+            table.add_row(f"{o.name} {what} max over k)", f"{digits(worst, o.risk)} (k={k})",
                           f"<= {o.risk:g}")
     if rb.get("mission") is not None:
         table.add_row("mission bound (Boole: sum over steps)", digits(rb["mission"], problem.mission_risk),
                       f"<= {problem.mission_risk:g}")
     if problem.goal is not None:
         goal = rb.get("goal")
-        table.add_row(f"goal miss bound ({problem.goal.bound})",
+        what = f"bound ({problem.goal.bound})" if method == "moments" else f"{method} estimate"
+        table.add_row(f"goal miss {what}",
                       _fmt(goal) if goal is None else digits(goal, problem.goal.risk), f"<= {problem.goal.risk:g}")
     nlp = doc["nlp"]
+    carried = f", {nlp['moments']} moments" if "moments" in nlp else f", {method} method"
     table.add_row("NLP", f"{nlp['variables']} variables, {nlp['constraints']} constraints, "
-                  f"{nlp['transcription']} shooting, {nlp.get('moments', '?')} moments", "")
+                  f"{nlp['transcription']} shooting{carried}", "")
     table.add_row("IPOPT iterations", str(doc["iterations"]), "")
     if len(doc.get("starts") or []) > 1:
         table.add_row("starts", starts_summary(doc), "")

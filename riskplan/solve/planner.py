@@ -117,6 +117,14 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     return result
 
 
+def shared_starts(system: CompiledSystem, starts: int | None, seed: int,
+                  verbose: bool = False) -> tuple[np.ndarray, list[Start]]:
+    """The main solve's guess after phase 1 and its starting points, for a baseline that
+    starts from the same places (phase 1's verdict on the goal is not used)."""
+    guess, _, _ = _phase1(system, "single", initial_guess(system), verbose, {}, lambda _msg: None)
+    return guess, starting_points(system, guess, starts, seed, verbose)
+
+
 def _add_timings(timings: dict[str, float], outcomes: list[Any]) -> None:
     for o in outcomes:
         for key, value in o.timings.items():

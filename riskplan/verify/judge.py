@@ -158,7 +158,9 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
     interval, the bound of the problem file, the solution's moment bound and their ratio;
     the goal likewise; whether everything is within its bound."""
     n = counts.samples
-    moment = solution.get("risk_bounds") or {}
+    method = solution.get("method", "moments")
+    # a baseline's risk_bounds are its own estimates, not bounds: nothing to hold them to
+    moment = (solution.get("risk_bounds") or {}) if method == "moments" else {}
     moment_obstacles = moment.get("obstacles") or {}
     failures: list[str] = []
     obstacles = {o.name: _obstacle(problem, o, counts, moment_obstacles.get(o.name), strict, failures)
@@ -182,6 +184,7 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
         "problem": problem.name,
         "problem_sha256": problem.sha256,
         "solution_status": status,
+        "method": method,
         "samples": n,
         "seed": seed,
         "confidence": CONFIDENCE,
