@@ -137,7 +137,8 @@ class Report:
 def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = False, max_iter: int = 1000,
           starts: int | None = None, seed: int = 0, jobs: int | None = None, bound: str | None = None,
           order: int | str | None = None, cache: bool = True, coarse: bool = True, method: str = "moments",
-          scenarios: int | None = None, progress: Callable[[str], None] | None = None, verbose: bool = False) -> Solution:
+          scenarios: int | None = None, progress: Callable[[str], None] | None = None,
+          verbose: bool = False) -> Solution:
     """Compile ``problem`` into its moment NLP, solve it and certify the result. Never raises
     for an infeasible or failed solve: ``status`` says what happened (``run`` keeps what the
     CLI needs to write its outputs). ``starts``, ``seed`` and ``jobs``: see

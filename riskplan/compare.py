@@ -72,7 +72,7 @@ def run(problem: Problem, methods: tuple[str, ...], samples: int, seed: int, sce
     from riskplan.compile.cache import compiled
 
     say = say or (lambda _msg: None)
-    system, _ = compiled(problem.with_bound("cantelli"))  # type: ignore[arg-type]
+    system, _ = compiled(problem.with_bound("cantelli"))
     rows = []
     for method in methods:
         say(f"{method}: solving")

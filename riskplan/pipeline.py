@@ -87,7 +87,7 @@ def _baseline_run(problem: Problem, options: SolveOptions, progress: Callable[[s
     from riskplan.report.solution import solution_document
 
     compiling = time.perf_counter()
-    system, cache_hit = compiled(problem.with_bound("cantelli"), use_cache)  # type: ignore[arg-type]
+    system, cache_hit = compiled(problem.with_bound("cantelli"), use_cache)
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
     result = solve_baseline(problem, options.method, system, options.starts, options.seed, options.scenarios,
                             options.jobs, options.verbose, options.max_iter, progress)

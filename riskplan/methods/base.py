@@ -81,9 +81,9 @@ class BaselineProgram:
     holds (with ``scales`` to judge a violation by); ``estimate`` maps a solution vector to
     the baseline's own risk estimates (``obstacles``: name -> T numbers, ``goal``)."""
 
-    x: ca.SX
-    f: ca.SX
-    g: ca.SX
+    x: Any        # ca.SX or ca.MX
+    f: Any
+    g: Any
     lbg: np.ndarray
     ubg: np.ndarray
     lbx: np.ndarray

@@ -69,7 +69,9 @@ def solve_baseline(problem: Problem, method: str, system: Any, starts: int | Non
 
     def run(index: int) -> _Tried:
         began = time.perf_counter()
-        controls = clip_to_bounds(system, realized(system, guess, points[index], verbose).controls)
+        start = realized(system, guess, points[index], verbose).controls
+        assert start is not None  # realized always makes them
+        controls = clip_to_bounds(system, start)
         x0 = program.x0(controls)
         attempt = run_solver(solver, program, x0)
         assert attempt.x is not None

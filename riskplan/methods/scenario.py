@@ -39,7 +39,7 @@ def draw(problem: Problem, n: int, seed: int) -> dict[str, np.ndarray]:
     return {"x0": x0, "theta": theta, "noise": noise.reshape(problem.steps, len(problem.noise), n)}
 
 
-def _losses(problem: Problem, sym: Symbols, U: ca.SX, drawn: dict[str, np.ndarray], n: int):
+def _losses(problem: Problem, sym: Symbols, U: ca.MX, drawn: dict[str, np.ndarray], n: int):
     """Each scenario's losses (rows: obstacle-steps k-major, then the goal; L > 0 is a
     violation) and the scenarios' mean cost, as expressions in the controls."""
     T, nu, dt = problem.steps, len(problem.controls), problem.dt
