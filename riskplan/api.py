@@ -163,14 +163,17 @@ def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = Fal
 
 
 def verify(problem: Problem, solution: Solution | dict[str, Any] | np.ndarray, *, samples: int = 1_000_000,
-           seed: int = 0, strict: bool = False, progress: Callable[[int], None] | None = None) -> Report:
+           seed: int = 0, strict: bool = False, progress: Callable[[int], None] | None = None,
+           scheduler: str | None = None) -> Report:
     """Simulate the true stochastic system under the plan and judge every risk. ``solution``
     is a :class:`Solution`, a solution document, or a control array of shape (T, n_controls)
-    (a plan from elsewhere: judged as solved)."""
+    (a plan from elsewhere: judged as solved). ``scheduler``: 'local' or tcp://HOST:PORT runs the
+    Monte Carlo on Dask, with the same counts."""
     from riskplan import pipeline
 
     document = _solution_document(problem, solution)
-    return Report.from_document(pipeline.verify_problem(problem, document, samples, seed, strict, progress))
+    return Report.from_document(pipeline.verify_problem(problem, document, samples, seed, strict, progress,
+                                                        scheduler=scheduler))
 
 
 def _solution_document(problem: Problem, solution: Solution | dict[str, Any] | np.ndarray) -> dict[str, Any]:

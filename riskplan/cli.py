@@ -19,7 +19,7 @@ except ImportError:  # pragma: no cover - older typer depends on click
     from click import exceptions as click_exceptions  # type: ignore[no-redef]
 from riskplan.arguments import count
 from riskplan.arguments import order as parse_order
-from riskplan.cli_common import Debug, ProblemArg, Quiet, Samples, Verbose, _settings, app
+from riskplan.cli_common import Debug, ProblemArg, Quiet, Samples, Scheduler, Verbose, _settings, app
 from riskplan.console import Settings, StatusLine, closed_pipe, err, out, print_solve, print_verify, show
 from riskplan.errors import InputError, RiskplanError
 
@@ -88,6 +88,7 @@ def verify(
     strict: Annotated[bool, typer.Option("--strict", help="Judge by the upper confidence limit.")] = False,
     output: Annotated[str | None, typer.Option("-o", "--output", help="Write the report JSON.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the report JSON to stdout.")] = False,
+    scheduler: Scheduler = None,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
@@ -114,7 +115,7 @@ def verify(
     document = read_json(solution)
     with progress:
         task = progress.add_task("samples", total=samples)
-        report = pipeline.verify_problem(plan, document, samples, seed, strict, advance, str(solution))
+        report = pipeline.verify_problem(plan, document, samples, seed, strict, advance, str(solution), scheduler)
     print_verify(report, settings, output, as_json)
 
 

@@ -61,3 +61,7 @@ ProblemArg = Annotated[Path, typer.Argument(help="Problem file (YAML).", show_de
 
 Samples = Annotated[int, typer.Option("--samples", "-n", parser=count, help="Monte Carlo samples (1e6 and "
                                       "1_000_000 are accepted).")]
+
+Scheduler = Annotated[str | None, typer.Option("--scheduler", help="Run the Monte Carlo on Dask: 'local' (a local "
+                      "cluster) or tcp://HOST:PORT; the counts do not depend on it. Needs the dask extra.",
+                      show_default=False)]

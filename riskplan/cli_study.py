@@ -11,7 +11,7 @@ import typer
 
 from riskplan.arguments import count
 from riskplan.arguments import pair as parse_pair
-from riskplan.cli_common import Debug, ProblemArg, Quiet, Samples, Verbose, _settings, app
+from riskplan.cli_common import Debug, ProblemArg, Quiet, Samples, Scheduler, Verbose, _settings, app
 from riskplan.console import StatusLine, err, out, show
 from riskplan.errors import InputError
 from riskplan.status import Status
@@ -76,6 +76,7 @@ def sweep(
     seed: Annotated[int, typer.Option(min=0, help="Random seed of the Monte Carlo.")] = 0,
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Processes for the points [default: the "
                     "cores, at most 8]; each point then solves its starts in one.", show_default=False)] = None,
+    scheduler: Scheduler = None,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
@@ -86,7 +87,7 @@ def sweep(
     from riskplan.report.files import write_atomic
 
     with StatusLine(err, "sweeping", enabled=not settings.quiet) as status:
-        axes, rows = sweep_module.run(problem, settings_, samples, seed, jobs, status.update)
+        axes, rows = sweep_module.run(problem, settings_, samples, seed, jobs, status.update, scheduler)
     text = sweep_module.rows_csv(axes, rows)
     if output == "-":
         sys.stdout.write(text)

@@ -328,15 +328,23 @@ def verify_file(problem_path: str | Path, solution_path: str | Path, samples: in
 
 
 def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, strict: bool,
-                   progress: Callable[[int], None] | None = None, source: str = "<solution>") -> dict[str, Any]:
-    """Monte Carlo of the plan in ``solution`` (a document with ``controls``), judged."""
+                   progress: Callable[[int], None] | None = None, source: str = "<solution>",
+                   scheduler: str | None = None) -> dict[str, Any]:
+    """Monte Carlo of the plan in ``solution`` (a document with ``controls``), judged; on Dask
+    with a ``scheduler`` address (see :mod:`riskplan.verify.distributed`)."""
     from riskplan.report.solution import check_solution, controls_array
     from riskplan.verify.judge import judge
     from riskplan.verify.montecarlo import simulate
 
     solution = check_solution(solution, problem, source)
     controls = controls_array(solution, problem)
-    counts, _ = simulate(problem, controls, samples, seed, progress=progress)
+    if scheduler is not None:
+        from riskplan.verify.distributed import open_scheduler
+
+        with open_scheduler(scheduler) as cluster:
+            counts, _ = simulate(problem, controls, samples, seed, progress=progress, scheduler=cluster)
+    else:
+        counts, _ = simulate(problem, controls, samples, seed, progress=progress)
     report = judge(problem, counts, solution, seed, strict)
     warnings = report.setdefault("warnings", [])
     if solution.get("_sha_mismatch"):

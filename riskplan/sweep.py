@@ -107,13 +107,47 @@ def point_document(doc: Document, point: dict[str, Any]) -> Document:
 
 
 def run(path: str | Path, settings: list[str], samples: int, seed: int, jobs: int | None,
-        say: Callable[[str], None]) -> tuple[list[Axis], list[dict[str, Any]]]:
-    """Every point solved and verified; rows in grid order."""
+        say: Callable[[str], None], scheduler: str | None = None) -> tuple[list[Axis], list[dict[str, Any]]]:
+    """Every point solved and verified; rows in grid order. With a Dask ``scheduler`` the
+    points are solved in local processes and their plans verified on it, one after another."""
     doc = load_file(path)
     axes = parse_settings(settings, doc)
     grid = points(axes)
-    task = _Task(doc, grid, samples, seed)
-    return axes, run_indexed(task.run, len(grid), jobs, say, "point", lambda i: _label(grid[i]))
+    if scheduler is not None:
+        from riskplan.verify.distributed import check_address
+
+        check_address(scheduler)
+    task = _Task(doc, grid, 0 if scheduler else samples, seed, keep_plan=scheduler is not None)
+    rows = run_indexed(task.run, len(grid), jobs, say, "point", lambda i: _label(grid[i]))
+    if scheduler is not None and samples:
+        _verify_on(scheduler, doc, grid, rows, samples, seed, say)
+    return axes, rows
+
+
+def _verify_on(scheduler: str, doc: Document, grid: list[dict[str, Any]], rows: list[dict[str, Any]],
+               samples: int, seed: int, say: Callable[[str], None]) -> None:
+    import numpy as np
+
+    from riskplan.spec.problem import from_document, planning_problem
+    from riskplan.verify.distributed import open_scheduler
+    from riskplan.verify.montecarlo import simulate
+
+    with open_scheduler(scheduler) as cluster:
+        for i, row in enumerate(rows):
+            plan = row.pop("_controls", None)
+            if plan is None:
+                continue
+            say(f"point {i + 1}/{len(rows)}: Monte Carlo on {scheduler}")
+            problem = planning_problem(from_document(point_document(doc, grid[i])))
+            counts, _ = simulate(problem, np.asarray(plan), samples, seed, scheduler=cluster)
+            row.update(_measured(counts))
+
+
+def _measured(counts: Any) -> dict[str, Any]:
+    n = counts.samples
+    return {"worst_measured": max((float(h[1:].max()) / n for h in counts.obstacle_hits.values()), default=None),
+            "trajectory_measured": counts.trajectory_hits / n,
+            "goal_miss_measured": None if counts.goal_reached is None else 1 - counts.goal_reached / n}
 
 
 def _label(point: dict[str, Any]) -> str:
@@ -126,6 +160,7 @@ class _Task:
     grid: list[dict[str, Any]]
     samples: int
     seed: int
+    keep_plan: bool = False   # the row carries the plan's controls (for a Monte Carlo elsewhere)
 
     def run(self, index: int) -> dict[str, Any]:
         from riskplan import pipeline
@@ -150,10 +185,9 @@ class _Task:
         row["goal_bound"] = bounds.get("goal")
         if document["status"] == Status.SOLVED and self.samples:
             counts, _ = simulate(run.problem, run.result.controls, self.samples, self.seed, workers=1)
-            n = counts.samples
-            row["worst_measured"] = max((float(h[1:].max()) / n for h in counts.obstacle_hits.values()), default=None)
-            row["trajectory_measured"] = counts.trajectory_hits / n
-            row["goal_miss_measured"] = None if counts.goal_reached is None else 1 - counts.goal_reached / n
+            row.update(_measured(counts))
+        if document["status"] == Status.SOLVED and self.keep_plan:
+            row["_controls"] = run.result.controls.tolist()
         return row
 
 

@@ -148,7 +148,7 @@ def _chunk_runner(problem: Problem, controls: np.ndarray, workers: int, chunks: 
 
 def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0,
              progress: Callable[[int], None] | None = None, keep: int = 0,
-             workers: int | None = None) -> tuple[Counts, np.ndarray | None]:
+             workers: int | None = None, scheduler: Any = None) -> tuple[Counts, np.ndarray | None]:
     """Count collisions per obstacle and step, goal reach and trajectory collisions.
 
     Chunks run in parallel, each with its own random stream, so the counts do not depend on
@@ -156,7 +156,8 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     thread) the workers are forked processes, otherwise threads: the expression walk holds
     the GIL, so two threads gain only 1.2x on aerial's six balls, two processes 1.8x.
     ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples,
-    shape (T+1, keep, n_states), for plots."""
+    shape (T+1, keep, n_states), for plots. ``scheduler`` (an open
+    :class:`riskplan.verify.distributed.Scheduler`) runs the same chunks on Dask instead."""
     T = problem.steps
     controls = np.asarray(controls, dtype=float).reshape(T, len(problem.controls))
     n_chunks = max(1, math.ceil(samples / CHUNK))
@@ -175,7 +176,8 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     kept_parts = []
     started = time.perf_counter()
     workers = workers or min(os.cpu_count() or 1, 4)
-    pool, task = _chunk_runner(problem, controls, workers, n_chunks)
+    pool, task = (scheduler.mapper(problem, controls) if scheduler is not None
+                  else _chunk_runner(problem, controls, workers, n_chunks))
     with pool:
         futures = [pool.submit(task, size, stream, want)
                    for size, stream, want in zip(sizes, streams, wants)]
