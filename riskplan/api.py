@@ -151,6 +151,9 @@ def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = Fal
     options = SolveOptions(transcription=transcription, max_iter=max_iter, starts=starts, seed=seed, jobs=jobs,
                            verbose=verbose, bound=bound, order=order, coarse=coarse, method=method,
                            scenarios=scenarios)
+    if min_risk and method != "moments":
+        raise InputError(f"--min-risk searches the risks the moment bounds certify; the {method} method certifies "
+                         "nothing", hint="drop --min-risk, or use --method moments")
     run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache)
     if min_risk:
         if progress is not None:

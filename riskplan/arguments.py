@@ -19,6 +19,13 @@ def count(text: str) -> int:
     return int(number)
 
 
+def count_or_zero(text: str) -> int:
+    """:func:`count`, or 0 (none at all)."""
+    if str(text).strip() in ("0", "0.0", "0e0"):
+        return 0
+    return count(text)
+
+
 def order(text: str | None) -> int | str | None:
     if text is None or text == "auto":
         return text

@@ -152,7 +152,7 @@ def plot(
     solution: Annotated[Path, typer.Argument(help="Solution JSON.", metavar="SOLUTION")],
     output: Annotated[str | None, typer.Option("-o", "--output", help="Image file (PNG, PDF, SVG) [default: "
                       "<problem stem>.png here].", show_default=False)] = None,
-    samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Monte Carlo samples drawn.")] = 2000,
+    samples: Annotated[int, typer.Option("--samples", "-n", parser=count, help="Monte Carlo samples drawn.")] = 2000,
     seed: Annotated[int, typer.Option(min=0, help="Seed of the Monte Carlo samples.")] = 0,
     quiet: Quiet = False,
     verbose: Verbose = False,

@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from riskplan.arguments import count
+from riskplan.arguments import count, count_or_zero
 from riskplan.arguments import pair as parse_pair
 from riskplan.cli_common import Debug, ProblemArg, Quiet, Samples, Scheduler, Verbose, _settings, app
 from riskplan.console import StatusLine, err, out, show
@@ -65,14 +65,14 @@ def sweep(
     ctx: typer.Context,
     problem: ProblemArg,
     settings_: Annotated[list[str], typer.Option("--set", help="key=value1,value2 (repeat for a grid); keys: "
-                         "risk, bound, mission_risk, horizon.steps, goal.risk, obstacles.NAME.risk.",
+                         "risk, bound, order, method, mission_risk, horizon.steps, goal.risk, obstacles.NAME.risk.",
                          show_default=False)],
     output: Annotated[str | None, typer.Option("-o", "--output", help="The CSV ('-' for stdout) [default: "
                       "<problem stem>.sweep.csv here].", show_default=False)] = None,
     plot_path: Annotated[str | None, typer.Option("--plot", help="Also draw cost against the first numeric key.",
                          show_default=False)] = None,
-    samples: Annotated[int, typer.Option("--samples", "-n", min=0, help="Monte Carlo samples per solved point "
-                       "(0: none).")] = 100_000,
+    samples: Annotated[int, typer.Option("--samples", "-n", parser=count_or_zero, help="Monte Carlo samples per "
+                       "solved point (1e6 accepted; 0: none).")] = 100_000,
     seed: Annotated[int, typer.Option(min=0, help="Random seed of the Monte Carlo.")] = 0,
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Processes for the points [default: the "
                     "cores, at most 8]; each point then solves its starts in one.", show_default=False)] = None,

@@ -2,7 +2,8 @@
 Monte Carlo, one CSV row per point and a plot of cost against risk level.
 
 A point changes the problem file's data (``risk``, ``mission_risk``, ``horizon.steps``,
-``goal.risk``, ``obstacles.NAME.risk``) or the solve's options (``bound``), and is validated
+``goal.risk``, ``obstacles.NAME.risk``) or the solve's options (``bound``, ``order``,
+``method``), and is validated
 like a file. Points run in forked processes (``--jobs``), each with one process for its own
 starts and Monte Carlo, so the two never oversubscribe the cores; the rows do not depend on
 the number of processes.
@@ -29,7 +30,7 @@ from riskplan.parallel import run_indexed
 from riskplan.spec.loader import Document, load_file
 from riskplan.status import Status
 
-KEYS = ("risk", "bound", "order", "mission_risk", "horizon.steps", "goal.risk", "obstacles.NAME.risk")
+KEYS = ("risk", "bound", "order", "method", "mission_risk", "horizon.steps", "goal.risk", "obstacles.NAME.risk")
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,14 @@ def parse_settings(settings: list[str], doc: Document) -> list[Axis]:
                 raise InputError(f"--set bound: unknown bound '{bad[0]}'", hint="bounds: " + ", ".join(BOUNDS))
             axes.append(Axis(key, tuple(parts)))
             continue
+        if key == "method":
+            from riskplan.methods import METHODS
+
+            bad = [v for v in parts if v not in METHODS]
+            if bad:
+                raise InputError(f"--set method: unknown method '{bad[0]}'", hint="methods: " + ", ".join(METHODS))
+            axes.append(Axis(key, tuple(parts)))
+            continue
         if key == "order":
             bad = [v for v in parts if v not in ("4", "6", "8", "auto")]
             if bad:
@@ -84,7 +93,7 @@ def point_document(doc: Document, point: dict[str, Any]) -> Document:
     """The file's data with the point's settings (``bound`` is a solve option, not data)."""
     data = copy.deepcopy(doc.data)
     for key, value in point.items():
-        if key in ("bound", "order"):
+        if key in ("bound", "order", "method"):
             continue
         if key == "horizon.steps":
             horizon = data.setdefault("horizon", {})
@@ -172,7 +181,8 @@ class _Task:
         started = time.perf_counter()
         try:
             problem = planning_problem(from_document(point_document(self.doc, point)))
-            options = SolveOptions(jobs=1, bound=point.get("bound"), order=point.get("order"))
+            options = SolveOptions(jobs=1, bound=point.get("bound"), order=point.get("order"),
+                                   method=point.get("method", "moments"))
             run = pipeline.solve_problem(problem, options)
         except RiskplanError as exc:
             row.update(status="invalid", error=str(exc).splitlines()[0])
@@ -216,7 +226,7 @@ def plot(axes: list[Axis], rows: list[dict[str, Any]], output: str, title: str) 
     from riskplan.report.plots import _pyplot
 
     plt = _pyplot()
-    numeric = [a for a in axes if a.key != "bound"]
+    numeric = [a for a in axes if a.key not in ("bound", "method", "order")]
     if not numeric:
         raise InputError("the plot needs a numeric key (a risk or horizon.steps) among the --set keys",
                          Location(None, None))
@@ -234,7 +244,7 @@ def plot(axes: list[Axis], rows: list[dict[str, Any]], output: str, title: str) 
             if r.get("status") != Status.SOLVED:
                 ax.plot([r[x_axis.key]], [ax.get_ylim()[1]], "x", color="0.4")
     ax.set_xlabel(x_axis.key)
-    ax.set_ylabel("cost (certified plans)")
+    ax.set_ylabel("cost (solved plans)")
     if x_axis.key != "horizon.steps":
         ax.set_xscale("log")
     ax.set_title(title, fontsize=10)

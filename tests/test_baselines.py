@@ -145,6 +145,7 @@ def test_mission_risk_is_split_evenly_for_the_baselines(linear):
     ({"method": "scenario", "order": 4}, "--order"),
     ({"method": "gaussian", "scenarios": 10}, "--scenarios"),
     ({"method": "bayes"}, "unknown method"),
+    ({"method": "scenario", "min_risk": True}, "--min-risk"),
 ])
 def test_options_that_do_not_apply_are_refused(linear, kwargs, message):
     with pytest.raises(InputError, match=message):
@@ -185,3 +186,14 @@ def test_compare_json(cli, tmp_path):
     # the exact expected cost of the moment plan is its objective
     assert rows["moments"]["expected_cost"] == pytest.approx(rows["moments"]["objective"], rel=1e-6)
     assert cli("compare", PROBLEMS / "underwater_feasible.yaml", "--methods", "bayes").code == 2
+
+
+def test_sweep_over_methods(cli):
+    r = cli("sweep", PROBLEMS / "underwater_feasible.yaml", "--set", "method=moments,gaussian", "-n", "5000",
+            "-o", "-", "--jobs", "1")
+    assert r.code == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("method,status")
+    assert [line.split(",")[0] for line in lines[1:]] == ["moments", "gaussian"]
+    bad = cli("sweep", PROBLEMS / "underwater_feasible.yaml", "--set", "method=bayes", "-o", "-")
+    assert bad.code == 2 and "methods: moments, gaussian, scenario" in bad.stderr
