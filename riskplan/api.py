@@ -158,7 +158,9 @@ def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = Fal
     if min_risk:
         if progress is not None:
             progress("finding the smallest certifiable risks")
-        pipeline.add_min_risk(run, verbose)
+        from riskplan.minrisk import add_min_risk
+
+        add_min_risk(run, verbose)
     solution = Solution.from_document(run.document)
     solution.message = run.result.message
     solution.run = run

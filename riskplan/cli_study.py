@@ -12,7 +12,7 @@ import typer
 from riskplan.arguments import count, count_or_zero
 from riskplan.arguments import pair as parse_pair
 from riskplan.cli_common import Debug, ProblemArg, Quiet, Samples, Scheduler, Verbose, _settings, app
-from riskplan.console import StatusLine, err, out, show
+from riskplan.console import StatusLine, emit_json, err, out, show
 from riskplan.errors import InputError
 from riskplan.status import Status
 
@@ -171,7 +171,6 @@ def compare(
     from riskplan import api
     from riskplan import compare as compare_module
     from riskplan.methods import METHODS
-    from riskplan.report.files import dumps, write_json
 
     chosen = tuple(m.strip() for m in methods.split(",") if m.strip())
     unknown = [m for m in chosen if m not in METHODS]
@@ -181,13 +180,8 @@ def compare(
     loaded = api.load_problem(problem)
     with StatusLine(err, "comparing", enabled=not settings.quiet) as status:
         doc = compare_module.run(loaded, chosen, samples, seed, scenarios, jobs, status.update)
-    if output:
-        write_json(output, doc)
-    if as_json:
-        sys.stdout.write(dumps(doc))
-        sys.stdout.flush()
+    console = emit_json(doc, output, as_json)
     if not settings.quiet:
-        console = err if as_json else out
         show(console, compare_module.table(doc), 190)
         if output:
             console.print(f"wrote {output}", markup=False)

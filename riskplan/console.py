@@ -83,6 +83,7 @@ def show(console: Console, table, wide: int = 120) -> None:
 def print_solve(run: Any, settings: Settings, output: str | None, csv: str | None, min_risk: bool) -> None:
     """Write the outputs of ``solve`` and say what happened; raise the exit code's error."""
     from riskplan import pipeline
+    from riskplan.minrisk import describe_min_risk
     from riskplan.report.files import dumps
     from riskplan.report.tables import solve_table
 
@@ -109,7 +110,7 @@ def print_solve(run: Any, settings: Settings, output: str | None, csv: str | Non
         if not settings.quiet:
             if not solved:
                 console.print(run.result.message, markup=False)
-            for line in pipeline.describe_min_risk(run.document["min_risk"]):
+            for line in describe_min_risk(run.document["min_risk"]):
                 console.print(line, markup=False)
         if not run.document["min_risk"].get("converged", True):
             raise SolverFailure("--min-risk: the search did not converge")
@@ -117,18 +118,25 @@ def print_solve(run: Any, settings: Settings, output: str | None, csv: str | Non
     pipeline.raise_for_status(run)
 
 
-def print_verify(report: dict[str, Any], settings: Settings, output: str | None, as_json: bool) -> None:
-    """Write the report of ``verify`` and say what it found; raise if it failed."""
+def emit_json(document: Any, output: str | None, as_json: bool) -> Console:
+    """Write ``document`` to ``output`` (if given) and to stdout with ``as_json``; returns the
+    console for the human-readable rest (stderr when stdout carries the JSON)."""
     from riskplan.report.files import dumps, write_json
-    from riskplan.report.tables import tightness_line, verify_table
 
     if output:
-        write_json(output, report)
+        write_json(output, document)
     if as_json:
-        sys.stdout.write(dumps(report))
+        sys.stdout.write(dumps(document))
         sys.stdout.flush()
+    return err if as_json else out
+
+
+def print_verify(report: dict[str, Any], settings: Settings, output: str | None, as_json: bool) -> None:
+    """Write the report of ``verify`` and say what it found; raise if it failed."""
+    from riskplan.report.tables import tightness_line, verify_table
+
+    console = emit_json(report, output, as_json)
     if not settings.quiet:
-        console = err if as_json else out
         show(console, verify_table(report))
         console.print(tightness_line(report["tightness"]), markup=False)
         for warning in report.get("warnings", []):

@@ -42,6 +42,7 @@ class Axis:
 def parse_settings(settings: list[str], doc: Document) -> list[Axis]:
     """``--set key=v1,v2`` options as axes; unknown keys and values are exit 2."""
     from riskplan.bounds import BOUNDS
+    from riskplan.methods import METHODS
 
     names = [o.get("name") or f"obstacle{i + 1}" for i, o in enumerate(doc.data.get("obstacles") or [])
              if isinstance(o, dict)]
@@ -55,18 +56,11 @@ def parse_settings(settings: list[str], doc: Document) -> list[Axis]:
         if key not in allowed:
             raise InputError(f"--set: unknown key '{key}'", hint="keys: " + ", ".join(allowed))
         parts = [v.strip() for v in values.split(",") if v.strip()]
-        if key == "bound":
-            bad = [v for v in parts if v not in BOUNDS]
+        if key in ("bound", "method"):
+            choices = BOUNDS if key == "bound" else METHODS
+            bad = [v for v in parts if v not in choices]
             if bad:
-                raise InputError(f"--set bound: unknown bound '{bad[0]}'", hint="bounds: " + ", ".join(BOUNDS))
-            axes.append(Axis(key, tuple(parts)))
-            continue
-        if key == "method":
-            from riskplan.methods import METHODS
-
-            bad = [v for v in parts if v not in METHODS]
-            if bad:
-                raise InputError(f"--set method: unknown method '{bad[0]}'", hint="methods: " + ", ".join(METHODS))
+                raise InputError(f"--set {key}: unknown {key} '{bad[0]}'", hint=f"{key}s: " + ", ".join(choices))
             axes.append(Axis(key, tuple(parts)))
             continue
         if key == "order":
