@@ -156,3 +156,19 @@ def test_a_single_start_reports_ipopt_iterations_as_progress():
     assert solution.solved
     iterations = [m for m in messages if "iteration" in m]
     assert iterations and "objective" in iterations[0] and "constraint violation" in iterations[0]
+
+
+def test_starts_that_run_out_of_their_share_of_iterations(monkeypatch):
+    """With several starts each runs a share of the iteration limit; when none is certified
+    within it, the one closest to certified goes on, and the plan is the one found without
+    the share (here the share is 3 iterations, so that every start runs out)."""
+    problem = api.load_problem(ROOT / "tests" / "assets" / "homotopy" / "integrator_post.yaml")
+    full = api.solve(problem, jobs=1)
+    monkeypatch.setattr(planner, "START_ITERATIONS", 3)
+    short = api.solve(problem, jobs=1)
+    assert short.solved
+    statuses = [s["solver_status"] for s in short.starts]
+    assert statuses.count("Maximum_Iterations_Exceeded") == len(statuses) - 1  # one went on and converged
+    kept = short.starts[short.start]
+    assert kept["iterations"] > 3 and kept["certified"]
+    assert short.objective == pytest.approx(full.objective, rel=1e-6)  # the same plan

@@ -96,7 +96,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
             f"constraint violation {violation:.2e}")
 
     # IPOPT's iterations on the status line when one start runs here (workers do not print)
-    solvers = Solvers(program, verbose, max_iter, iterating if progress is not None and len(points) == 1 else None,
+    per_start = max_iter if len(points) == 1 else min(max_iter, START_ITERATIONS)
+    solvers = Solvers(program, verbose, per_start, iterating if progress is not None and len(points) == 1 else None,
                       near=near)
     solvers.prepare(exact=len(points) > 1)  # built once, before the workers fork
     timings["nlp_build"] += time.perf_counter() - started
@@ -105,6 +106,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         return _solve_from(system, transcription, program, solvers, start, verbose, max_iter)
 
     outcomes = run_starts(points, jobs, lambda s: realized(system, guess, s, verbose), solve_one, say)
+    if per_start < max_iter and not any(o.certified for o in outcomes):
+        _continue_one(outcomes, Solvers(program, verbose, max_iter - per_start, near=near), system, program, say)
     _add_timings(timings, outcomes)
     best = choose(outcomes)
     result = _judged(system, transcription, best.attempt, best.size, best.cert, best.start,
@@ -115,6 +118,32 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         result.message += (f" (from {len(points)} start{'s' if len(points) > 1 else ''}: try more with --starts N, "
                            "or give the controls a guess)")
     return result
+
+
+#: with several starts, each runs at most this many IPOPT iterations (certified starts of the
+#: shipped and test problems take 15-60; on aerial.yaml with the moments bound one start
+#: diverged for 1000 iterations, 65 s, while the other three were certified in 32-37); when
+#: none is certified, the unfinished start closest to it continues with the rest
+START_ITERATIONS = 300
+
+
+def _continue_one(outcomes: list[Any], solvers: Solvers, system: CompiledSystem, program: Program,
+                  say: Callable[[str], None]) -> None:
+    """The start that ran out of iterations and is closest to certified (ties: the lower
+    index) goes on from its last controls with ``solvers``; its outcome is replaced."""
+    unfinished = [o for o in outcomes if o.attempt.solver_status == "Maximum_Iterations_Exceeded"]
+    if not unfinished:
+        return
+    o = min(unfinished, key=lambda o: (o.shortfall(), o.index))
+    say(f"no start certified within {START_ITERATIONS} iterations: start {o.index + 1} ({o.label}) goes on")
+    timings: dict[str, float] = {}
+    attempt = solvers.solve(program.start(system, o.attempt.controls))
+    attempt.iterations += o.attempt.iterations
+    o.cert = _certified(system, attempt, timings)
+    o.attempt = Attempt(attempt.controls, attempt.objective, attempt.solver_status, attempt.iterations,
+                        attempt.seconds + o.attempt.seconds)
+    o.seconds += attempt.seconds
+    o.timings["solve"] = o.timings.get("solve", 0.0) + attempt.seconds
 
 
 def shared_starts(system: CompiledSystem, starts: int | None, seed: int,
