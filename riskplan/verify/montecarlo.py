@@ -21,6 +21,7 @@ import numpy as np
 
 from riskplan.spec.expressions import evaluate, evaluate_all
 from riskplan.spec.problem import Problem
+from riskplan.verify.kernels import evaluators
 
 CHUNK = 1 << 16   # samples per random stream (fixes the results for a given seed and N)
 BLOCK = 1 << 15   # samples per block of arithmetic
@@ -72,7 +73,7 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
     states = _blocks({s: problem.initial[s].sample(rng, size) for s in problem.states}, parts)
     params = _blocks({p: d.sample(rng, size) for p, d in problem.parameters.items()}, parts)
     any_hit = np.zeros(size, dtype=bool)
-    obstacle_trees = [o.p.tree for o in problem.obstacles]
+    obstacles_at = evaluators([o.p.tree for o in problem.obstacles])
     dynamics_trees = [problem.dynamics[s].tree for s in problem.states]
     for k in range(T + 1):
         env = _env(problem, k)
@@ -81,7 +82,7 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
         for b, part in enumerate(parts):
             n = part.stop - part.start
             state = states[b]
-            values = evaluate_all(obstacle_trees, {**env, **state, **params[b]}, np.sin, np.cos)
+            values = obstacles_at({**env, **state, **params[b]})
             for o, value in zip(problem.obstacles, values):
                 unsafe = np.broadcast_to(value <= 0, (n,))
                 hits[o.name][k] += int(np.count_nonzero(unsafe))
