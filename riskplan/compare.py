@@ -108,8 +108,8 @@ def table(doc: dict[str, Any]) -> Any:
         t.add_column(col, justify="left" if col in ("method", "status") else "right")
     for r in doc["rows"]:
         hold = "[green]yes[/]" if r["risks_hold"] else "[red]no[/]"
-        detail = f" (N={r['scenarios']})" if "scenarios" in r else (f" ({', '.join(r['bounds'])})" if r.get("bounds")
-                                                                      else "")
+        bounds = f" (bound {', '.join(r['bounds'])})" if r.get("bounds") else ""
+        detail = f" (N={r['scenarios']})" if "scenarios" in r else bounds
         t.add_row(r["method"] + detail, r["status"],
                   "yes" if r["certified"] else "no", _num(r["expected_cost"], ".5g"), f"{r['seconds']:.1f}",
                   _num(r["claimed_obstacle_risk"], ".3g"),

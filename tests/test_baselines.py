@@ -197,3 +197,14 @@ def test_sweep_over_methods(cli):
     assert [line.split(",")[0] for line in lines[1:]] == ["moments", "gaussian"]
     bad = cli("sweep", PROBLEMS / "underwater_feasible.yaml", "--set", "method=bayes", "-o", "-")
     assert bad.code == 2 and "methods: moments, gaussian, scenario" in bad.stderr
+
+
+def test_compare_on_a_far_heavy_tailed_problem(cli):
+    """A unicycle at (3000, 700) m past a post on its straight line, Laplace and beta noise:
+    every method solves, only the moment plan is certified, and it holds under Monte Carlo."""
+    r = cli("compare", ASSETS / "methods" / "far_post.yaml", "-n", "20000", "--json", "--jobs", "1")
+    assert r.code == 0, r.stderr
+    rows = {row["method"]: row for row in json.loads(r.stdout)["rows"]}
+    assert all(row["status"] == "solved" for row in rows.values())
+    assert [m for m, row in rows.items() if row["certified"]] == ["moments"]
+    assert rows["moments"]["risks_hold"]
