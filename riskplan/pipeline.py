@@ -340,5 +340,8 @@ def plot_file(problem_path: str | Path, solution_path: str | Path, output: str, 
     counts, kept = simulate(problem, controls, samples, seed, keep=samples)
     assert kept is not None  # asked for with keep
     status = solution.get("status", "plan")
-    plot_plan(problem, mean, kept, output, title=f"{problem.name} ({status})", risk_bounds=solution.get("risk_bounds"),
-              counts=counts)
+    # a baseline's risk_bounds are its own estimates, not certified bounds: not drawn as such
+    method = solution.get("method", "moments")
+    bounds = solution.get("risk_bounds") if method == "moments" else None
+    label = status if method == "moments" else f"{status} by the {method} method, not certified"
+    plot_plan(problem, mean, kept, output, title=f"{problem.name} ({label})", risk_bounds=bounds, counts=counts)

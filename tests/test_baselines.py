@@ -208,3 +208,19 @@ def test_compare_on_a_far_heavy_tailed_problem(cli):
     assert all(row["status"] == "solved" for row in rows.values())
     assert [m for m, row in rows.items() if row["certified"]] == ["moments"]
     assert rows["moments"]["risks_hold"]
+
+
+def test_plot_of_a_baseline_plan_draws_no_bound(cli, tmp_path, monkeypatch):
+    """Its estimates are not drawn as certified bounds, and the title says it is not certified."""
+    from riskplan.report import plots
+
+    seen = {}
+
+    def spy(problem, mean, samples, output, title, risk_bounds=None, counts=None):
+        seen.update(title=title, risk_bounds=risk_bounds)
+
+    monkeypatch.setattr(plots, "plot_plan", spy)
+    target = tmp_path / "g.json"
+    assert cli("solve", PROBLEMS / "underwater_feasible.yaml", "--method", "gaussian", "-o", target, "-q").code == 0
+    assert cli("plot", PROBLEMS / "underwater_feasible.yaml", target, "-o", tmp_path / "g.png", "-q").code == 0
+    assert seen["risk_bounds"] is None and "not certified" in seen["title"]
