@@ -49,6 +49,10 @@ def _solver(program: BaselineProgram, verbose: bool, max_iter: int) -> Any:
     # the scenario rows are linear in thousands of slacks: the adaptive barrier took 92
     # iterations on aerial.yaml where the monotone one took 444
     options["ipopt.mu_strategy"] = "adaptive"
+    # IPOPT relaxes every bound by 1e-8 of its size; the scenario's CVaR rows multiply the
+    # slacks' share of it by 1/(N risk), which let 100 slacks at -1e-8 admit scenarios
+    # 6e-6 inside an obstacle at a risk of 0.1/60 (aerial with mission_risk)
+    options["ipopt.bound_relax_factor"] = 0.0
     return ca.nlpsol("baseline", "ipopt", {"x": program.x, "f": program.f, "g": program.g}, options)
 
 

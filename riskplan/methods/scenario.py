@@ -21,7 +21,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from riskplan.methods.base import BaselineProgram, Symbols, control_bounds, per_step_risks
+from riskplan.methods.base import FEASIBILITY_TOLERANCE, BaselineProgram, Symbols, control_bounds, per_step_risks
 from riskplan.spec.problem import Problem
 
 #: scenarios when the user gives no ``--scenarios``
@@ -99,8 +99,10 @@ def program(problem: Problem, scenarios: int = DEFAULT_SCENARIOS, seed: int = 0,
         return np.concatenate([t0, s0.T.ravel()])
 
     def estimate(x: np.ndarray) -> dict[str, Any]:
-        """The fraction of scenarios that violate each constraint."""
-        frac = (values(x) > 0).mean(axis=0)
+        """The fraction of scenarios that violate each constraint: beyond the rows' tolerance,
+        so that the scenarios the optimum rests on (L = 0 to rounding) do not count."""
+        Lv = values(x)
+        frac = (Lv > FEASIBILITY_TOLERANCE * np.abs(Lv).mean(axis=0)).mean(axis=0)
         n_obs = len(problem.obstacles)
         per = frac[: T * n_obs].reshape(T, n_obs)
         out: dict[str, Any] = {"obstacles": {o.name: per[:, i].tolist() for i, o in enumerate(problem.obstacles)}}
