@@ -12,7 +12,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from riskplan.methods import BASELINES, DEFAULT_SCENARIOS
+from riskplan.methods import DEFAULT_SCENARIOS, program_builder
 from riskplan.methods.base import FEASIBILITY_TOLERANCE, BaselineProgram
 from riskplan.parallel import run_indexed
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, ipopt_options, run_solver
@@ -66,7 +66,7 @@ def solve_baseline(problem: Problem, method: str, system: Any, starts: int | Non
     say = progress or (lambda _msg: None)
     say(f"building the {method} program")
     started = time.perf_counter()
-    program = BASELINES[method](problem, scenarios=scenarios or DEFAULT_SCENARIOS, seed=seed)
+    program = program_builder(method)(problem, scenarios=scenarios or DEFAULT_SCENARIOS, seed=seed)
     solver = _solver(program, verbose, max_iter)
     built = time.perf_counter() - started
     guess, points = shared_starts(system, starts, seed, verbose)

@@ -21,11 +21,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from riskplan.methods import DEFAULT_SCENARIOS
 from riskplan.methods.base import FEASIBILITY_TOLERANCE, BaselineProgram, Symbols, control_bounds, per_step_risks
 from riskplan.spec.problem import Problem
 
-#: scenarios when the user gives no ``--scenarios``
-DEFAULT_SCENARIOS = 100
 #: the scenarios' stream: SeedSequence([seed, STREAM]), apart from verify's SeedSequence(seed)
 STREAM = 0x5CE7
 

@@ -66,6 +66,7 @@ class Program:
     tau: bool = False                        # a trailing max-min variable
     n_dynamics: int = 0                      # leading rows of g that are dynamics defects
     jac_g: Any = None                        # the hand-written constraint Jacobian, if any
+    hess_lag: Any = None                     # the hand-written Hessian of the Lagrangian, if any
     allocation0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # mission risk: start of the deltas
     #: constraints with one-square variables (last in x) and their rows' scales
     certificates: dict[int, np.ndarray] = field(default_factory=dict)
@@ -231,9 +232,15 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     if objective.kind != "maxmin" and not allocated and not certificates and (risk_exprs or n_dyn):
         J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs))
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
+    hess_lag = None  # multiple shooting's, with the dynamics' blocks by hand (see riskplan.nlp.hessian)
+    if jac_g is not None and transcription == "multiple" and objective.kind == "cost":
+        from riskplan.nlp.hessian import multiple_shooting_hessian
+
+        risk_g = ca.vertcat(*risk_exprs) if risk_exprs else ca.MX(0, 1)
+        hess_lag = multiple_shooting_hessian(system, fns, layout, U, f, risk_g, n_dyn)
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance,
                    moment_scale=layout.moment_scale, tau=objective.kind == "maxmin", n_dynamics=n_dyn, jac_g=jac_g,
-                   allocation0=allocation0, certificates=extra.scales)
+                   allocation0=allocation0, certificates=extra.scales, hess_lag=hess_lag)
 
 
 def _constraints_of(dynamics: list[Any], rows: list[Any]) -> tuple[Any, np.ndarray, np.ndarray, int]:

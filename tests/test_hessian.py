@@ -1,0 +1,41 @@
+"""Multiple shooting's hand-assembled Hessian of the Lagrangian equals CasADi's own."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import ASSETS, PROBLEMS
+
+import riskplan
+from riskplan.compile.cache import compiled
+from riskplan.nlp.transcription import build
+from riskplan.solve.search import initial_guess
+
+
+@pytest.mark.parametrize("path", [PROBLEMS / "underwater_feasible.yaml", PROBLEMS / "aerial.yaml",
+                                  ASSETS / "homotopy" / "integrator_post.yaml",
+                                  ASSETS / "long" / "unicycle_long.yaml"])
+def test_hand_hessian_equals_automatic(path):
+    system, _ = compiled(riskplan.load_problem(path))
+    program = build(system, "multiple", initial_guess(system))
+    assert program.hess_lag is not None
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", program.g.numel())
+    lagrangian = lam_f * program.f + ca.dot(lam_g, program.g)
+    auto = ca.Function("auto", [program.x, ca.MX.sym("p", 0, 1), lam_f, lam_g],
+                       [ca.triu(ca.hessian(lagrangian, program.x)[0])])
+    rng = np.random.default_rng(0)
+    for _ in range(2):  # away from the start, with random multipliers
+        x = program.x0 * (1 + 0.05 * rng.normal(size=program.x0.size)) + 0.01 * rng.normal(size=program.x0.size)
+        lam = rng.normal(size=program.g.numel())
+        expected = np.asarray(auto(x, [], 0.7, lam).full())
+        got = np.asarray(program.hess_lag(x, [], 0.7, lam).full())
+        assert np.abs(got - expected).max() <= 1e-10 * max(1.0, np.abs(expected).max())
+
+
+def test_no_hand_hessian_where_extras_are_variables():
+    """Mission allocations and moments-bound certificates add variables the hand-written
+    Jacobian and Hessian do not cover: CasADi's own are used there."""
+    problem = riskplan.load_problem(PROBLEMS / "underwater_feasible.yaml").with_bound("moments", order=4)
+    system, _ = compiled(problem)
+    assert build(system, "multiple", initial_guess(system)).hess_lag is None
