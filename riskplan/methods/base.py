@@ -1,5 +1,6 @@
 """What the baseline planners share: the problem's expressions as CasADi functions, the
-program each baseline builds, and its solve from the moment planner's starting points.
+program each baseline builds, and the per-step risks they impose (their solve, from the
+moment planner's starting points, is :mod:`riskplan.methods.planner`).
 
 A baseline plans with its own model of the uncertainty (a Gaussian approximation, or
 samples) instead of the exact moments, so nothing it returns is certified for the true
