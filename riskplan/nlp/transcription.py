@@ -114,14 +114,17 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 selected: list[int] | None, risks: dict[int, float] | None,
                 shared: dict[int, Any] | None = None, quadratic: bool = False,
                 tolerance: float = bounds.CONSTRAINT_TOLERANCE, widen: float = 1.0,
-                allocated: dict[int, Any] | None = None, certificates: dict[int, Any] | None = None):
+                allocated: dict[int, Any] | None = None, certificates: dict[int, Any] | None = None,
+                pieces: list[Any] | None = None):
     """Rows of the chance constraints, each aiming at its risk less a margin
     (:func:`~riskplan.bounds.target_risk`). ``quadratic`` writes each as the equivalent
     smooth pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose
     iterates do not obey the dynamics, so E[q^2] may be negative there and the sqrt form has
     a corner). Moments with E[q^2] < E[q]^2 are no distribution's: a smooth penalty on the
     negative variance makes the rows reject them. A moments bound (order > 2) with its
-    ``certificates`` variables is the one-square row (see :func:`_one_square_value`)."""
+    ``certificates`` variables is the one-square row (see :func:`_one_square_value`).
+    ``pieces`` (a list) receives, per constraint, what its rows are made of, in their order:
+    (constraint, row scales, kappa, mean, second, number of parts)."""
     rows: list[RiskRow] = []
     exprs = []
     for ci, c in enumerate(system.constraints):
@@ -154,6 +157,8 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         # multiple shooting's iterates off the dynamics carry inconsistent moments until the
         # defects vanish; there the moments are single shooting's, and the certification checks them
         parts = bounds.get(c.bound).rows(mean, second, kap, quadratic, DELTA, IMPOSSIBLE_MOMENTS)
+        if pieces is not None:
+            pieces.append((c, scale, kap, mean, second, len(parts)))
         exprs += parts
         rows += block * len(parts)
     return rows, exprs
@@ -218,9 +223,10 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         return _risk_terms(system, at, guess_moments, constraints, risks, shared,
                            quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen)[1]
 
+    pieces: list[Any] = []
     rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
                                    quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen,
-                                   allocated=allocated, certificates=certificates)
+                                   allocated=allocated, certificates=certificates, pieces=pieces)
     risk_exprs = risk_exprs + mission_rows
     rows = rows + [RiskRow(-1, 0, 0, float("nan"), 1.0)] * len(mission_rows)
     if objective.kind == "maxmin":
@@ -236,8 +242,7 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     if jac_g is not None and transcription == "multiple" and objective.kind == "cost":
         from riskplan.nlp.hessian import multiple_shooting_hessian
 
-        risk_g = ca.vertcat(*risk_exprs) if risk_exprs else ca.MX(0, 1)
-        hess_lag = multiple_shooting_hessian(system, fns, layout, U, f, risk_g, n_dyn)
+        hess_lag = multiple_shooting_hessian(system, fns, layout, U, f, pieces, n_dyn, int(g.numel()))
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance,
                    moment_scale=layout.moment_scale, tau=objective.kind == "maxmin", n_dynamics=n_dyn, jac_g=jac_g,
                    allocation0=allocation0, certificates=extra.scales, hess_lag=hess_lag)
