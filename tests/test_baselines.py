@@ -224,3 +224,18 @@ def test_plot_of_a_baseline_plan_draws_no_bound(cli, tmp_path, monkeypatch):
     assert cli("solve", PROBLEMS / "underwater_feasible.yaml", "--method", "gaussian", "-o", target, "-q").code == 0
     assert cli("plot", PROBLEMS / "underwater_feasible.yaml", target, "-o", tmp_path / "g.png", "-q").code == 0
     assert seen["risk_bounds"] is None and "not certified" in seen["title"]
+
+
+def test_a_moments_solve_does_not_load_the_baselines():
+    """Their modules (and scipy, which the Gaussian quantiles need) are imported only when a
+    baseline is asked for: loading them cost every solve 0.17 s."""
+    import subprocess
+    import sys
+
+    code = ("import sys, riskplan\nfrom riskplan.options import SolveOptions\nSolveOptions(method='moments')\n"
+            "riskplan.load_problem(sys.argv[1])\n"
+            "print('scipy' in sys.modules, 'riskplan.methods.gaussian' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code, str(PROBLEMS / "underwater_feasible.yaml")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["False", "False"]
