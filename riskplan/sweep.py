@@ -182,8 +182,8 @@ class _Task:
             row.update(status="invalid", error=str(exc).splitlines()[0])
             return row
         document = run.document
-        row.update(status=str(document["status"]), cost=document.get("objective"),
-                   solve_s=round(time.perf_counter() - started, 3))
+        row.update(status=str(document["status"]), certified=bool(document.get("certified")),
+                   cost=document.get("objective"), solve_s=round(time.perf_counter() - started, 3))
         bounds = document["risk_bounds"]
         row["worst_bound"] = max((max(v) for v in bounds["obstacles"].values()), default=None)
         row["goal_bound"] = bounds.get("goal")
@@ -195,8 +195,8 @@ class _Task:
         return row
 
 
-COLUMNS = ("status", "cost", "solve_s", "worst_bound", "worst_measured", "trajectory_measured", "goal_bound",
-           "goal_miss_measured", "error")
+COLUMNS = ("status", "certified", "cost", "solve_s", "worst_bound", "worst_measured", "trajectory_measured",
+           "goal_bound", "goal_miss_measured", "error")
 
 
 def rows_csv(axes: list[Axis], rows: list[dict[str, Any]]) -> str:
