@@ -239,7 +239,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs))
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = None  # multiple shooting's, with the dynamics' blocks by hand (see riskplan.nlp.hessian)
-    if jac_g is not None and transcription == "multiple" and objective.kind == "cost":
+    # (it takes each chance row as the quadratic pair, elementwise in E[q] and E[q^2])
+    if jac_g is not None and transcription == "multiple" and method.quadratic_rows and objective.kind == "cost":
         from riskplan.nlp.hessian import multiple_shooting_hessian
 
         hess_lag = multiple_shooting_hessian(system, fns, layout, U, f, pieces, n_dyn, int(g.numel()))
