@@ -160,6 +160,8 @@ def compare(
                          "samples [default: 100].", show_default=False)] = None,
     jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Processes for each method's starts.",
                     show_default=False)] = None,
+    bound: Annotated[str | None, typer.Option("--bound", help="Bound the moment planner's constraints with this "
+                     "(vp | cantelli | moments) instead of the file's.", show_default=False)] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the comparison JSON to stdout.")] = False,
     output: Annotated[str | None, typer.Option("-o", "--output", help="Write the comparison JSON.")] = None,
     quiet: Quiet = False,
@@ -177,9 +179,12 @@ def compare(
     if unknown or not chosen:
         raise InputError(f"--methods: unknown method '{unknown[0] if unknown else methods}'",
                          hint="methods: " + ", ".join(METHODS))
+    if bound is not None and "moments" not in chosen:
+        raise InputError("--bound sets the moment planner's bound, and --methods leaves it out",
+                         hint="add moments to --methods, or drop --bound")
     loaded = api.load_problem(problem)
     with StatusLine(err, "comparing", enabled=not settings.quiet) as status:
-        doc = compare_module.run(loaded, chosen, samples, seed, scenarios, jobs, status.update)
+        doc = compare_module.run(loaded, chosen, samples, seed, scenarios, jobs, status.update, bound)
     console = emit_json(doc, output, as_json)
     if not settings.quiet:
         show(console, compare_module.table(doc), 190)

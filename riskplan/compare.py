@@ -66,8 +66,10 @@ def _row(method: str, solution: Any, report: Any, system: Any, seconds: float) -
 
 
 def run(problem: Problem, methods: tuple[str, ...], samples: int, seed: int, scenarios: int | None = None,
-        jobs: int | None = None, say: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Solve with each method, verify each plan with the same samples; the comparison document."""
+        jobs: int | None = None, say: Callable[[str], None] | None = None,
+        bound: str | None = None) -> dict[str, Any]:
+    """Solve with each method, verify each plan with the same samples; the comparison document.
+    ``bound`` bounds the moment planner's constraints instead of the file's bounds."""
     from riskplan import api
     from riskplan.compile.cache import compiled
 
@@ -78,7 +80,8 @@ def run(problem: Problem, methods: tuple[str, ...], samples: int, seed: int, sce
         say(f"{method}: solving")
         started = time.perf_counter()
         solution = api.solve(problem, method=method, jobs=jobs,
-                             scenarios=scenarios if method == "scenario" else None)
+                             scenarios=scenarios if method == "scenario" else None,
+                             bound=bound if method == "moments" else None)
         seconds = time.perf_counter() - started
         say(f"{method}: verifying with {samples:,} samples")
         report = api.verify(problem, solution, samples=samples, seed=seed)

@@ -186,6 +186,10 @@ def test_compare_json(cli, tmp_path):
     # the exact expected cost of the moment plan is its objective
     assert rows["moments"]["expected_cost"] == pytest.approx(rows["moments"]["objective"], rel=1e-6)
     assert cli("compare", PROBLEMS / "underwater_feasible.yaml", "--methods", "bayes").code == 2
+    assert cli("compare", PROBLEMS / "underwater_feasible.yaml", "--methods", "gaussian", "--bound", "vp").code == 2
+    cantelli = cli("compare", PROBLEMS / "underwater_feasible.yaml", "--methods", "moments", "--bound", "cantelli",
+                   "-n", "5000", "--json")
+    assert cantelli.code == 0 and json.loads(cantelli.stdout)["rows"][0]["bounds"] == ["cantelli"]
 
 
 def test_sweep_over_methods(cli):
