@@ -23,15 +23,10 @@ from riskplan.status import Status
 def expected_cost(system: Any, controls: np.ndarray) -> float:
     """The plan's expected cost from exactly propagated moments."""
     from riskplan.nlp.steps import step_functions
+    from riskplan.nlp.transcription import expected_cost as cost_of
 
     moments = system.propagate(controls)
-    fns = step_functions(system)
-    total = 0.0
-    if len(system.stage_cost["coefs"]):
-        total += sum(float(fns.stage(moments[k], controls[k], system.step_inputs(k))) for k in range(system.steps))
-    if np.any(system.terminal_cost):
-        total += float(system.terminal_cost @ moments[system.steps])
-    return total
+    return float(cost_of(system, step_functions(system), lambda k: moments[k], np.asarray(controls).T))
 
 
 def _claimed(risk_bounds: dict[str, Any]) -> tuple[float | None, float | None]:

@@ -164,15 +164,21 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
     return rows, exprs
 
 
+def expected_cost(system: CompiledSystem, fns: StepFunctions, moments_at, U) -> Any:
+    """The expected cost from the moments of each step: symbolic in the NLP, a number for
+    numeric moments and controls (``U`` has shape (n_controls, T))."""
+    total: Any = 0
+    if len(system.stage_cost["coefs"]):
+        for k in range(system.steps):
+            total = total + fns.stage(moments_at(k), U[:, k], system.step_inputs(k))
+    if np.any(system.terminal_cost):
+        total = total + ca.dot(ca.sparsify(ca.DM(system.terminal_cost)), moments_at(system.steps))
+    return total
+
+
 def _objective(system: CompiledSystem, fns: StepFunctions, objective: Objective, moments_at, U):
     if objective.kind == "cost":
-        total = 0
-        if len(system.stage_cost["coefs"]):
-            for k in range(system.steps):
-                total = total + fns.stage(moments_at(k), U[:, k], system.step_inputs(k))
-        if np.any(system.terminal_cost):
-            total = total + ca.dot(ca.sparsify(ca.DM(system.terminal_cost)), moments_at(system.steps))
-        f = total
+        f = expected_cost(system, fns, moments_at, U)
     else:
         c = system.constraints[objective.constraint]
         k = c.steps[objective.row]

@@ -91,18 +91,25 @@ def _run(scheme: Any, env: Mapping[str, Any]) -> Any:
     return value
 
 
-def evaluator(tree: Tree) -> Callable[[Mapping[str, Any]], Any]:
-    """A function of the environment that evaluates ``tree`` (by Horner's scheme where it is
-    a sum of monomials with at least a few terms)."""
+def _horner_of(tree: Tree) -> Any | None:
+    """Horner's scheme for ``tree`` where it is a sum of at least a few monomials, else None."""
     terms = monomials(tree)
     if terms is None or len(terms) < 4:
-        return lambda env: evaluate(tree, env, np.sin, np.cos)
+        return None
     # the variable with the highest degree outermost: the fewest multiplications
     degree: dict[str, int] = {}
     for mono in terms:
         for name, power in mono:
             degree[name] = max(degree.get(name, 0), power)
-    scheme = _scheme(terms, tuple(sorted(degree, key=lambda n: (-degree[n], n))))
+    return _scheme(terms, tuple(sorted(degree, key=lambda n: (-degree[n], n))))
+
+
+def evaluator(tree: Tree) -> Callable[[Mapping[str, Any]], Any]:
+    """A function of the environment that evaluates ``tree`` (by Horner's scheme where it is
+    a sum of monomials with at least a few terms)."""
+    scheme = _horner_of(tree)
+    if scheme is None:
+        return lambda env: evaluate(tree, env, np.sin, np.cos)
     return lambda env: _run(scheme, env)
 
 
@@ -111,11 +118,7 @@ def evaluators(trees: list[Tree]) -> Callable[[Mapping[str, Any]], list[Any]]:
     written, sharing their powers and sin/cos calls (:func:`evaluate_all`)."""
     from riskplan.spec.expressions import evaluate_all
 
-    schemes: dict[int, Callable[[Mapping[str, Any]], Any]] = {}
-    for i, tree in enumerate(trees):
-        terms = monomials(tree)
-        if terms is not None and len(terms) >= 4:
-            schemes[i] = evaluator(tree)
+    schemes = {i: scheme for i, scheme in enumerate(map(_horner_of, trees)) if scheme is not None}
     others = [i for i in range(len(trees)) if i not in schemes]
     rest = [trees[i] for i in others]
 
@@ -124,7 +127,7 @@ def evaluators(trees: list[Tree]) -> Callable[[Mapping[str, Any]], list[Any]]:
         for i, value in zip(others, evaluate_all(rest, env, np.sin, np.cos)):
             values[i] = value
         for i, scheme in schemes.items():
-            values[i] = scheme(env)
+            values[i] = _run(scheme, env)
         return values
 
     return run
