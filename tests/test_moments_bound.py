@@ -133,9 +133,23 @@ def test_auto_takes_the_highest_order_within_the_moment_budget():
     size, chosen = orders(MOMENTS / "point_bimodal.yaml")   # discs: degree 16 moments in (x, y)
     assert chosen == {8} and size <= MOMENT_BUDGET
     size, chosen = orders(PROBLEMS / "underwater_feasible.yaml")   # the degree-5 blob: degree 20 at order 4
-    assert chosen == {4} and size <= MOMENT_BUDGET
+    assert chosen == {4, 8} and size <= MOMENT_BUDGET
     size, chosen = orders(PROBLEMS / "ground_vehicle.yaml")   # 155 moments already at two
     assert chosen == {2}
+
+
+def test_auto_raises_each_constraint_to_the_order_its_moments_already_carry():
+    """The blob's E[q^4] needs moments of degree 20; the discs' and the goal's E[q^8] need
+    degree 16, already in that basis: they take order 8 at no extra moment, the blob 4."""
+    problem = load_problem(PROBLEMS / "underwater_feasible.yaml").with_bound("moments")
+    system = compile_problem(problem)
+    assert {c.name: c.order for c in system.constraints} == {
+        "blob": 4, "disk2": 8, "disk3": 8, "disk4": 8, "goal": 8}
+    fixed = compile_problem(problem.with_bound("moments", 4))
+    assert {c.order for c in fixed.constraints} == {4}
+    assert system.size == fixed.size      # the same moments carried
+    blob, goal = system.constraints[0], system.constraints[-1]
+    assert blob.powers.shape[1] == 5 and goal.powers.shape[1] == 9
 
 
 def test_a_bimodal_problem_is_certified_by_moments_where_two_moments_are_not(tmp_path):

@@ -4,7 +4,9 @@ constraint rows and cost, producing a :class:`~riskplan.compile.model.CompiledSy
 from __future__ import annotations
 
 import contextlib
+import functools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,6 +84,8 @@ class _Parsed:
     updates: dict[str, Poly]
     seeds: list[Monomial]
     stage_cost: Poly | None
+    #: per constraint, the moments E[q^j] needs at each order above 2 (what ``auto`` may raise to)
+    needs: dict[str, Callable[[int], list[Monomial]]]
 
 
 def _orders(problem: Problem, auto: int) -> dict[str, int]:
@@ -109,13 +113,34 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
             continue
         trig = _trig_power(parsed.aug.aug_names, closure[0])
         if trig <= MAX_TRIG_POWER or max(orders.values()) <= 2:
-            return parsed, orders, closure
+            return parsed, _raised(problem, orders, parsed, closure[0]), closure
         if last or not has_auto:
             raise InputError(
                 f"the moments bound of this order needs moments of sin/cos of an angle state up to power {trig}, "
                 f"whose transition loses accuracy past power {MAX_TRIG_POWER} (sin^2 = 1 - cos^2 cancels)",
                 Location(problem.file), "use a lower order (or order: auto, which stays within it)")
     raise AssertionError("unreachable")
+
+
+def _raised(problem: Problem, orders: dict[str, int], parsed: _Parsed, basis: list[Monomial]) -> dict[str, int]:
+    """Each ``order: auto`` constraint at the highest order whose E[q^j] the closure already
+    carries: the order that fits the budget is set by the constraint of highest degree (the
+    blob's degree-5 E[q^4] needs moments of degree 20), and a disc's E[q^8] (degree 16) then
+    costs no moment more."""
+    if not any(o > 2 for o in orders.values()):
+        return orders     # Cantelli's fallback: no E[q^j] rows beyond two in this closure
+    carried = set(basis)
+    raised = dict(orders)
+    for c in problem.constraints:
+        if c.bound != "moments" or c.order != "auto":
+            continue
+        for order in AUTO_ORDERS:
+            if order <= raised[c.name]:
+                break
+            if carried.issuperset(parsed.needs[c.name](order)):
+                raised[c.name] = order
+                break
+    return raised
 
 
 #: the highest power of an angle state's sin/cos that a higher-order moments bound may carry:
@@ -214,19 +239,26 @@ def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, 
         return downward_closure([tuple(int(e) for e in row) for row in poly.exponents()[:, :n_aug]],
                                 shifted_cols)
 
+    needs: dict[str, Callable[[int], list[Monomial]]] = {}
     for c, expr in constraint_exprs:
         q = aug.to_poly(expr, c.p)
         seeds += seeds_of(_expect_parameters(problem, aug, q * q))
         seeds += seeds_of(_expect_parameters(problem, aug, q))
-        if orders[c.name] > 2:  # E[q^j]: within the j-fold sums of q's monomials (no expansion needed)
-            seeds += downward_closure(_power_support(q.exponents()[:, :n_aug], orders[c.name]), shifted_cols)
+        # E[q^j]: within the j-fold sums of q's monomials (no expansion needed)
+        needs[c.name] = functools.partial(_power_needs, q.exponents()[:, :n_aug], shifted_cols)
+        if orders[c.name] > 2:
+            seeds += needs[c.name](orders[c.name])
     stage_cost = None
     if stage is not None and problem.cost_stage is not None:
         stage_cost = aug.to_poly(centre(aug, stage), problem.cost_stage)
         seeds += seeds_of(stage_cost)
     if terminal is not None and problem.cost_terminal is not None:
         seeds += seeds_of(aug.to_poly(terminal, problem.cost_terminal))
-    return _Parsed(aug, updates, seeds, stage_cost)
+    return _Parsed(aug, updates, seeds, stage_cost, needs)
+
+
+def _power_needs(support: np.ndarray, shifted_cols: list[int], order: int) -> list[Monomial]:
+    return downward_closure(_power_support(support, order), shifted_cols)
 
 
 def _power_support(support: np.ndarray, power: int) -> list[Monomial]:

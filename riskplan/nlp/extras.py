@@ -30,20 +30,126 @@ def one_square_value(c: Any, M: Any, scale: np.ndarray, C: Any) -> Any:
     return value.T
 
 
+def full_value(c: Any, M: Any, scale: np.ndarray, X: Any) -> tuple[Any, list[Any]]:
+    """E[g(t)] at every step for g = A^2 + B^2 (>= 0 everywhere), t = q/s_r, and the rows
+    (= 0) of g - 1 = C^2 + D^2 + (-t)(E^2 + F^2) (>= 1 where q <= 0): the full certificate
+    of :mod:`riskplan.bounds.squares`, whose six polynomials are the columns of ``X`` (NLP
+    variables, one column per step; see :func:`full_layout`)."""
+    d = c.order // 2
+    A, B, C, D, E, F = (X[a:b, :] for a, b in full_layout(d))
+    E_t = [ca.sum1(ca.sparsify(ca.DM((c.powers[:, j, :] / scale[:, None] ** j).T)) * M) for j in range(2 * d + 1)]
+    g = _square_sum(2 * d, A, B)
+    rest = _square_sum(2 * d, C, D)
+    shifted = _square_sum(2 * d - 2, E, F)
+    value: Any = 0
+    for j in range(2 * d + 1):
+        value = value + g[j] * E_t[j]
+    matched = [g[j] - (1.0 if j == 0 else 0.0) - rest[j] + (shifted[j - 1] if 1 <= j <= 2 * d - 1 else 0.0)
+               for j in range(2 * d + 1)]
+    return value.T, [ca.vec(row) for row in matched]
+
+
+def full_layout(d: int) -> list[tuple[int, int]]:
+    """Rows of A, B, C, D, E, F in a full certificate's column. A and C have degree d, E
+    degree d - 1; their partners B, D, F one degree less: a rotation of a pair (A, B) keeps
+    A^2 + B^2 and can zero B's leading coefficient, and without that freedom IPOPT's steps
+    do not crawl along it (52 iterations from a near start with it, see :func:`paired`)."""
+    sizes = [d + 1, d, d + 1, d, d, d - 1]
+    ends = np.cumsum(sizes)
+    return [(int(e - n), int(e)) for e, n in zip(ends, sizes)]
+
+
+def _square_sum(degree: int, *polys: Any) -> list[Any]:
+    """Coefficients 0..degree of sum of the squares of ``polys`` (rows: coefficients; columns: steps)."""
+    out: list[Any] = [0] * (degree + 1)
+    for poly in polys:
+        n = poly.shape[0]
+        for a in range(n):
+            for b in range(n):
+                if a + b <= degree:
+                    out[a + b] = out[a + b] + poly[a, :] * poly[b, :]
+    return out
+
+
+def full_start(system: CompiledSystem, ci: int, moments: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """The full certificate's polynomials (one column per step) for the best certificate g at
+    ``moments`` (the one-square g where the optimal one is not found), in the NLP's units."""
+    from riskplan.bounds import moments as mb
+    from riskplan.bounds.squares import half_line_squares, two_squares
+
+    c = system.constraints[ci]
+    d = c.order // 2
+    assert c.powers is not None, "a moments-bound constraint carries E[q^j] rows"
+    values = np.einsum("rjn,rn->rj", c.powers, moments[c.steps])
+    layout = full_layout(d)
+    out = np.zeros((layout[-1][1], len(c.steps)))
+    for r, row in enumerate(values):
+        if not (np.all(np.isfinite(row)) and row[2] > 0):
+            continue
+        s = np.sqrt(row[2])
+        mu = row / s ** np.arange(len(row))
+        g = _best_g(mb, mu)
+        rho = scale[r] / s        # t = q / scale = u s / scale: coefficients of u^j times rho^j
+        A, B = paired(*two_squares(g))
+        C, D, E, F = half_line_squares(np.r_[g[0] - 1.0, g[1:]])
+        C, D = paired(C, D)
+        E, F = paired(E, F)
+        for (a, b), poly, extra in zip(layout, (A, B, C, D, E, F), (1, 1, 1, 1, rho**0.5, rho**0.5)):
+            poly = np.r_[poly, np.zeros(b - a)][: b - a]
+            out[a:b, r] = poly * rho ** np.arange(b - a) * extra
+    return out
+
+
+def paired(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) rotated so that B's leading coefficient (that of A's degree) is zero; A^2 + B^2
+    is unchanged."""
+    n = max(len(A), len(B))
+    A, B = np.r_[A, np.zeros(n - len(A))], np.r_[B, np.zeros(n - len(B))]
+    norm = float(np.hypot(A[-1], B[-1]))
+    if norm == 0.0:
+        return A, B
+    c, s = A[-1] / norm, B[-1] / norm
+    return c * A + s * B, -s * A + c * B
+
+
+def _best_g(mb: Any, mu: np.ndarray) -> np.ndarray:
+    """The best certificate for normalized moments: the optimal one where it is found and
+    valid, else the one-square h^2."""
+    rep = mb.canonical_through_zero(mu)
+    g = mb.optimal_g(rep[0], 1.0) if rep is not None else None
+    checked = mb.valid(g) if g is not None else None
+    c, value = mb.one_square_coefficients(mu)
+    square = mb._one_square_g(c, 1.0)
+    if checked is not None and float(np.dot(checked, mu[: len(checked)])) < value:
+        return checked
+    return square
+
+
 def row_scales(c: Any, guess_moments: np.ndarray) -> np.ndarray:
     """q's root mean square at each step along the guess: the rows' normalization."""
     return np.sqrt(np.maximum(np.einsum("rn,rn->r", c.second, guess_moments[c.steps]), 1e-12))
 
 
-def certificate_variables(system: CompiledSystem, constraints: list[int] | None) -> dict[int, Any]:
-    """One-square coefficients (order/2 per step) of every selected moments-bound constraint."""
-    return {ci: ca.MX.sym(f"c{ci}", c.order // 2, len(c.steps)) for ci, c in enumerate(system.constraints)
-            if c.order > 2 and (constraints is None or ci in constraints)}
+def certificate_variables(system: CompiledSystem, constraints: list[int] | None,
+                          full: frozenset[int] = frozenset()) -> tuple[dict[int, Any], dict[int, Any]]:
+    """The certificate variables of every selected moments-bound constraint: one-square
+    coefficients (order/2 per step), or for those in ``full`` the full certificate's
+    polynomials (see :func:`full_value`)."""
+    chosen = [(ci, c) for ci, c in enumerate(system.constraints)
+              if c.order > 2 and (constraints is None or ci in constraints)]
+    return ({ci: ca.MX.sym(f"c{ci}", c.order // 2, len(c.steps)) for ci, c in chosen if ci not in full},
+            {ci: ca.MX.sym(f"sos{ci}", full_layout(c.order // 2)[-1][1], len(c.steps)) for ci, c in chosen
+             if ci in full})
 
 
-def certificate_starts(system: CompiledSystem, scales: dict[int, np.ndarray], moments: np.ndarray) -> np.ndarray:
-    return np.concatenate([certificate_start(system, ci, moments, scale).ravel(order="F")
-                           for ci, scale in scales.items()])
+def certificate_starts(system: CompiledSystem, scales: dict[int, np.ndarray], moments: np.ndarray,
+                       full: frozenset[int] = frozenset()) -> np.ndarray:
+    """The certificate variables' start at ``moments``: one-square coefficients, then the
+    full certificates' polynomials (in that order, as :class:`Extras` appends them)."""
+    parts = [certificate_start(system, ci, moments, scale).ravel(order="F")
+             for ci, scale in scales.items() if ci not in full]
+    parts += [full_start(system, ci, moments, scale).ravel(order="F") for ci, scale in scales.items() if ci in full]
+    return np.concatenate(parts) if parts else np.zeros(0)
 
 
 def certificate_start(system: CompiledSystem, ci: int, moments: np.ndarray, scale: np.ndarray) -> np.ndarray:
@@ -76,10 +182,12 @@ class Extras:
     mission_rows: list[Any]
     certificates: dict[int, Any]
     scales: dict[int, np.ndarray]
+    full: dict[int, Any]
 
     @classmethod
     def of(cls, system: CompiledSystem, variables, objective: Any, constraints: list[int] | None,
-           risks: dict[int, float] | None, tolerance: float, widen: float, guess_moments: np.ndarray) -> Extras:
+           risks: dict[int, float] | None, tolerance: float, widen: float, guess_moments: np.ndarray,
+           full: frozenset[int] = frozenset()) -> Extras:
         allocated: dict[int, Any] = {}
         allocation0 = np.zeros(0)
         mission_rows: list[Any] = []
@@ -88,13 +196,16 @@ class Extras:
             D = ca.vertcat(*allocated.values())
             variables = appended(variables, D, lower, upper, allocation0)
             mission_rows = [budget - ca.sum1(D)]   # Boole: the per-step risks sum to the mission's
-        certificates = certificate_variables(system, constraints) if objective.kind == "cost" else {}
-        scales = {ci: row_scales(system.constraints[ci], guess_moments) for ci in certificates}
-        if certificates:
-            C = ca.vertcat(*[ca.vec(v) for v in certificates.values()])
-            variables = appended(variables, C, np.zeros(C.numel()), np.full(C.numel(), np.inf),
-                                  certificate_starts(system, scales, guess_moments))
-        return cls(variables, allocated, allocation0, mission_rows, certificates, scales)
+        certificates, squares = (certificate_variables(system, constraints, full) if objective.kind == "cost"
+                                 else ({}, {}))
+        scales = {ci: row_scales(system.constraints[ci], guess_moments) for ci in [*certificates, *squares]}
+        if certificates or squares:
+            start = certificate_starts(system, scales, guess_moments, full)
+            C = ca.vertcat(*[ca.vec(v) for v in [*certificates.values(), *squares.values()]])
+            n_one = sum(int(v.numel()) for v in certificates.values())
+            lower = np.r_[np.zeros(n_one), np.full(C.numel() - n_one, -np.inf)]   # c >= 0; polynomials free
+            variables = appended(variables, C, lower, np.full(C.numel(), np.inf), start)
+        return cls(variables, allocated, allocation0, mission_rows, certificates, scales, squares)
 
 
 def appended(variables: tuple[Any, np.ndarray, np.ndarray, np.ndarray], extra: Any, lower, upper, start):

@@ -23,7 +23,7 @@ import numpy as np
 
 from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp.extras import Extras, appended, certificate_starts, one_square_value, row_scales
+from riskplan.nlp.extras import Extras, appended, certificate_starts, full_value, one_square_value, row_scales
 from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
 from riskplan.nlp.steps import StepFunctions, control_bounds, step_functions
 from riskplan.spec.expressions import evaluate
@@ -64,12 +64,14 @@ class Program:
     constraint_tolerance: float = bounds.CONSTRAINT_TOLERANCE
     moment_scale: np.ndarray | None = None   # multiple shooting: z = m / scale
     tau: bool = False                        # a trailing max-min variable
-    n_dynamics: int = 0                      # leading rows of g that are dynamics defects
+    n_dynamics: int = 0                      # leading rows of g that are equalities (dynamics defects first)
     jac_g: Any = None                        # the hand-written constraint Jacobian, if any
     hess_lag: Any = None                     # the hand-written Hessian of the Lagrangian, if any
     allocation0: np.ndarray = field(default_factory=lambda: np.zeros(0))  # mission risk: start of the deltas
     #: constraints with one-square variables (last in x) and their rows' scales
     certificates: dict[int, np.ndarray] = field(default_factory=dict)
+    #: those of them with the full certificate's polynomials instead
+    full: frozenset[int] = frozenset()
 
     @property
     def method(self) -> Transcription:
@@ -88,7 +90,7 @@ class Program:
             own = self.method.system_for(system)
             with np.errstate(all="ignore"):
                 moments = own.propagate(controls)
-            parts.append(certificate_starts(own, self.certificates, moments))
+            parts.append(certificate_starts(own, self.certificates, moments, self.full))
         return np.concatenate(parts)
 
     def controls_of(self, x: np.ndarray) -> np.ndarray:
@@ -115,14 +117,17 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 shared: dict[int, Any] | None = None, quadratic: bool = False,
                 tolerance: float = bounds.CONSTRAINT_TOLERANCE, widen: float = 1.0,
                 allocated: dict[int, Any] | None = None, certificates: dict[int, Any] | None = None,
-                pieces: list[Any] | None = None):
+                pieces: list[Any] | None = None, full: dict[int, Any] | None = None,
+                equalities: list[Any] | None = None):
     """Rows of the chance constraints, each aiming at its risk less a margin
     (:func:`~riskplan.bounds.target_risk`). ``quadratic`` writes each as the equivalent
     smooth pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose
     iterates do not obey the dynamics, so E[q^2] may be negative there and the sqrt form has
     a corner). Moments with E[q^2] < E[q]^2 are no distribution's: a smooth penalty on the
     negative variance makes the rows reject them. A moments bound (order > 2) with its
-    ``certificates`` variables is the one-square row (see :func:`_one_square_value`).
+    ``certificates`` variables is the one-square row (see :func:`_one_square_value`); with
+    ``full`` variables, the full certificate's row, whose coefficient matching goes to
+    ``equalities``.
     ``pieces`` (a list) receives, per constraint, what its rows are made of, in their order:
     (constraint, row scales, kappa, mean, second, number of parts)."""
     rows: list[RiskRow] = []
@@ -146,8 +151,9 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         # all steps of a constraint at once: column r of M is the moment vector at its step
         scale = row_scales(c, guess_moments)
         M = ca.horzcat(*[moments_at(k) for k in c.steps])
-        if c.order > 2 and certificates is not None and ci in certificates:
-            exprs.append(target_of(risk) - one_square_value(c, M, scale, certificates[ci]))
+        value = _certificate_value(c, ci, M, scale, certificates, full, equalities)
+        if value is not None:
+            exprs.append(target_of(risk) - value)
             rows += [RiskRow(ci, k, r, float("nan"), float(scale[r])) for r, k in enumerate(c.steps)]
             continue
         mean = ca.sum1(ca.sparsify(ca.DM((c.mean / scale[:, None]).T)) * M).T
@@ -162,6 +168,23 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         exprs += parts
         rows += block * len(parts)
     return rows, exprs
+
+
+def _certificate_value(c: Any, ci: int, M: Any, scale: np.ndarray, certificates: dict[int, Any] | None,
+                       full: dict[int, Any] | None, equalities: list[Any] | None) -> Any:
+    """E[g(q)] at each step of a moments-bound constraint with certificate variables: the
+    full certificate's (its coefficient matching appended to ``equalities``) or the
+    one-square one's; None for a constraint without them."""
+    if c.order <= 2:
+        return None
+    if full and ci in full:
+        value, matched = full_value(c, M, scale, full[ci])
+        assert equalities is not None, "the full certificate's rows need a place"
+        equalities += matched
+        return value
+    if certificates is not None and ci in certificates:
+        return one_square_value(c, M, scale, certificates[ci])
+    return None
 
 
 def expected_cost(system: CompiledSystem, fns: StepFunctions, moments_at, U) -> Any:
@@ -193,14 +216,14 @@ def _objective(system: CompiledSystem, fns: StepFunctions, objective: Objective,
 
 def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
           objective: Objective | None = None, constraints: list[int] | None = None,
-          risks: dict[int, float] | None = None, widen: float = 1.0) -> Program:
+          risks: dict[int, float] | None = None, widen: float = 1.0, full: frozenset[int] = frozenset()) -> Program:
     """The NLP of ``system``: ``guess`` has shape (T, n_controls); ``constraints`` selects
     chance constraints by index (default all); ``risks`` overrides their risk levels;
-    ``widen`` multiplies the margin below each risk."""
+    ``widen`` multiplies the margin below each risk; the moments-bound constraints in
+    ``full`` get the full certificate instead of the one-square one."""
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(transcription)
-    objective = objective or Objective()
-    method = TRANSCRIPTIONS[transcription]
+    objective, method = objective or Objective(), TRANSCRIPTIONS[transcription]
     system = method.system_for(system)
     fns = step_functions(system)
     T, nu = system.steps, len(system.controls)
@@ -212,36 +235,34 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     layout = method.layout(system, fns, guess, guess_moments, Uflat, U)
     x, lbx, ubx, x0, moments_at, g_dyn = layout.x, layout.lbx, layout.ubx, layout.x0, layout.moments_at, layout.g_dyn
 
-    shared = None
+    shared, tau = None, ca.MX.sym("tau")
     if objective.kind == "maxmin":
-        tau = ca.MX.sym("tau")
         shared = {ci: tau for ci in objective.shared}
         x, lbx, ubx, x0 = appended((x, lbx, ubx, x0), tau, [-1.0], [1.0], [-1.0])
-    tolerance = bounds.constraint_tolerance(
-        [risks.get(ci, c.risk) if risks else c.risk for ci, c in enumerate(system.constraints)
-         if constraints is None or ci in constraints] + ([system.mission_risk] if system.mission_risk else []))
-    extra = Extras.of(system, (x, lbx, ubx, x0), objective, constraints, risks, tolerance, widen, guess_moments)
+    tolerance = _tolerance(system, constraints, risks)
+    extra = Extras.of(system, (x, lbx, ubx, x0), objective, constraints, risks, tolerance, widen, guess_moments,
+                      full)
     x, lbx, ubx, x0 = extra.variables
-    allocated, allocation0, mission_rows, certificates = (extra.allocated, extra.allocation0, extra.mission_rows,
-                                                          extra.certificates)
+    allocated, mission_rows, certificates = extra.allocated, extra.mission_rows, extra.certificates
 
     def risk_rows_of(at):
         return _risk_terms(system, at, guess_moments, constraints, risks, shared,
                            quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen)[1]
 
-    pieces: list[Any] = []
+    pieces: list[Any] = []   # what the chance rows are made of (multiple shooting's Hessian)
+    matched: list[Any] = []  # the full certificates' coefficient matching (= 0)
     rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
                                    quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen,
-                                   allocated=allocated, certificates=certificates, pieces=pieces)
-    risk_exprs = risk_exprs + mission_rows
-    rows = rows + [RiskRow(-1, 0, 0, float("nan"), 1.0)] * len(mission_rows)
+                                   allocated=allocated, certificates=certificates, pieces=pieces,
+                                   full=extra.full, equalities=matched)
+    risk_exprs, rows = risk_exprs + mission_rows, rows + [RiskRow(-1, 0, 0, float("nan"), 1.0)] * len(mission_rows)
     if objective.kind == "maxmin":
         f = -tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
     else:
         f = _objective(system, fns, objective, moments_at, U)
-    g, lbg, ubg, n_dyn = _constraints_of(g_dyn, risk_exprs)
+    g, lbg, ubg, n_dyn = _constraints_of(g_dyn + matched, risk_exprs)
     jac_g = None  # hand-written where the variables are the transcription's own; else CasADi's AD
-    if objective.kind != "maxmin" and not allocated and not certificates and (risk_exprs or n_dyn):
+    if objective.kind != "maxmin" and not allocated and not certificates and not matched and (risk_exprs or n_dyn):
         J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs))
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = None  # multiple shooting's, with the dynamics' blocks by hand (see riskplan.nlp.hessian)
@@ -250,13 +271,21 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         from riskplan.nlp.hessian import multiple_shooting_hessian
 
         hess_lag = multiple_shooting_hessian(system, fns, layout, U, f, pieces, n_dyn, int(g.numel()))
-    return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance,
-                   moment_scale=layout.moment_scale, tau=objective.kind == "maxmin", n_dynamics=n_dyn, jac_g=jac_g,
-                   allocation0=allocation0, certificates=extra.scales, hess_lag=hess_lag)
+    return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
+                   objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
+                   frozenset(extra.full))
+
+
+def _tolerance(system: CompiledSystem, constraints: list[int] | None, risks: dict[int, float] | None) -> float:
+    """IPOPT's constraint tolerance for the selected constraints' risks (and the mission's)."""
+    return bounds.constraint_tolerance(
+        [risks.get(ci, c.risk) if risks else c.risk for ci, c in enumerate(system.constraints)
+         if constraints is None or ci in constraints] + ([system.mission_risk] if system.mission_risk else []))
 
 
 def _constraints_of(dynamics: list[Any], rows: list[Any]) -> tuple[Any, np.ndarray, np.ndarray, int]:
-    """g = [dynamics defects (= 0); risk rows (>= 0)], its bounds, and the defects' count."""
+    """g = [dynamics defects and other equalities (= 0); risk rows (>= 0)], its bounds, and
+    the equalities' count."""
     parts = dynamics + ([ca.vertcat(*rows)] if rows else [])
     n_dyn = int(sum(p.numel() for p in dynamics))
     n_rows = int(sum(r.numel() for r in rows))

@@ -65,6 +65,17 @@ class CoarsePlan(BaseModel):
     used: bool = Field(description="whether the fine plan was solved from it (else from the usual starts)")
 
 
+class FullCertificate(BaseModel):
+    constraints: list[str] = Field(description="the moments-bound constraints whose one-square certificate "
+                                   "was near the risk while the best bound from the moments was lower")
+    objective_before: float = Field(description="the plan's cost with the one-square certificates")
+    objective: float | None = Field(description="the cost after solving again with full certificates")
+    solver_status: str
+    iterations: int
+    seconds: float
+    used: bool = Field(description="whether that plan was kept (certified and cheaper)")
+
+
 class Solution(BaseModel):
     """A riskplan solution file."""
 
@@ -93,6 +104,9 @@ class Solution(BaseModel):
     warnings: list[str] = Field(default_factory=list, description="what the user should know about this plan")
     starts: list[StartOutcome] | None = Field(None, description="every start of the main solve")
     start: int | None = Field(None, description="the index of the start whose plan was kept")
+    full_certificate: FullCertificate | None = Field(
+        None, description="bound: moments: the solve again from the plan with the full certificate "
+        "g = A^2 + B^2, g - 1 = C^2 + D^2 - q (E^2 + F^2) where the one-square one fell short")
     coarse: CoarsePlan | None = Field(None, description="on a horizon of 40 steps or more: the plan of the same "
                                       "problem in 10 steps that started the fine solve")
     certificates: dict[str, Any] | None = Field(
@@ -156,6 +170,8 @@ def solution_document(problem: Any, system: Any, result: Any, timings: dict[str,
         doc["bound_check"] = result.bound_check
     if getattr(result, "certificates", None):
         doc["certificates"] = result.certificates
+    if getattr(result, "full_certificate", None):
+        doc["full_certificate"] = FullCertificate(**result.full_certificate).model_dump()
     if result.phase1:
         doc["phase1"] = {k: _finite(v) if isinstance(v, float) else v for k, v in result.phase1.items()}
     return doc

@@ -22,6 +22,7 @@ from riskplan.numbers import digits
 from riskplan.solve.certify import Certification, certify
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
 from riskplan.solve.multistart import choose, run_starts
+from riskplan.solve.refine import refine
 from riskplan.solve.search import (
     Violation,
     _diagnose_obstacles,
@@ -54,6 +55,7 @@ class SolveResult:
     certificates: dict[str, Any] | None = None     # moments bounds: the polynomial g and moments per step
     starts: list[dict[str, Any]] = field(default_factory=list)  # every start's outcome
     start: int = 0                                  # the index of the start kept
+    full_certificate: dict[str, Any] | None = None  # the solve with full certificates (see riskplan.solve.refine)
 
 
 def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False,
@@ -110,14 +112,35 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         _continue_one(outcomes, Solvers(program, verbose, max_iter - per_start, near=near), system, program, say)
     _add_timings(timings, outcomes)
     best = choose(outcomes)
-    result = _judged(system, transcription, best.attempt, best.size, best.cert, best.start,
-                     verbose, timings, phase1, say)
+    attempt, size, cert, refinement = _refined(best, transcription, verbose, max_iter, timings, say)
+    result = _judged(system, transcription, attempt, size, cert, best.start, verbose, timings, phase1, say)
+    return _with_starts(result, outcomes, best.index, refinement)
+
+
+def _with_starts(result: SolveResult, outcomes: list[Any], kept: int, refinement: Any) -> SolveResult:
+    """The result with every start's outcome, the one kept, and what full certificates did."""
     result.starts = [o.summary() for o in outcomes]
-    result.start = best.index
+    result.start = kept
+    result.full_certificate = refinement.to_json() if refinement is not None else None
     if result.status is Status.INFEASIBLE:
-        result.message += (f" (from {len(points)} start{'s' if len(points) > 1 else ''}: try more with --starts N, "
-                           "or give the controls a guess)")
+        result.message += (f" (from {len(outcomes)} start{'s' if len(outcomes) > 1 else ''}: try more with "
+                           "--starts N, or give the controls a guess)")
     return result
+
+
+def _refined(best: Any, transcription: str, verbose: bool, max_iter: int, timings: dict[str, float],
+             say: Callable[[str], None]):
+    """The kept start's plan, or where a moments bound's one-square certificate falls short
+    of the best bound, the plan solved again with full certificates (see
+    :mod:`riskplan.solve.refine`) when that is certified and cheaper; and what that did."""
+    if not best.certified or best.cert is None:
+        return best.attempt, best.size, best.cert, None
+    refined = refine(best.attempt, best.cert, transcription, verbose, max_iter, timings, say)
+    if refined is None:
+        return best.attempt, best.size, best.cert, None
+    if refined[3].used:
+        return refined
+    return best.attempt, best.size, best.cert, refined[3]
 
 
 #: with several starts, each runs at most this many IPOPT iterations (certified starts of the
