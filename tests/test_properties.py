@@ -105,6 +105,9 @@ def closing_problems(draw):
         "initial": {s: draw(distributions) for s in states},
         "parameters": {"r": draw(distributions)},
         "risk": 0.1,
+        # two moments of q, so that the basis stays within what 60,000 samples estimate (the
+        # default moments bound carries degree-16 moments, whose Laplace tails they do not)
+        "bound": "vp",
         "obstacles": [{"name": "o", "p": "(x - 1)**2 + (y + r)**2 - 0.25"}],
     }
     return yaml.safe_dump(problem, sort_keys=False), draw(st.floats(-1, 1))

@@ -242,12 +242,26 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
     timings["nlp_build"] += solvers.built - built
     timings["solve"] += attempt.seconds
     cert = _certified(system, attempt, timings)
-    if cert is not None and not cert.certified and STATUS_MAP.get(attempt.solver_status) is Status.SOLVED:
+    solved = STATUS_MAP.get(attempt.solver_status) is Status.SOLVED
+    if cert is not None and not cert.certified and solved:
         again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
                                                        max_iter, timings, widen=100.0)
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
+    elif cert is not None and attempt.solver_status in STALLED:
+        # IPOPT could not make a step (often at a point that is optimal to a hair): once more
+        # with the NLP rebuilt about this plan (unicycle_two_posts: two of four starts stopped
+        # so at 24.079, certified, and converged from there; the others' 46.855 was kept)
+        again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
+                                                       max_iter, timings)
+        again.iterations += attempt.iterations
+        if cert_again is not None and STATUS_MAP.get(again.solver_status) is Status.SOLVED:
+            return again, program_again.size, cert_again, timings
     return attempt, program.size, cert, timings
+
+
+#: IPOPT statuses after which a start is solved once more from where it stopped
+STALLED = ("Error_In_Step_Computation", "Restoration_Failed", "Search_Direction_Becomes_Too_Small")
 
 
 def _certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, float]) -> Certification | None:

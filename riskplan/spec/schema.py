@@ -355,7 +355,8 @@ class ProblemFile(_Strict):
     mission_risk: Risk | None = Field(
         None, description="Prob(any obstacle hit at any step k = 1..T) <= this, through Boole's inequality over "
         "per-step risks the optimizer allocates (each still capped by its obstacle's risk, if given)")
-    bound: BoundName = Field("vp", description="vp | cantelli | moments: the default for the obstacles and goal")
+    bound: BoundName = Field("moments", description="vp | cantelli | moments: the default for the obstacles and "
+                             "goal (moments: assumption-free; vp assumes a unimodal q)")
     order: Order = Field("auto", description=ORDER_DESCRIPTION)
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
     goal: GoalSpec | None = None

@@ -20,6 +20,10 @@ initial:
 parameters:
   c: {dist: uniform, low: -0.03, high: 0.03}
 risk: 0.05
+# VP: with the default moments bound (two moments here, Cantelli's rows) the fine solve from
+# the coarse plan ends in a local optimum 0.3% above the one from the usual start (28.659
+# against 28.565); with VP both reach the same plan
+bound: vp
 obstacles:
   - name: ellipse
     p: (x - 1 - c)**2/0.3**2 + (y + 0.22)**2/0.15**2 - 1
