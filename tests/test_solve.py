@@ -229,6 +229,34 @@ def test_constraint_jacobian_matches_automatic_differentiation(path, transcripti
                        atol=1e-12 * max(1.0, float(ca.mmax(ca.fabs(reference[1])))))
 
 
+@pytest.mark.parametrize("transcription", list(TRANSCRIPTIONS))
+@pytest.mark.parametrize("variant", ["one-square", "full", "mission"])
+def test_the_jacobian_with_appended_variables_matches_automatic_differentiation(variant, transcription):
+    """With certificate variables (one-square or full, whose coefficient matching adds
+    equality rows) or the mission risk's allocation, the transcription's columns are still
+    written by hand and only the appended ones come from CasADi: the same Jacobian."""
+    import dataclasses
+
+    import casadi as ca
+
+    from riskplan.nlp.transcription import build
+    from riskplan.solve.search import initial_guess
+
+    problem = load_problem(PROBLEMS.parent / "tests" / "assets" / "moments" / "point_bimodal.yaml")
+    if variant == "mission":
+        problem = dataclasses.replace(problem, mission_risk=0.05)
+    system = compile_problem(problem)
+    full = frozenset({len(system.constraints) - 1}) if variant == "full" else frozenset()
+    program = build(system, transcription, initial_guess(system), full=full)
+    assert (program.n_dynamics > 0) == (variant == "full" or transcription == "multiple")
+    x = program.x0 + 0.05 * np.random.default_rng(2).standard_normal(program.x0.shape)
+    g, J = program.jac_g(x, ca.DM(0, 1))
+    reference = ca.Function("reference", [program.x], [program.g, ca.jacobian(program.g, program.x)])(x)
+    assert np.allclose(np.array(g), np.array(reference[0]), rtol=0, atol=1e-12)
+    assert np.allclose(np.array(ca.densify(J)), np.array(ca.densify(reference[1])), rtol=1e-9,
+                       atol=1e-12 * max(1.0, float(ca.mmax(ca.fabs(reference[1])))))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("transcription", list(TRANSCRIPTIONS))
 @pytest.mark.parametrize("name", ["underwater_feasible.yaml", "aerial.yaml", "ground_vehicle.yaml"])

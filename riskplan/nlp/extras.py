@@ -183,6 +183,8 @@ class Extras:
     certificates: dict[int, Any]
     scales: dict[int, np.ndarray]
     full: dict[int, Any]
+    #: every appended variable, in x's order (None when there are none)
+    symbols: Any = None
 
     @classmethod
     def of(cls, system: CompiledSystem, variables, objective: Any, constraints: list[int] | None,
@@ -191,10 +193,12 @@ class Extras:
         allocated: dict[int, Any] = {}
         allocation0 = np.zeros(0)
         mission_rows: list[Any] = []
+        symbols: list[Any] = []
         if system.mission_risk is not None and objective.kind == "cost":
             allocated, allocation0, lower, upper, budget = allocation(system, constraints, risks, tolerance, widen)
             D = ca.vertcat(*allocated.values())
             variables = appended(variables, D, lower, upper, allocation0)
+            symbols.append(D)
             mission_rows = [budget - ca.sum1(D)]   # Boole: the per-step risks sum to the mission's
         certificates, squares = (certificate_variables(system, constraints, full) if objective.kind == "cost"
                                  else ({}, {}))
@@ -205,7 +209,9 @@ class Extras:
             n_one = sum(int(v.numel()) for v in certificates.values())
             lower = np.r_[np.zeros(n_one), np.full(C.numel() - n_one, -np.inf)]   # c >= 0; polynomials free
             variables = appended(variables, C, lower, np.full(C.numel(), np.inf), start)
-        return cls(variables, allocated, allocation0, mission_rows, certificates, scales, squares)
+            symbols.append(C)
+        return cls(variables, allocated, allocation0, mission_rows, certificates, scales, squares,
+                   ca.vertcat(*symbols) if symbols else None)
 
 
 def appended(variables: tuple[Any, np.ndarray, np.ndarray, np.ndarray], extra: Any, lower, upper, start):

@@ -52,7 +52,7 @@ class Transcription:
         raise NotImplementedError
 
     def jacobian(self, system: CompiledSystem, fns: StepFunctions, layout: Layout, U: Any,
-                 risk_rows_of: Callable, has_rows: bool) -> Any:
+                 risk_rows_of: Callable, has_rows: bool, extra: Any = None) -> Any:
         raise NotImplementedError
 
     def ipopt_options(self) -> dict[str, Any]:
@@ -82,8 +82,8 @@ class SingleShooting(Transcription):
     def start(self, system, program, controls):
         return controls.ravel()
 
-    def jacobian(self, system, fns, layout, U, risk_rows_of, has_rows):
-        return _single_shooting_jacobian(system, fns, layout.moments, U, risk_rows_of)
+    def jacobian(self, system, fns, layout, U, risk_rows_of, has_rows, extra=None):
+        return _single_shooting_jacobian(system, fns, layout.moments, U, risk_rows_of, extra)
 
     def continues_with_exact_hessian(self, steps: int) -> bool:
         return steps <= self.exact_continuation_steps
@@ -144,9 +144,9 @@ class MultipleShooting(Transcription):
         moments = self.system_for(system).propagate(controls)
         return np.concatenate([controls.ravel(), (moments[1:, 1:] / program.moment_scale).ravel()])
 
-    def jacobian(self, system, fns, layout, U, risk_rows_of, has_rows):
+    def jacobian(self, system, fns, layout, U, risk_rows_of, has_rows, extra=None):
         return _multiple_shooting_jacobian(system, fns, layout.moments, U, layout.moment_scale, risk_rows_of,
-                                           has_rows)
+                                           has_rows, extra)
 
     def ipopt_options(self):
         # measured on the horizon series: the adaptive barrier keeps the iteration count
@@ -160,7 +160,8 @@ class MultipleShooting(Transcription):
 TRANSCRIPTIONS: dict[str, Transcription] = {t.name: t for t in (SingleShooting(), MultipleShooting())}
 
 
-def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U, risk_rows_of):
+def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U, risk_rows_of,
+                              extra: Any = None):
     """The Jacobian of single shooting's chance-constraint rows, by forward sensitivities:
     S(k+1) = [A_k S(k), B_k] with S(k) = d m(k)/d(u_0..u_{k-1}), and each row's derivative
     in the moments of its step times S(k). CasADi's own AD sweeps all T steps for every
@@ -174,22 +175,24 @@ def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moment
         A, B = shift_at(system, k, A), shift_at(system, k, B)
         S = ca.horzcat(ca.mtimes(A, S), B)
         blocks.append(ca.horzcat(S, ca.MX(n, (T - k - 1) * nu)))
-    return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), ca.vertcat(*blocks))
+    return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments, extra), ca.vertcat(*blocks))
 
 
-def _rows_by_moments(system: CompiledSystem, risk_rows_of, moments: list):
+def _rows_by_moments(system: CompiledSystem, risk_rows_of, moments: list, extra: Any = None):
     """The chance-constraint rows' derivative in the moments m(1..T), evaluated at ``moments``
-    (each row depends on the moments of its own step only)."""
+    (each row depends on the moments of its own step only) and at the NLP's ``extra``
+    variables where the rows have some (certificates, the mission's allocation)."""
     T, n = system.steps, system.size
     symbols = [ca.MX.sym(f"m{k}", n) for k in range(1, T + 1)]
     rows = ca.vertcat(*risk_rows_of(lambda k: symbols[k - 1] if k else ca.DM(system.m0)))
     stacked = ca.vertcat(*symbols)
-    by_moments = ca.Function("rows_by_moments", [stacked], [ca.jacobian(rows, stacked)])
-    return by_moments(ca.vertcat(*moments[1:]))
+    inputs = [stacked] + ([extra] if extra is not None else [])
+    by_moments = ca.Function("rows_by_moments", inputs, [ca.jacobian(rows, stacked)])
+    return by_moments(ca.vertcat(*moments[1:]), *inputs[1:])
 
 
 def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moments: list, U,
-                                scale: np.ndarray, risk_rows_of, has_rows: bool):
+                                scale: np.ndarray, risk_rows_of, has_rows: bool, extra: Any = None):
     """The Jacobian of multiple shooting's constraints from the same per-step maps: the
     defect d_k = m_next(m_k, u_k)[1:] / s_k+1 - z_k has the blocks B_k / s_k+1 (in u_k),
     A_k[1:, 1:] scaled (in z_k-1) and -I (in z_k); a chance-constraint row has its
@@ -212,6 +215,6 @@ def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, mome
     J = ca.horzcat(Ju, Jz)
     if has_rows:
         into_z = ca.diagcat(*[ca.vertcat(ca.DM(1, m), ca.diag(ca.DM(scale[k]))) for k in range(T)])
-        risk = ca.mtimes(_rows_by_moments(system, risk_rows_of, moments), into_z)
+        risk = ca.mtimes(_rows_by_moments(system, risk_rows_of, moments, extra), into_z)
         J = ca.vertcat(J, ca.horzcat(ca.MX(risk.shape[0], T * nu), risk))
     return J

@@ -245,9 +245,10 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     x, lbx, ubx, x0 = extra.variables
     allocated, mission_rows, certificates = extra.allocated, extra.mission_rows, extra.certificates
 
-    def risk_rows_of(at):
-        return _risk_terms(system, at, guess_moments, constraints, risks, shared,
-                           quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen)[1]
+    def risk_rows_of(at):  # the rows of g after the equalities, as functions of the moments
+        return _risk_terms(system, at, guess_moments, constraints, risks, shared, quadratic=method.quadratic_rows,
+                           tolerance=tolerance, widen=widen, allocated=allocated, certificates=certificates,
+                           full=extra.full, equalities=[])[1] + mission_rows
 
     pieces: list[Any] = []   # what the chance rows are made of (multiple shooting's Hessian)
     matched: list[Any] = []  # the full certificates' coefficient matching (= 0)
@@ -261,19 +262,31 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     else:
         f = _objective(system, fns, objective, moments_at, U)
     g, lbg, ubg, n_dyn = _constraints_of(g_dyn + matched, risk_exprs)
-    jac_g = None  # hand-written where the variables are the transcription's own; else CasADi's AD
-    if objective.kind != "maxmin" and not allocated and not certificates and not matched and (risk_exprs or n_dyn):
-        J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs))
+    jac_g = None  # the transcription's own variables by hand, the appended ones by CasADi's AD
+    if objective.kind != "maxmin" and (risk_exprs or n_dyn):
+        J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs), extra.symbols)
+        J = _with_equalities(J, int(sum(d.numel() for d in g_dyn)), int(sum(r.numel() for r in matched)))
+        if extra.symbols is not None:
+            J = ca.horzcat(J, ca.jacobian(g, extra.symbols))
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = None  # multiple shooting's, with the dynamics' blocks by hand (see riskplan.nlp.hessian)
     # (it takes each chance row as the quadratic pair, elementwise in E[q] and E[q^2])
-    if jac_g is not None and transcription == "multiple" and method.quadratic_rows and objective.kind == "cost":
+    if (jac_g is not None and extra.symbols is None and transcription == "multiple" and method.quadratic_rows
+            and objective.kind == "cost"):
         from riskplan.nlp.hessian import multiple_shooting_hessian
 
         hess_lag = multiple_shooting_hessian(system, fns, layout, U, f, pieces, n_dyn, int(g.numel()))
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
                    frozenset(extra.full))
+
+
+def _with_equalities(J: Any, n_defects: int, n_matched: int) -> Any:
+    """The transcription's Jacobian (defects, then chance rows) with zero rows for the
+    certificates' coefficient matching between them (it involves no control or moment)."""
+    if not n_matched:
+        return J
+    return ca.vertcat(J[:n_defects, :], ca.MX(n_matched, J.shape[1]), J[n_defects:, :])
 
 
 def _tolerance(system: CompiledSystem, constraints: list[int] | None, risks: dict[int, float] | None) -> float:
