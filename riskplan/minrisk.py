@@ -10,19 +10,26 @@ from riskplan.pipeline import SolveRun
 from riskplan.status import Status
 
 
-def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, seed: int = 0) -> dict[str, Any]:
-    """Smallest certifiable risks for ``run``'s problem, with what Monte Carlo measures for
-    the plans that reach them (so the cost of the bound shows). Adds ``min_risk`` to the
-    document; the controls become the min-risk plan when the problem itself was not solved."""
+def refuse_higher_orders(system: Any) -> None:
+    """--min-risk searches the two-moment bounds: an InputError for a compiled ``system``
+    whose constraints use more moments (the default moments bound where its order is above 2)."""
     from riskplan.errors import InputError
-    from riskplan.solve import min_risk
-    from riskplan.verify.montecarlo import simulate
 
-    higher = [c.name for c in run.system.constraints if c.order > 2]
+    higher = [c.name for c in system.constraints if c.order > 2]
     if higher:
         raise InputError(f"--min-risk searches the two-moment bounds, and {', '.join(higher)} use the moments "
                          "bound with more moments",
                          hint="add --bound cantelli (or vp) to find the smallest risks those certify")
+
+
+def add_min_risk(run: SolveRun, verbose: bool = False, samples: int = 100_000, seed: int = 0) -> dict[str, Any]:
+    """Smallest certifiable risks for ``run``'s problem, with what Monte Carlo measures for
+    the plans that reach them (so the cost of the bound shows). Adds ``min_risk`` to the
+    document; the controls become the min-risk plan when the problem itself was not solved."""
+    from riskplan.solve import min_risk
+    from riskplan.verify.montecarlo import simulate
+
+    refuse_higher_orders(run.system)
     started = time.perf_counter()
     solved = run.document["status"] == Status.SOLVED
     found = min_risk(run.system, run.result.transcription, verbose,

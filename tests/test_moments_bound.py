@@ -254,3 +254,20 @@ def test_the_error_estimate_covers_the_cancellation_of_high_trigonometric_powers
     true = integrate.dblquad(lambda b, a: np.cos(a + 0.2 * b) ** power, 0, 0.25, 0, 0.25)[0] / 0.0625
     assert abs(m[1, i] - true) > 1e-4                   # the cancellation is real ...
     assert abs(m[1, i] - true) <= error[1, i]           # ... and the estimate covers it
+
+
+def test_min_risk_with_more_moments_is_refused_before_the_solve(cli, tmp_path, monkeypatch):
+    """--min-risk searches the two-moment bounds: with the default moments bound at order 4
+    (a point in 3D) it is exit 2 with the way out, and no solve is started."""
+    from riskplan import pipeline
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("solved before refusing")
+
+    monkeypatch.setattr(pipeline, "solve_problem", no_solve)
+    out = tmp_path / "plan.json"
+    result = cli("solve", ASSETS / "homotopy" / "point3d_ball.yaml", "--min-risk", "-o", out)
+    assert result.code == 2
+    message = " ".join(result.stderr.split())
+    assert "--min-risk searches the two-moment bounds" in message and "--bound cantelli" in message
+    assert not out.exists()
