@@ -254,7 +254,7 @@ def test_a_horizon_too_large_for_memory_is_exit_2_with_the_estimate(cli, monkeyp
     assert not (tmp_path / "plan.json").exists()
     # the same horizon where the memory is there is not refused by the estimate
     from riskplan.compile import compile_problem
-    from riskplan.nlp.transcription import memory_estimate
+    from riskplan.nlp.memory import memory_estimate
     from riskplan.spec import load_problem
 
     assert memory_estimate(compile_problem(load_problem(path)), "single") < 4 * 2**30

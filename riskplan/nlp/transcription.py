@@ -264,29 +264,34 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     g, lbg, ubg, n_dyn = _constraints_of(g_dyn + matched, risk_exprs)
     jac_g = None  # the transcription's own variables by hand, the appended ones by CasADi's AD
     if objective.kind != "maxmin" and (risk_exprs or n_dyn):
-        J = method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs), extra.symbols)
-        J = _with_equalities(J, int(sum(d.numel() for d in g_dyn)), int(sum(r.numel() for r in matched)))
-        if extra.symbols is not None:
-            J = ca.horzcat(J, ca.jacobian(g, extra.symbols))
+        J = _with_equalities(method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs), extra.symbols),
+                             g_dyn, matched, g, extra.symbols)
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
-    hess_lag = None  # multiple shooting's, with the dynamics' blocks by hand (see riskplan.nlp.hessian)
-    # (it takes each chance row as the quadratic pair, elementwise in E[q] and E[q^2])
-    if (jac_g is not None and extra.symbols is None and transcription == "multiple" and method.quadratic_rows
-            and objective.kind == "cost"):
-        from riskplan.nlp.hessian import multiple_shooting_hessian
-
-        hess_lag = multiple_shooting_hessian(system, fns, layout, U, f, pieces, n_dyn, int(g.numel()))
+    hess_lag = (_hessian(system, fns, layout, U, f, pieces, n_dyn, g) if jac_g is not None and extra.symbols is None
+                and transcription == "multiple" and method.quadratic_rows and objective.kind == "cost" else None)
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
                    frozenset(extra.full))
 
 
-def _with_equalities(J: Any, n_defects: int, n_matched: int) -> Any:
+def _hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, f: Any, pieces: list[Any], n_dyn: int,
+             g: Any) -> Any:
+    """Multiple shooting's Hessian of the Lagrangian with the dynamics' blocks by hand (see
+    riskplan.nlp.hessian; it takes each chance row as the quadratic pair, elementwise in E[q]
+    and E[q^2])."""
+    from riskplan.nlp.hessian import multiple_shooting_hessian
+
+    return multiple_shooting_hessian(system, fns, layout, U, f, pieces, n_dyn, int(g.numel()))
+
+
+def _with_equalities(J: Any, defects: list[Any], matched: list[Any], g: Any, extra: Any) -> Any:
     """The transcription's Jacobian (defects, then chance rows) with zero rows for the
-    certificates' coefficient matching between them (it involves no control or moment)."""
-    if not n_matched:
-        return J
-    return ca.vertcat(J[:n_defects, :], ca.MX(n_matched, J.shape[1]), J[n_defects:, :])
+    certificates' coefficient matching between them (it involves no control or moment), and
+    the columns of the ``extra`` variables by CasADi's AD."""
+    n_defects, n_matched = int(sum(d.numel() for d in defects)), int(sum(r.numel() for r in matched))
+    if n_matched:
+        J = ca.vertcat(J[:n_defects, :], ca.MX(n_matched, J.shape[1]), J[n_defects:, :])
+    return J if extra is None else ca.horzcat(J, ca.jacobian(g, extra))
 
 
 def _tolerance(system: CompiledSystem, constraints: list[int] | None, risks: dict[int, float] | None) -> float:
@@ -304,34 +309,6 @@ def _constraints_of(dynamics: list[Any], rows: list[Any]) -> tuple[Any, np.ndarr
     n_rows = int(sum(r.numel() for r in rows))
     g = ca.vertcat(*parts) if parts else ca.MX(0, 1)
     return (g, np.zeros(n_dyn + n_rows), np.concatenate([np.zeros(n_dyn), np.full(n_rows, np.inf)]), n_dyn)
-
-
-def memory_estimate(system: CompiledSystem, transcription: str) -> int:
-    """Bytes the solve needs beyond the interpreter, roughly. Single shooting: the forward
-    sensitivities of the moments (n x k*nu at step k, T^2 n nu / 2 numbers), the dense
-    constraint Jacobian (rows x T*nu) and the KKT matrix, times 8 for the copies CasADi's
-    work vectors and MUMPS keep (calibrated on underwater: peak resident memory 137, 336 and
-    784 MB at T = 80, 160 and 320, 125 MB at T = 10); multiple shooting: T blocks of the
-    KKT matrix, each about (n + nu)^2 numbers, many times over."""
-    n, nu, T = system.size, max(len(system.controls), 1), system.steps
-    rows = sum(len(c.steps) for c in system.constraints)
-    if transcription == "single":
-        numbers = 8 * (n * nu * T * T / 2 + 3 * rows * T * nu + (rows + T * nu) ** 2)
-    else:
-        numbers = 20 * T * (n + nu) ** 2
-    return int(8 * numbers)
-
-
-def available_memory() -> int | None:
-    """Bytes this process may still use (MemAvailable), or None where unknown."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as handle:
-            for line in handle:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        return None
-    return None
 
 
 def auto_transcription(system: CompiledSystem, near: bool = False) -> str:

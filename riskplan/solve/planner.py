@@ -17,7 +17,8 @@ from riskplan import bounds
 from riskplan.compile.centre import recentred
 from riskplan.compile.model import CompiledSystem
 from riskplan.errors import InputError, Location
-from riskplan.nlp.transcription import Program, auto_transcription, available_memory, build, memory_estimate
+from riskplan.nlp.memory import available_memory, memory_estimate
+from riskplan.nlp.transcription import Program, auto_transcription, build
 from riskplan.numbers import digits
 from riskplan.solve.certify import Certification, certify
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
@@ -248,10 +249,10 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
                                                        max_iter, timings, widen=100.0)
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
-    elif cert is not None and attempt.solver_status in STALLED:
-        # IPOPT could not make a step (often at a point that is optimal to a hair): once more
-        # with the NLP rebuilt about this plan (unicycle_two_posts: two of four starts stopped
-        # so at 24.079, certified, and converged from there; the others' 46.855 was kept)
+    elif cert is not None and cert.certified and attempt.solver_status in STALLED:
+        # IPOPT could not make a step at a certified plan (often optimal to a hair): once more
+        # with the NLP rebuilt about it (unicycle_two_posts: two of four starts stopped so at
+        # 24.079 and converged from there; the others' 46.855 had been kept)
         again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
                                                        max_iter, timings)
         again.iterations += attempt.iterations
@@ -310,7 +311,8 @@ def _judged(system, transcription, attempt, size, cert, guess, verbose, timings,
         if viol:
             message += "; at the last iterate " + "; ".join(_describe(v) for v in viol)
     has_obstacles = any(c.kind == "obstacle" for c in system.constraints)
-    ratios_decide = all(bounds.get(c.bound).ratio_is_necessary for c in system.constraints)
+    # two moments (VP, Cantelli, and the moments bound at order 2) certify only above a ratio
+    ratios_decide = all(bounds.get(c.bound).ratio_is_necessary or c.order <= 2 for c in system.constraints)
     if status is not Status.SOLVED and finite and viol and has_obstacles and ratios_decide:
         say("diagnosing: can the obstacles be certified together with the goal?")
         # the search runs in single shooting, whose iterates always carry consistent moments
@@ -318,6 +320,9 @@ def _judged(system, transcription, attempt, size, cert, guess, verbose, timings,
         if diagnosis is not None:
             status, message = Status.INFEASIBLE, diagnosis + "; at the last iterate " + "; ".join(
                 _describe(v) for v in viol)
+    elif status is not Status.SOLVED and finite and viol and has_obstacles:
+        message += (" (with more than two moments of q no ratio is necessary, so riskplan cannot tell an "
+                    "infeasible problem from a hard one: --bound cantelli can, with its looser bound)")
     return SolveResult(
         status=status, solver_status=attempt.solver_status, controls=controls,
         objective=attempt.objective, iterations=attempt.iterations, transcription=transcription,
