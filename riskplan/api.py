@@ -154,12 +154,7 @@ def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = Fal
     if min_risk and method != "moments":
         raise InputError(f"--min-risk searches the risks the moment bounds certify; the {method} method certifies "
                          "nothing", hint="drop --min-risk, or use --method moments")
-    if min_risk:  # refused before the solve, not after it
-        from riskplan.compile.cache import compiled
-        from riskplan.minrisk import refuse_higher_orders
-
-        refuse_higher_orders(compiled(pipeline.with_options(problem, options), cache)[0])
-    run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache)
+    run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache, two_moments_only=min_risk)
     if min_risk:
         if progress is not None:
             progress("finding the smallest certifiable risks")

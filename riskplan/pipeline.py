@@ -40,8 +40,10 @@ def compile_file(path: str | Path, use_cache: bool = True):
 
 def solve_problem(problem: Problem, options: SolveOptions | None = None,
                   progress: Callable[[str], None] | None = None, use_cache: bool = True,
-                  started: float | None = None) -> SolveRun:
-    """Compile (or load from the cache), solve, certify, and check VP's assumption."""
+                  started: float | None = None, two_moments_only: bool = False) -> SolveRun:
+    """Compile (or load from the cache), solve, certify, and check VP's assumption.
+    ``two_moments_only`` (for --min-risk) refuses, before the solve, a compiled problem whose
+    moments bound uses more than two moments."""
     started = time.perf_counter() - problem.parse_seconds if started is None else started
     from riskplan.report.solution import solution_document
 
@@ -51,6 +53,10 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     problem = with_options(problem, options)
     compiling = time.perf_counter()
     system, cache_hit = _compiled(problem, options, use_cache)
+    if two_moments_only:
+        from riskplan.minrisk import refuse_higher_orders
+
+        refuse_higher_orders(system)
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
     result, coarse = _solved(problem, system, options, use_cache, progress)
     if coarse is not None:

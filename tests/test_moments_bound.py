@@ -264,7 +264,7 @@ def test_min_risk_with_more_moments_is_refused_before_the_solve(cli, tmp_path, m
     def no_solve(*args, **kwargs):
         raise AssertionError("solved before refusing")
 
-    monkeypatch.setattr(pipeline, "solve_problem", no_solve)
+    monkeypatch.setattr(pipeline, "_solved", no_solve)
     out = tmp_path / "plan.json"
     result = cli("solve", ASSETS / "homotopy" / "point3d_ball.yaml", "--min-risk", "-o", out)
     assert result.code == 2

@@ -21,7 +21,7 @@ def one_square_value(c: Any, M: Any, scale: np.ndarray, C: Any) -> Any:
     q <= 0), the one-square form of :mod:`riskplan.bounds.moments`. s_r is q's root mean
     square along the guess, so that C and the normalized moments are of order one."""
     d = c.order // 2
-    E = [ca.sum1(ca.sparsify(ca.DM((c.powers[:, j, :] / scale[:, None] ** j).T)) * M) for j in range(2 * d + 1)]
+    E = _normalized_powers(c, M, scale)
     coefficients = [ca.DM.ones(1, len(c.steps))] + [C[j, :] for j in range(d)]
     value: Any = 0
     for a in range(d + 1):
@@ -37,7 +37,7 @@ def full_value(c: Any, M: Any, scale: np.ndarray, X: Any) -> tuple[Any, list[Any
     variables, one column per step; see :func:`full_layout`)."""
     d = c.order // 2
     A, B, C, D, E, F = (X[a:b, :] for a, b in full_layout(d))
-    E_t = [ca.sum1(ca.sparsify(ca.DM((c.powers[:, j, :] / scale[:, None] ** j).T)) * M) for j in range(2 * d + 1)]
+    E_t = _normalized_powers(c, M, scale)
     g = _square_sum(2 * d, A, B)
     rest = _square_sum(2 * d, C, D)
     shifted = _square_sum(2 * d - 2, E, F)
@@ -47,6 +47,11 @@ def full_value(c: Any, M: Any, scale: np.ndarray, X: Any) -> tuple[Any, list[Any
     matched = [g[j] - (1.0 if j == 0 else 0.0) - rest[j] + (shifted[j - 1] if 1 <= j <= 2 * d - 1 else 0.0)
                for j in range(2 * d + 1)]
     return value.T, [ca.vec(row) for row in matched]
+
+
+def _normalized_powers(c: Any, M: Any, scale: np.ndarray) -> list[Any]:
+    """E[(q/s_r)^j], j = 0..order, at every step (a row each), from the moment columns ``M``."""
+    return [ca.sum1(ca.sparsify(ca.DM((c.powers[:, j, :] / scale[:, None] ** j).T)) * M) for j in range(c.order + 1)]
 
 
 def full_layout(d: int) -> list[tuple[int, int]]:
@@ -88,7 +93,8 @@ def full_start(system: CompiledSystem, ci: int, moments: np.ndarray, scale: np.n
             continue
         s = np.sqrt(row[2])
         mu = row / s ** np.arange(len(row))
-        g = _best_g(mb, mu)
+        best = mb.certificate(mu)     # normalized moments: g in powers of q / s
+        g = best.g if best is not None else mb._one_square_g(mb.one_square_coefficients(mu)[0], 1.0)
         rho = scale[r] / s        # t = q / scale = u s / scale: coefficients of u^j times rho^j
         A, B = paired(*two_squares(g))
         C, D, E, F = half_line_squares(np.r_[g[0] - 1.0, g[1:]])
@@ -110,19 +116,6 @@ def paired(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return A, B
     c, s = A[-1] / norm, B[-1] / norm
     return c * A + s * B, -s * A + c * B
-
-
-def _best_g(mb: Any, mu: np.ndarray) -> np.ndarray:
-    """The best certificate for normalized moments: the optimal one where it is found and
-    valid, else the one-square h^2."""
-    rep = mb.canonical_through_zero(mu)
-    g = mb.optimal_g(rep[0], 1.0) if rep is not None else None
-    checked = mb.valid(g) if g is not None else None
-    c, value = mb.one_square_coefficients(mu)
-    square = mb._one_square_g(c, 1.0)
-    if checked is not None and float(np.dot(checked, mu[: len(checked)])) < value:
-        return checked
-    return square
 
 
 def row_scales(c: Any, guess_moments: np.ndarray) -> np.ndarray:
