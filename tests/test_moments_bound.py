@@ -271,3 +271,16 @@ def test_min_risk_with_more_moments_is_refused_before_the_solve(cli, tmp_path, m
     message = " ".join(result.stderr.split())
     assert "--min-risk searches the two-moment bounds" in message and "--bound cantelli" in message
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_tiny_risk_far_from_the_origin_is_certified_and_confirmed():
+    """A post on the straight path 3 km out, Laplace and U-shaped noise, risk 0.001, the
+    default bound (order 8): the certificate of the NLP's coordinates misses the risk by 1e-7
+    (the order-8 g amplifies the moments' errors); about the plan's own twin it holds."""
+    problem = load_problem(MOMENTS / "tiny_risk_far.yaml")
+    solution = api.solve(problem)
+    assert solution.solved, solution.message
+    assert {v["order"] for v in solution.document["bound_check"].values()} == {8}
+    assert solution.document["bound_check"]["post"]["upper"] <= 0.001
+    assert api.verify(problem, solution, samples=200_000, seed=5).passed

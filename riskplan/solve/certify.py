@@ -239,11 +239,16 @@ WELL_CONDITIONED = 1e-8
 def certify(system: CompiledSystem, controls: np.ndarray) -> Certification:
     """Every chance constraint's bound at ``controls``, with its error and verdict: in the
     coordinates ``system`` is centred in when the error estimate there is small (the plan
-    stayed near its reference), else about the plan's own twin."""
+    stayed near its reference) and that certifies, else about the plan's own twin, whose
+    smaller errors can certify what the first could not (either certification is sound on
+    its own: a point robot 3 km out at risk 0.001, order 8, was 1e-7 over the risk in the
+    NLP's coordinates and certified about its own twin)."""
     first = _certify_in(system, controls)
-    if all(c.well_conditioned for c in first.constraints):
+    well = all(c.well_conditioned for c in first.constraints)
+    if well and first.certified:
         return first
-    return _certify_in(recentred(system, controls), controls)
+    own = _certify_in(recentred(system, controls), controls)
+    return own if own.certified or not well else first
 
 
 def _certify_in(system: CompiledSystem, controls: np.ndarray) -> Certification:
