@@ -31,6 +31,11 @@ MAX_HOMOTOPY = 8
 MAX_AROUND = 4
 #: IPOPT iterations for steering the twin: a start need not be optimal, only on its side
 STEER_ITERATIONS = 50
+#: up to this many steps the twin is steered with exact Hessians: 5-21 IPOPT iterations to
+#: its optimum, where L-BFGS stopped at the 50-iteration limit (aerial: 0.13 s per start
+#: against 0.03 s with building); the Hessian of the twin, nested T deep, costs superlinear
+#: time to build (a unicycle: 0.05 s at T = 24, 0.28 s at 40, 1.2 s at 80, 12.7 s at 160)
+STEER_EXACT_STEPS = 32
 #: how far past the obstacle's edge (in units of the distance from the crossing to the edge)
 #: the steered twin is pulled
 CLEARANCE = 1.5
@@ -216,7 +221,8 @@ def _edge_distance(system: CompiledSystem, tree, state: np.ndarray, cols: list[i
 def _steered(system: CompiledSystem, guess: np.ndarray, waypoints: list[Waypoint], verbose: bool) -> np.ndarray:
     """Controls whose twin passes the waypoints and still heads for the goal."""
     program = nominal_program(system, guess, waypoints=waypoints)
-    solver, _ = make_solver(program, verbose, max_iter=STEER_ITERATIONS)
+    hessian = "exact" if system.steps <= STEER_EXACT_STEPS else None
+    solver, _ = make_solver(program, verbose, max_iter=STEER_ITERATIONS, hessian=hessian)
     controls = run_solver(solver, program, program.x0).controls
     if not np.all(np.isfinite(controls)):
         return guess
