@@ -1,4 +1,5 @@
-"""Multiple shooting's hand-assembled Hessian of the Lagrangian equals CasADi's own."""
+"""The hand-assembled Hessians of the Lagrangian (multiple shooting's; single shooting's by
+the second-order adjoint) equal CasADi's own."""
 
 from __future__ import annotations
 
@@ -20,6 +21,10 @@ def test_hand_hessian_equals_automatic(path):
     system, _ = compiled(riskplan.load_problem(path))
     program = build(system, "multiple", initial_guess(system))
     assert program.hess_lag is not None
+    _equals_automatic(program)
+
+
+def _equals_automatic(program):
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", program.g.numel())
     lagrangian = lam_f * program.f + ca.dot(lam_g, program.g)
     auto = ca.Function("auto", [program.x, ca.MX.sym("p", 0, 1), lam_f, lam_g],
@@ -29,7 +34,7 @@ def test_hand_hessian_equals_automatic(path):
         x = program.x0 * (1 + 0.05 * rng.normal(size=program.x0.size)) + 0.01 * rng.normal(size=program.x0.size)
         lam = rng.normal(size=program.g.numel())
         expected = np.asarray(auto(x, [], 0.7, lam).full())
-        got = np.asarray(program.hess_lag(x, [], 0.7, lam).full())
+        got = np.asarray(program.exact_hessian()(x, [], 0.7, lam).full())
         assert np.abs(got - expected).max() <= 1e-10 * max(1.0, np.abs(expected).max())
 
 
@@ -39,3 +44,25 @@ def test_no_hand_hessian_where_extras_are_variables():
     problem = riskplan.load_problem(PROBLEMS / "underwater_feasible.yaml").with_bound("moments", order=4)
     system, _ = compiled(problem)
     assert build(system, "multiple", initial_guess(system)).hess_lag is None
+
+
+def _mission_file() -> str:
+    text = (PROBLEMS / "underwater_feasible.yaml").read_text()
+    return text.replace("risk: 0.1                     # per obstacle and step", "mission_risk: 0.1")
+
+
+@pytest.mark.parametrize("case", ["vp", "one-square", "full", "mission", "unicycle", "aerial-moments"])
+def test_single_shooting_hessian_equals_automatic(case):
+    """Every kind of row and appended variable: two-moment rows, one-square certificate
+    coefficients, the full certificate's polynomials and coefficient matching, the
+    mission's allocation; trig states; a 3D problem with the moments bound."""
+    path = {"unicycle": ASSETS / "long" / "unicycle_long.yaml", "aerial-moments": PROBLEMS / "aerial.yaml",
+            "full": ASSETS / "moments" / "point_bimodal.yaml"}.get(case, PROBLEMS / "underwater_feasible.yaml")
+    problem = riskplan.parse_problem(_mission_file()) if case == "mission" else riskplan.load_problem(path)
+    if case in ("one-square", "mission", "aerial-moments"):
+        problem = problem.with_bound("moments", order=4)
+    system, _ = compiled(problem)
+    full = frozenset({len(system.constraints) - 1}) if case == "full" else frozenset()
+    program = build(system, "single", initial_guess(system), full=full)
+    assert program.hess_lag is None and program.hessian_builder is not None  # built when first needed
+    _equals_automatic(program)

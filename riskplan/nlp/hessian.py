@@ -24,12 +24,17 @@ from riskplan.nlp.steps import StepFunctions, sparse_dm
 
 
 def _step_blocks(fns: StepFunctions, n: int, nu: int, n_inputs: int) -> ca.Function:
-    """(m, u, p, w) -> (d2/du2, d2/du dm) of w' step(m, u, p), dense."""
-    m, u, p, w = ca.MX.sym("m", n), ca.MX.sym("u", nu), ca.MX.sym("p", n_inputs), ca.MX.sym("w", n)
-    ell = ca.dot(w, fns.step(m, u, p))
-    grad_u = ca.gradient(ell, u)
-    return ca.Function("step_hessian", [m, u, p, w],
-                       [ca.densify(ca.jacobian(grad_u, u)), ca.densify(ca.jacobian(grad_u, m))])
+    """(m, u, p, w) -> (d2/du2, d2/du dm) of w' step(m, u, p), dense, expanded to SX; made
+    once per step function (expanding it took 1.2 s on underwater_feasible with the moments
+    bound, and every program of a solve needs it)."""
+    key = ("step_hessian", n, nu, n_inputs)
+    if key not in fns.derived:
+        m, u, p, w = ca.MX.sym("m", n), ca.MX.sym("u", nu), ca.MX.sym("p", n_inputs), ca.MX.sym("w", n)
+        ell = ca.dot(w, fns.step(m, u, p))
+        grad_u = ca.gradient(ell, u)
+        fns.derived[key] = ca.Function("step_hessian", [m, u, p, w], [
+            ca.densify(ca.jacobian(grad_u, u)), ca.densify(ca.jacobian(grad_u, m))]).expand()
+    return fns.derived[key]
 
 
 def _adjoint_weights(system: CompiledSystem, lam: Any, scale: np.ndarray) -> Any:
@@ -158,7 +163,7 @@ def multiple_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout
     lam_g = ca.MX.sym("lam_g", n_g)
     hessian: Any = ca.triu(ca.hessian(lam_f * f, x)[0]) + _rows_hessian(system, pieces, lam_g[n_dyn:], scale)
     inputs = ca.DM(system.input_matrix())
-    blocks = _step_blocks(fns, n, nu, inputs.shape[0]).expand().map(T)
+    blocks = _step_blocks(fns, n, nu, inputs.shape[0]).map(T)
     W = _adjoint_weights(system, lam_g[:n_dyn], scale)
     H_uu, H_um = blocks(ca.horzcat(*layout.moments[:T]), U, inputs, W)
     sparsity, source, factor = _placement(T, nu, n, scale)
@@ -166,3 +171,64 @@ def multiple_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout
     hessian = hessian + ca.MX(sparsity, values)
     return ca.Function("hess_lag", [x, ca.MX.sym("p", 0, 1), lam_f, lam_g], [hessian],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+
+
+def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any,
+                            phi_of: Any, n_g: int) -> ca.Function:
+    """hess_lag(x, p, lam_f, lam_g) for single shooting, x = [u; e] (controls, then the
+    appended variables e), by the second-order adjoint of m_{k+1} = S_k step(m_k, u_k).
+
+    ``phi_of(at, lam_f, lam_g)`` is the Lagrangian with the moments of step k given by
+    ``at(k)``. With the moments as symbols M its Hessian in z = (M, u, e) is sparse (a row
+    touches its step's moments); with dM/du the forward sensitivities and lambda_k the
+    adjoints (lambda_T = dphi/dm_T, lambda_k = dphi/dm_k + A_k' lambda_{k+1}):
+
+        H = P' H_z P + sum_k [d2/du_k2, d2/du_k dm_k dm_k/du] of lambda_{k+1}' S_k step
+
+    with P = [dM/du, 0; I, 0; 0, I] (the step is linear in the moments: no moment-moment
+    term). CasADi's own Hessian sweeps the T-deep graph forward over reverse once per
+    control and per appended variable coupled to them (every certificate coefficient
+    is): underwater_feasible with the moments bound, 164 variables, 0.17-0.24 s per
+    evaluation."""
+    from riskplan.nlp.shooting import forward_sensitivities
+
+    T, nu, n = system.steps, len(system.controls), system.size
+    parts = x.primitives()
+    e = ca.vertcat(*[ca.vec(p) for p in parts[1:]]) if len(parts) > 1 else ca.MX(0, 1)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+    M = [ca.MX.sym(f"m{k}", n) for k in range(1, T + 1)]
+    stacked, Us = ca.vertcat(*M), ca.MX.sym("u", T * nu)
+    phi = phi_of(lambda k: M[k - 1] if k else ca.DM(system.m0), ca.reshape(Us, nu, T), lam_f, lam_g)
+    z = ca.vertcat(stacked, Us, e)
+    H_z, _ = ca.hessian(phi, z)
+    lifted = ca.Function("lifted", [stacked, Us, e, lam_f, lam_g], [H_z, ca.gradient(phi, stacked)])
+    H_z, grad_m = lifted(ca.vertcat(*layout.moments[1:]), ca.vec(U), e, lam_f, lam_g)
+    A, S = forward_sensitivities(system, fns, layout.moments, U)     # S[k] = dm_{k+1}/du
+    dM = ca.vertcat(*S)
+    # adjoints, and the weights w_k = S_k' lambda_{k+1} on step k's own output
+    lam = grad_m[(T - 1) * n:]
+    weights = [None] * T
+    for k in range(T - 1, -1, -1):
+        weights[k] = _shift_transpose(system, k, lam)
+        if k:
+            lam = grad_m[(k - 1) * n:k * n] + ca.mtimes(A[k].T, lam)
+    blocks = _step_blocks(fns, n, nu, system.input_matrix().shape[0]).map(T)
+    H_uu, H_um = blocks(ca.horzcat(*layout.moments[:T]), U, ca.DM(system.input_matrix()), ca.horzcat(*weights))
+    cross = ca.vertcat(ca.MX(nu, T * nu), *[ca.mtimes(H_um[:, k * n:(k + 1) * n], S[k - 1]) for k in range(1, T)])
+    dynamics = ca.diagcat(*[H_uu[:, k * nu:(k + 1) * nu] for k in range(T)]) + cross + cross.T
+    nM, nU = T * n, T * nu
+    H_MM, H_MU, H_ME = H_z[:nM, :nM], H_z[:nM, nM:nM + nU], H_z[:nM, nM + nU:]
+    MU = ca.mtimes(dM.T, H_MU)
+    H_uu_all = ca.mtimes(ca.mtimes(dM.T, H_MM), dM) + MU + MU.T + H_z[nM:nM + nU, nM:nM + nU] + dynamics
+    H_ue = ca.mtimes(dM.T, H_ME) + H_z[nM:nM + nU, nM + nU:]
+    hessian = ca.blockcat([[H_uu_all, H_ue], [H_ue.T, H_z[nM + nU:, nM + nU:]]])
+    return ca.Function("hess_lag", [x, ca.MX.sym("p", 0, 1), lam_f, lam_g], [ca.triu(hessian)],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+
+
+def _shift_transpose(system: CompiledSystem, k: int, value: Any) -> Any:
+    """S_k' @ value (see :func:`riskplan.nlp.steps.shift_at`)."""
+    if system.shifts is None:
+        return value
+    p = system.shift_pattern
+    return ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (system.size, system.size)).T, value)

@@ -167,15 +167,23 @@ def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moment
     in the moments of its step times S(k). CasADi's own AD sweeps all T steps for every
     control, at T^2 times the cost of a step; this costs T^2 small products of the moment
     maps (underwater at T = 80: 1.8 s of a 2.2 s IPOPT run went to the Jacobian)."""
+    _, blocks = forward_sensitivities(system, fns, moments, U)
+    return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments, extra), ca.vertcat(*blocks))
+
+
+def forward_sensitivities(system: CompiledSystem, fns: StepFunctions, moments: list, U) -> tuple[list, list]:
+    """Along single shooting's ``moments``: A_k = d m(k+1)/d m(k) (with the shift), and
+    S(k+1) = d m(k+1)/d(u_0..u_{T-1}) = [A_k S(k), B_k, 0]."""
     T, nu, n = system.steps, len(system.controls), system.size
     S = ca.MX(n, 0)
-    blocks = []
+    maps, blocks = [], []
     for k in range(T):
         A, B = fns.sensitivity(moments[k], U[:, k], system.step_inputs(k))
         A, B = shift_at(system, k, A), shift_at(system, k, B)
+        maps.append(A)
         S = ca.horzcat(ca.mtimes(A, S), B)
         blocks.append(ca.horzcat(S, ca.MX(n, (T - k - 1) * nu)))
-    return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments, extra), ca.vertcat(*blocks))
+    return maps, blocks
 
 
 def _rows_by_moments(system: CompiledSystem, risk_rows_of, moments: list, extra: Any = None):

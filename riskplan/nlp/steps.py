@@ -87,6 +87,8 @@ class StepFunctions:
 
     def __init__(self, system: CompiledSystem):
         self.system = system
+        #: functions derived from these on first use (riskplan.nlp.hessian's step blocks)
+        self.derived: dict[Any, Any] = {}
         n, nu = system.size, len(system.controls)
         n_inputs = len(system.known_inputs)
         m = ca.SX.sym("m", n)

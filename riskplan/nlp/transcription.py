@@ -15,6 +15,7 @@ guess: the probability is unchanged by a positive scale, but IPOPT's tolerances 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -72,6 +73,15 @@ class Program:
     certificates: dict[int, np.ndarray] = field(default_factory=dict)
     #: those of them with the full certificate's polynomials instead
     full: frozenset[int] = frozenset()
+    #: builds the hand-written Hessian of the Lagrangian when an exact-Hessian solver is first
+    #: made (single shooting: see riskplan.nlp.hessian.single_shooting_hessian)
+    hessian_builder: Callable[[], Any] | None = None
+
+    def exact_hessian(self) -> Any:
+        """The hand-written Hessian of the Lagrangian, if any (built once, on first use)."""
+        if self.hess_lag is None and self.hessian_builder is not None:
+            self.hess_lag, self.hessian_builder = self.hessian_builder(), None
+        return self.hess_lag
 
     @property
     def method(self) -> Transcription:
@@ -269,9 +279,23 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = (_hessian(system, fns, layout, U, f, pieces, n_dyn, g) if jac_g is not None and extra.symbols is None
                 and transcription == "multiple" and method.quadratic_rows and objective.kind == "cost" else None)
+    builder = None
+    if transcription == "single" and objective.kind == "cost" and (risk_exprs or n_dyn):
+        def lagrangian(at, Um, lam_f, lam_g):
+            parts = [lam_f * _objective(system, fns, objective, at, Um)]
+            if n_dyn:
+                parts.append(ca.dot(lam_g[:n_dyn], ca.vertcat(*matched)))
+            if risk_exprs:
+                parts.append(ca.dot(lam_g[n_dyn:], ca.vertcat(*risk_rows_of(at))))
+            return sum(parts)
+
+        def builder():
+            from riskplan.nlp.hessian import single_shooting_hessian
+
+            return single_shooting_hessian(system, fns, layout, U, x, lagrangian, int(g.numel()))
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
-                   frozenset(extra.full))
+                   frozenset(extra.full), builder)
 
 
 def _hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, f: Any, pieces: list[Any], n_dyn: int,

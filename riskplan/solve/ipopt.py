@@ -184,8 +184,8 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
         options.update(NEAR)
     if program.jac_g is not None:
         options["jac_g"] = program.jac_g
-    if hessian == "exact" and program.hess_lag is not None:
-        options["hess_lag"] = program.hess_lag
+    if hessian == "exact" and program.exact_hessian() is not None:
+        options["hess_lag"] = program.exact_hessian()
     if warm:
         options.update(WARM_START)
     callback = None
