@@ -176,14 +176,15 @@ def multiple_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout
 def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any,
                             phi_of: Any, n_g: int) -> ca.Function:
     """hess_lag(x, p, lam_f, lam_g) for single shooting, x = [u; e] (controls, then the
-    appended variables e), by the second-order adjoint of m_{k+1} = S_k step(m_k, u_k).
+    appended variables e), by the second-order adjoint of m_{k+1} = R_k step(m_k, u_k)
+    (R_k the shift of the moments' centre, see :func:`riskplan.nlp.steps.shift_at`).
 
     ``phi_of(at, lam_f, lam_g)`` is the Lagrangian with the moments of step k given by
     ``at(k)``. With the moments as symbols M its Hessian in z = (M, u, e) is sparse (a row
     touches its step's moments); with dM/du the forward sensitivities and lambda_k the
     adjoints (lambda_T = dphi/dm_T, lambda_k = dphi/dm_k + A_k' lambda_{k+1}):
 
-        H = P' H_z P + sum_k [d2/du_k2, d2/du_k dm_k dm_k/du] of lambda_{k+1}' S_k step
+        H = P' H_z P + sum_k [d2/du_k2, d2/du_k dm_k dm_k/du] of lambda_{k+1}' R_k step
 
     with P = [dM/du, 0; I, 0; 0, I] (the step is linear in the moments: no moment-moment
     term). CasADi's own Hessian sweeps the T-deep graph forward over reverse once per
@@ -205,11 +206,11 @@ def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: 
     H_z, grad_m = lifted(ca.vertcat(*layout.moments[1:]), ca.vec(U), e, lam_f, lam_g)
     A, S = forward_sensitivities(system, fns, layout.moments, U)     # S[k] = dm_{k+1}/du
     dM = ca.vertcat(*S)
-    # adjoints, and the weights w_k = S_k' lambda_{k+1} on step k's own output
+    # adjoints, and the weights w_k = R_k' lambda_{k+1} on step k's own output
     lam = grad_m[(T - 1) * n:]
-    weights = [None] * T
+    weights: list[Any] = []
     for k in range(T - 1, -1, -1):
-        weights[k] = _shift_transpose(system, k, lam)
+        weights.insert(0, _shift_transpose(system, k, lam))
         if k:
             lam = grad_m[(k - 1) * n:k * n] + ca.mtimes(A[k].T, lam)
     blocks = _step_blocks(fns, n, nu, system.input_matrix().shape[0]).map(T)
@@ -227,7 +228,7 @@ def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: 
 
 
 def _shift_transpose(system: CompiledSystem, k: int, value: Any) -> Any:
-    """S_k' @ value (see :func:`riskplan.nlp.steps.shift_at`)."""
+    """R_k' @ value, R_k the shift of :func:`riskplan.nlp.steps.shift_at`."""
     if system.shifts is None:
         return value
     p = system.shift_pattern
