@@ -173,6 +173,25 @@ def multiple_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
 
 
+def single_shooting_builder(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any,
+                            objective_of: Any, equalities: list[Any], rows_of: Any, n_g: int) -> Any:
+    """What builds :func:`single_shooting_hessian` when it is first needed, for the Lagrangian
+    lam_f objective + lam_g' [equalities; chance rows] (``objective_of(at, U)`` and
+    ``rows_of(at)`` with the moments of step k given by ``at(k)``; ``rows_of`` None when
+    there are no chance rows)."""
+    n_eq = int(sum(e.numel() for e in equalities))
+
+    def lagrangian(at: Any, Um: Any, lam_f: Any, lam_g: Any) -> Any:
+        total = lam_f * objective_of(at, Um)
+        if n_eq:
+            total = total + ca.dot(lam_g[:n_eq], ca.vertcat(*equalities))
+        if rows_of is not None:
+            total = total + ca.dot(lam_g[n_eq:], ca.vertcat(*rows_of(at)))
+        return total
+
+    return lambda: single_shooting_hessian(system, fns, layout, U, x, lagrangian, n_g)
+
+
 def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any,
                             phi_of: Any, n_g: int) -> ca.Function:
     """hess_lag(x, p, lam_f, lam_g) for single shooting, x = [u; e] (controls, then the

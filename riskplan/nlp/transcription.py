@@ -26,8 +26,7 @@ from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
 from riskplan.nlp.extras import Extras, appended, certificate_starts, full_value, one_square_value, row_scales
 from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
-from riskplan.nlp.steps import StepFunctions, control_bounds, step_functions
-from riskplan.spec.expressions import evaluate
+from riskplan.nlp.steps import StepFunctions, step_functions
 
 DELTA = 1e-10
 #: weight of the penalty that keeps the NLP from accepting impossible moments
@@ -281,18 +280,10 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
                 and transcription == "multiple" and method.quadratic_rows and objective.kind == "cost" else None)
     builder = None
     if transcription == "single" and objective.kind == "cost" and (risk_exprs or n_dyn):
-        def lagrangian(at, Um, lam_f, lam_g):
-            parts = [lam_f * _objective(system, fns, objective, at, Um)]
-            if n_dyn:
-                parts.append(ca.dot(lam_g[:n_dyn], ca.vertcat(*matched)))
-            if risk_exprs:
-                parts.append(ca.dot(lam_g[n_dyn:], ca.vertcat(*risk_rows_of(at))))
-            return sum(parts)
+        from riskplan.nlp.hessian import single_shooting_builder
 
-        def builder():
-            from riskplan.nlp.hessian import single_shooting_hessian
-
-            return single_shooting_hessian(system, fns, layout, U, x, lagrangian, int(g.numel()))
+        builder = single_shooting_builder(system, fns, layout, U, x, lambda at, Um: _objective(
+            system, fns, objective, at, Um), matched, risk_rows_of if risk_exprs else None, int(g.numel()))
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
                    frozenset(extra.full), builder)
@@ -360,49 +351,3 @@ def auto_transcription(system: CompiledSystem, near: bool = False) -> str:
 
 #: see :func:`auto_transcription`
 MULTIPLE_OVERHEAD = 5.0
-
-
-def nominal_program(system: CompiledSystem, guess: np.ndarray, regularization: float = 1e-3,
-                    waypoints: list[Waypoint] | None = None) -> Program:
-    """The deterministic twin (noise and parameters at their means, initial state at its
-    mean) steered into the goal: minimise p_goal(x_T) plus a small control penalty. Its
-    landscape is that of a low-degree polynomial, so it gives phase 1 a good start. With
-    ``waypoints`` the twin is also pulled through each (squared distance in units of the
-    waypoint's length): how multi-start steers it past one side of an obstacle."""
-    nominal = system.nominal
-    T, nu = system.steps, len(system.controls)
-    U = ca.SX.sym("u", T * nu)
-    Um = ca.reshape(U, nu, T)
-    state = {s: ca.SX(v) for s, v in nominal["initial"].items()}
-    pull = ca.SX(0)
-    wanted: dict[int, list[Waypoint]] = {w.step: [] for w in waypoints or []}
-    for w in waypoints or []:
-        wanted[w.step].append(w)
-    for k in range(T):
-        env = {"t": k * system.dt, "k": float(k), "dt": system.dt, **nominal["noise"], **state}
-        env.update({c["name"]: Um[i, k] for i, c in enumerate(system.controls)})
-        state = {s: evaluate(tree, env, ca.sin, ca.cos) for s, tree in nominal["dynamics"].items()}
-        for w in wanted.get(k + 1, []):
-            for name, target in zip(w.states, w.target):
-                pull += ((state[name] - target) / w.length) ** 2
-    f = pull
-    if nominal["goal"] is not None:
-        env = {"t": T * system.dt, "k": float(T), "dt": system.dt, **nominal["parameters"], **state}
-        goal = evaluate(nominal["goal"], env, ca.sin, ca.cos)
-        start = {**env, **{s: v for s, v in nominal["initial"].items()}}
-        scale = max(abs(float(evaluate(nominal["goal"], start, np.sin, np.cos))), 1e-6)
-        f = f + goal / scale
-    f = f + regularization * ca.sumsqr(U - ca.DM(guess.ravel())) / max(T * nu, 1)
-    lbx, ubx = control_bounds(system)
-    return Program("single", U, f, ca.SX(0, 1), lbx, ubx, np.zeros(0), np.zeros(0), guess.ravel(), [], nu, T)
-
-
-@dataclass(frozen=True)
-class Waypoint:
-    """A point the deterministic twin is pulled through: ``states`` at ``step`` near
-    ``target``, distances measured in units of ``length``."""
-
-    step: int
-    states: tuple[str, ...]
-    target: tuple[float, ...]
-    length: float

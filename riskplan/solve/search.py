@@ -19,7 +19,9 @@ import numpy as np
 
 from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp.transcription import Objective, build, control_bounds, nominal_program
+from riskplan.nlp.nominal import nominal_program
+from riskplan.nlp.steps import control_bounds
+from riskplan.nlp.transcription import Objective, build
 from riskplan.solve.ipopt import make_solver, run_solver
 
 PHASE1_STARTS = 4

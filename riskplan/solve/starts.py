@@ -22,7 +22,7 @@ import numpy as np
 
 from riskplan.compile.centre import nominal_trajectory
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp.transcription import Waypoint, nominal_program
+from riskplan.nlp.nominal import Waypoint, nominal_program
 from riskplan.solve.ipopt import make_solver, run_solver
 from riskplan.solve.search import clip_to_bounds, wrap_periodic
 from riskplan.spec.expressions import evaluate, symbols
