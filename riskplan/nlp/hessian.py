@@ -177,7 +177,7 @@ def single_shooting_builder(system: CompiledSystem, fns: StepFunctions, layout: 
                             objective_of: Any, equalities: list[Any], rows_of: Any, n_g: int) -> Any:
     """What builds :func:`single_shooting_hessian` when it is first needed, for the Lagrangian
     lam_f objective + lam_g' [equalities; chance rows] (``objective_of(at, U)`` and
-    ``rows_of(at)`` with the moments of step k given by ``at(k)``; ``rows_of`` None when
+    ``rows_of(at)`` with the moments of step k given by ``at(k)``; ``rows_of`` empty when
     there are no chance rows)."""
     n_eq = int(sum(e.numel() for e in equalities))
 
@@ -185,7 +185,7 @@ def single_shooting_builder(system: CompiledSystem, fns: StepFunctions, layout: 
         total = lam_f * objective_of(at, Um)
         if n_eq:
             total = total + ca.dot(lam_g[:n_eq], ca.vertcat(*equalities))
-        if rows_of is not None:
+        if rows_of:
             total = total + ca.dot(lam_g[n_eq:], ca.vertcat(*rows_of(at)))
         return total
 

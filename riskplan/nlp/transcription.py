@@ -278,15 +278,21 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = (_hessian(system, fns, layout, U, f, pieces, n_dyn, g) if jac_g is not None and extra.symbols is None
                 and transcription == "multiple" and method.quadratic_rows and objective.kind == "cost" else None)
-    builder = None
-    if transcription == "single" and objective.kind == "cost" and (risk_exprs or n_dyn):
-        from riskplan.nlp.hessian import single_shooting_builder
-
-        builder = single_shooting_builder(system, fns, layout, U, x, lambda at, Um: _objective(
-            system, fns, objective, at, Um), matched, risk_rows_of if risk_exprs else None, int(g.numel()))
+    builder = _single_builder(system, fns, layout, U, x, objective, matched, risk_exprs and risk_rows_of, int(
+        g.numel())) if transcription == "single" and objective.kind == "cost" and (risk_exprs or n_dyn) else None
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
                    frozenset(extra.full), builder)
+
+
+def _single_builder(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any, objective: Objective,
+                    matched: list[Any], rows_of: Any, n_g: int) -> Any:
+    """What builds single shooting's Hessian of the Lagrangian on first use (see
+    riskplan.nlp.hessian.single_shooting_hessian)."""
+    from riskplan.nlp.hessian import single_shooting_builder
+
+    return single_shooting_builder(system, fns, layout, U, x, lambda at, Um: _objective(system, fns, objective, at, Um),
+                                   matched, rows_of, n_g)
 
 
 def _hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, f: Any, pieces: list[Any], n_dyn: int,
