@@ -67,10 +67,11 @@ class SingleShooting(Transcription):
 
     name = "single"
     hessian = "limited-memory"  # exact Hessians of a graph nested T deep cost more to build than they save
-    #: L-BFGS continues with exact Hessians up to this many steps (see solve.ipopt): the exact
-    #: Hessian of a graph nested T deep costs more to build as T grows (underwater at T = 40:
-    #: 1.1 s, more than L-BFGS needs to finish)
-    exact_continuation_steps = 20
+    #: L-BFGS continues with exact Hessians up to this many steps (see solve.ipopt; from 40
+    #: steps on the solve starts near the plan of a coarse horizon). The Hessian is assembled by
+    #: the second-order adjoint (riskplan.nlp.hessian): unicycle_two_posts at T = 24 with it
+    #: 3.6 s, with L-BFGS alone 6.7 s, the same plan
+    exact_continuation_steps = 32
 
     def layout(self, system, fns, guess, guess_moments, Uflat, U):
         moments = [ca.DM(system.m0)]
