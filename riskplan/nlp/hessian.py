@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp.steps import StepFunctions, sparse_dm
+from riskplan.nlp.steps import StepFunctions, shift_transpose_at, sparse_dm
 
 
 def _step_blocks(fns: StepFunctions, n: int, nu: int, n_inputs: int) -> ca.Function:
@@ -43,11 +43,7 @@ def _adjoint_weights(system: CompiledSystem, lam: Any, scale: np.ndarray) -> Any
     lam = ca.reshape(lam, n - 1, T)
     columns = []
     for k in range(T):
-        w = ca.vertcat(0, lam[:, k] / ca.DM(scale[k]))
-        if system.shifts is not None:
-            p = system.shift_pattern
-            w = ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (n, n)).T, w)
-        columns.append(w)
+        columns.append(shift_transpose_at(system, k, ca.vertcat(0, lam[:, k] / ca.DM(scale[k]))))
     return ca.horzcat(*columns)
 
 
@@ -173,30 +169,30 @@ def multiple_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
 
 
-def single_shooting_builder(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any,
+def single_shooting_builder(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any, extra: Any,
                             objective_of: Any, equalities: list[Any], rows_of: Any, n_g: int) -> Any:
     """What builds :func:`single_shooting_hessian` when it is first needed, for the Lagrangian
     lam_f objective + lam_g' [equalities; chance rows] (``objective_of(at, U)`` and
-    ``rows_of(at)`` with the moments of step k given by ``at(k)``; ``rows_of`` empty when
-    there are no chance rows)."""
+    ``rows_of(at)`` with the moments of step k given by ``at(k)``; g has ``n_g`` rows)."""
     n_eq = int(sum(e.numel() for e in equalities))
 
     def lagrangian(at: Any, Um: Any, lam_f: Any, lam_g: Any) -> Any:
         total = lam_f * objective_of(at, Um)
         if n_eq:
             total = total + ca.dot(lam_g[:n_eq], ca.vertcat(*equalities))
-        if rows_of:
+        if n_g > n_eq:
             total = total + ca.dot(lam_g[n_eq:], ca.vertcat(*rows_of(at)))
         return total
 
-    return lambda: single_shooting_hessian(system, fns, layout, U, x, lagrangian, n_g)
+    return lambda: single_shooting_hessian(system, fns, layout, U, x, extra, lagrangian, n_g)
 
 
-def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any,
+def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any, extra: Any,
                             phi_of: Any, n_g: int) -> ca.Function:
     """hess_lag(x, p, lam_f, lam_g) for single shooting, x = [u; e] (controls, then the
-    appended variables e), by the second-order adjoint of m_{k+1} = R_k step(m_k, u_k)
-    (R_k the shift of the moments' centre, see :func:`riskplan.nlp.steps.shift_at`).
+    appended variables e = ``extra``, None if there are none), by the second-order adjoint
+    of m_{k+1} = R_k step(m_k, u_k) (R_k the shift of the moments' centre, see
+    :func:`riskplan.nlp.steps.shift_at`).
 
     ``phi_of(at, lam_f, lam_g)`` is the Lagrangian with the moments of step k given by
     ``at(k)``. With the moments as symbols M its Hessian in z = (M, u, e) is sparse (a row
@@ -213,8 +209,7 @@ def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: 
     from riskplan.nlp.shooting import forward_sensitivities
 
     T, nu, n = system.steps, len(system.controls), system.size
-    parts = x.primitives()
-    e = ca.vertcat(*[ca.vec(p) for p in parts[1:]]) if len(parts) > 1 else ca.MX(0, 1)
+    e = extra if extra is not None else ca.MX(0, 1)
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
     M = [ca.MX.sym(f"m{k}", n) for k in range(1, T + 1)]
     stacked, Us = ca.vertcat(*M), ca.MX.sym("u", T * nu)
@@ -229,7 +224,7 @@ def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: 
     lam = grad_m[(T - 1) * n:]
     weights: list[Any] = []
     for k in range(T - 1, -1, -1):
-        weights.insert(0, _shift_transpose(system, k, lam))
+        weights.insert(0, shift_transpose_at(system, k, lam))
         if k:
             lam = grad_m[(k - 1) * n:k * n] + ca.mtimes(A[k].T, lam)
     blocks = _step_blocks(fns, n, nu, system.input_matrix().shape[0]).map(T)
@@ -245,10 +240,3 @@ def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: 
     return ca.Function("hess_lag", [x, ca.MX.sym("p", 0, 1), lam_f, lam_g], [ca.triu(hessian)],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
 
-
-def _shift_transpose(system: CompiledSystem, k: int, value: Any) -> Any:
-    """R_k' @ value, R_k the shift of :func:`riskplan.nlp.steps.shift_at`."""
-    if system.shifts is None:
-        return value
-    p = system.shift_pattern
-    return ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (system.size, system.size)).T, value)

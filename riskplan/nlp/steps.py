@@ -162,6 +162,15 @@ def shift_at(system: CompiledSystem, k: int, value: Any) -> Any:
     return ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (n, n)), value)
 
 
+def shift_transpose_at(system: CompiledSystem, k: int, value: Any) -> Any:
+    """S_k' @ value: a multiplier on the moments about r_{k+1} carried back to those about r_k."""
+    if system.shifts is None:
+        return value
+    p = system.shift_pattern
+    n = system.size
+    return ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (n, n)).T, value)
+
+
 def step_functions(system: CompiledSystem) -> StepFunctions:
     """Built once per compiled system and shared by its re-centred copies (the reference
     enters the functions as an input)."""

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import casadi as ca
@@ -25,6 +26,7 @@ import numpy as np
 from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
 from riskplan.nlp.extras import Extras, appended, certificate_starts, full_value, one_square_value, row_scales
+from riskplan.nlp.hessian import single_shooting_builder
 from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
 from riskplan.nlp.steps import StepFunctions, step_functions
 
@@ -266,10 +268,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
                                    allocated=allocated, certificates=certificates, pieces=pieces,
                                    full=extra.full, equalities=matched)
     risk_exprs, rows = risk_exprs + mission_rows, rows + [RiskRow(-1, 0, 0, float("nan"), 1.0)] * len(mission_rows)
-    if objective.kind == "maxmin":
-        f = -tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1)
-    else:
-        f = _objective(system, fns, objective, moments_at, U)
+    f = (-tau + objective.regularization * ca.sumsqr(U) / max(U.numel(), 1) if objective.kind == "maxmin"
+         else _objective(system, fns, objective, moments_at, U))
     g, lbg, ubg, n_dyn = _constraints_of(g_dyn + matched, risk_exprs)
     jac_g = None  # the transcription's own variables by hand, the appended ones by CasADi's AD
     if objective.kind != "maxmin" and (risk_exprs or n_dyn):
@@ -278,21 +278,13 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = (_hessian(system, fns, layout, U, f, pieces, n_dyn, g) if jac_g is not None and extra.symbols is None
                 and transcription == "multiple" and method.quadratic_rows and objective.kind == "cost" else None)
-    builder = _single_builder(system, fns, layout, U, x, objective, matched, risk_exprs and risk_rows_of, int(
-        g.numel())) if transcription == "single" and objective.kind == "cost" and (risk_exprs or n_dyn) else None
+    builder = None if jac_g is None or transcription != "single" or objective.kind != "cost" else (
+        single_shooting_builder(system, fns, layout, U, x, extra.symbols, partial(_objective, system, fns, objective),
+                                matched, risk_rows_of, int(g.numel())))
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
                    frozenset(extra.full), builder)
 
-
-def _single_builder(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, x: Any, objective: Objective,
-                    matched: list[Any], rows_of: Any, n_g: int) -> Any:
-    """What builds single shooting's Hessian of the Lagrangian on first use (see
-    riskplan.nlp.hessian.single_shooting_hessian)."""
-    from riskplan.nlp.hessian import single_shooting_builder
-
-    return single_shooting_builder(system, fns, layout, U, x, lambda at, Um: _objective(system, fns, objective, at, Um),
-                                   matched, rows_of, n_g)
 
 
 def _hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, f: Any, pieces: list[Any], n_dyn: int,

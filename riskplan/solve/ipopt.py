@@ -184,8 +184,9 @@ def make_solver(program: Program, verbose: bool = False, max_iter: int = 1000,
         options.update(NEAR)
     if program.jac_g is not None:
         options["jac_g"] = program.jac_g
-    if hessian == "exact" and program.exact_hessian() is not None:
-        options["hess_lag"] = program.exact_hessian()
+    hess_lag = program.exact_hessian() if hessian == "exact" else None
+    if hess_lag is not None:
+        options["hess_lag"] = hess_lag
     if warm:
         options.update(WARM_START)
     callback = None
