@@ -44,6 +44,11 @@ class Transcription:
     def system_for(self, system: CompiledSystem) -> CompiledSystem:
         return system
 
+    def fallback(self, system: CompiledSystem) -> str | None:
+        """Other variables (a name in ``VARIABLES``) to try a start again in when these fail
+        to converge from it; None if there are none."""
+        return None
+
     def layout(self, system: CompiledSystem, fns: StepFunctions, guess: np.ndarray, guess_moments: np.ndarray,
                Uflat: Any, U: Any) -> Layout:
         raise NotImplementedError
@@ -120,6 +125,17 @@ class MultipleShooting(Transcription):
 
     def system_for(self, system):
         return about_the_start(system)
+
+    def fallback(self, system):
+        """Central moments (riskplan.nlp.central) where every state is shifted. Measured: about
+        the start IPOPT leaves even single shooting's optimum on integrator_post (its chance
+        rows' gradients in the moments are 10^4-10^5 times their values along the dynamics) and
+        fails from every start; in central moments it converges in 11 iterations. They are not
+        the first choice: on underwater_feasible and aerial they converged to costlier plans
+        (19.223 and 136.36 against 19.151 and 134.92) in more iterations. Angle states have none:
+        the raw moments of their sin and cos cancel in the same way, and central moments of the
+        other states did not help there (unicycle_ellipse failed either way)."""
+        return "central" if system.shifted and not system.angle_states else None
 
     def layout(self, system, fns, guess, guess_moments, Uflat, U):
         T, n = system.steps, system.size

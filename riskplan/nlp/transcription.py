@@ -25,6 +25,7 @@ import numpy as np
 
 from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
+from riskplan.nlp.central import VARIABLES
 from riskplan.nlp.extras import Extras, appended, certificate_starts, full_value, one_square_value, row_scales
 from riskplan.nlp.hessian import single_shooting_builder
 from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
@@ -77,6 +78,9 @@ class Program:
     #: builds the hand-written Hessian of the Lagrangian when an exact-Hessian solver is first
     #: made (single shooting: see riskplan.nlp.hessian.single_shooting_hessian)
     hessian_builder: Callable[[], Any] | None = None
+    #: the transcription's variables when they are not its registry entry's (a
+    #: Transcription.fallback, see riskplan.nlp.central)
+    variant: Transcription | None = None
 
     def exact_hessian(self) -> Any:
         """The hand-written Hessian of the Lagrangian, if any (built once, on first use)."""
@@ -86,7 +90,7 @@ class Program:
 
     @property
     def method(self) -> Transcription:
-        return TRANSCRIPTIONS[self.transcription]
+        return self.variant or TRANSCRIPTIONS[self.transcription]
 
     @property
     def size(self) -> tuple[int, int]:
@@ -227,14 +231,17 @@ def _objective(system: CompiledSystem, fns: StepFunctions, objective: Objective,
 
 def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
           objective: Objective | None = None, constraints: list[int] | None = None,
-          risks: dict[int, float] | None = None, widen: float = 1.0, full: frozenset[int] = frozenset()) -> Program:
+          risks: dict[int, float] | None = None, widen: float = 1.0, full: frozenset[int] = frozenset(),
+          variables: str | None = None) -> Program:
     """The NLP of ``system``: ``guess`` has shape (T, n_controls); ``constraints`` selects
     chance constraints by index (default all); ``risks`` overrides their risk levels;
     ``widen`` multiplies the margin below each risk; the moments-bound constraints in
-    ``full`` get the full certificate instead of the one-square one."""
+    ``full`` get the full certificate instead of the one-square one; ``variables`` names other
+    variables for the transcription (``VARIABLES``, as its ``fallback`` gives them)."""
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(transcription)
-    objective, method = objective or Objective(), TRANSCRIPTIONS[transcription]
+    objective = objective or Objective()
+    method = VARIABLES[variables] if variables else TRANSCRIPTIONS[transcription]
     system = method.system_for(system)
     fns = step_functions(system)
     T, nu = system.steps, len(system.controls)
@@ -277,13 +284,13 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
                              g_dyn, matched, g, extra.symbols)
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = (_hessian(system, fns, layout, U, f, pieces, n_dyn, g) if jac_g is not None and extra.symbols is None
-                and transcription == "multiple" and method.quadratic_rows and objective.kind == "cost" else None)
+                and method is TRANSCRIPTIONS["multiple"] and objective.kind == "cost" else None)
     builder = None if jac_g is None or transcription != "single" or objective.kind != "cost" else (
         single_shooting_builder(system, fns, layout, U, x, extra.symbols, partial(_objective, system, fns, objective),
                                 matched, risk_rows_of, int(g.numel())))
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
-                   frozenset(extra.full), builder)
+                   frozenset(extra.full), builder, None if method is TRANSCRIPTIONS[transcription] else method)
 
 
 

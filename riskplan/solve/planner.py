@@ -244,9 +244,18 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
     timings["solve"] += attempt.seconds
     cert = _certified(system, attempt, timings)
     solved = STATUS_MAP.get(attempt.solver_status) is Status.SOLVED
+    variables = None if solved else program.method.fallback(system)
+    if variables is not None:  # once more from the same start in the transcription's other variables
+        again, program_again, cert_again = _main_solve(system, transcription, start.controls, verbose,
+                                                       solvers.max_iter, timings, variables=variables)
+        again.iterations += attempt.iterations
+        solved = STATUS_MAP.get(again.solver_status) is Status.SOLVED
+        if not solved:
+            return attempt, program.size, cert, timings
+        attempt, program, cert = again, program_again, cert_again
     if cert is not None and not cert.certified and solved:
         again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
-                                                       max_iter, timings, widen=100.0)
+                                                       max_iter, timings, widen=100.0, variables=variables)
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
     elif cert is not None and cert.certified and attempt.solver_status in STALLED:
@@ -254,7 +263,7 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
         # with the NLP rebuilt about it (unicycle_two_posts: two of four starts stopped so at
         # 24.079 and converged from there; the others' 46.855 had been kept)
         again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
-                                                       max_iter, timings)
+                                                       max_iter, timings, variables=variables)
         again.iterations += attempt.iterations
         if cert_again is not None and STATUS_MAP.get(again.solver_status) is Status.SOLVED:
             return again, program_again.size, cert_again, timings
@@ -275,10 +284,11 @@ def _certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, floa
 
 
 def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
-                timings: dict[str, float], widen: float = 1.0):
-    """Build and solve the full NLP from ``guess``; certify the result (None if not finite)."""
+                timings: dict[str, float], widen: float = 1.0, variables: str | None = None):
+    """Build and solve the full NLP from ``guess`` (in the transcription's ``variables``, if
+    given); certify the result (None if not finite)."""
     started = time.perf_counter()
-    program = build(system, transcription, guess, widen=widen)
+    program = build(system, transcription, guess, widen=widen, variables=variables)
     timings["nlp_build"] += time.perf_counter() - started
     attempt, build_seconds = solve_program(program, verbose, max_iter)
     timings["nlp_build"] += build_seconds

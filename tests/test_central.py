@@ -1,0 +1,74 @@
+"""Multiple shooting in central moments (riskplan.nlp.central): its start obeys the dynamics,
+its chance rows are the usual multiple-shooting rows, and it finds the plan round a post
+where the moments about the start fail."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import PROBLEMS, ROOT
+
+from riskplan.compile import compile_problem
+from riskplan.nlp.shooting import TRANSCRIPTIONS
+from riskplan.nlp.transcription import build
+from riskplan.solve import solve
+from riskplan.solve.search import initial_guess
+from riskplan.spec import load_problem
+
+POST = ROOT / "tests" / "assets" / "homotopy" / "integrator_post.yaml"
+
+
+def _controls(system, seed: int) -> np.ndarray:
+    """Controls drawn inside their bounds (or within 1 of 0 where unbounded)."""
+    rng = np.random.default_rng(seed)
+    low = np.array([-1.0 if c["low"] is None else max(c["low"], -1.0) for c in system.controls])
+    high = np.array([1.0 if c["high"] is None else min(c["high"], 1.0) for c in system.controls])
+    return low + (high - low) * rng.random((system.steps, len(system.controls)))
+
+
+@pytest.mark.parametrize("path", [POST, PROBLEMS / "aerial.yaml", PROBLEMS / "underwater_feasible.yaml",
+                                  ROOT / "tests" / "assets" / "long" / "integrator_far.yaml"])
+def test_the_central_start_obeys_the_dynamics_and_gives_the_rows_of_multiple_shooting(path):
+    """At the start made from any controls the defects vanish, and every chance row equals
+    multiple shooting's (about the start) at the same controls: E[q] and E[q^2] do not depend
+    on the point the moments are taken about. The means here travel 0.5-2 m, and
+    integrator_far's sit 3 km from the origin."""
+    system = compile_problem(load_problem(path))
+    assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
+    guess = initial_guess(system)
+    central = build(system, "multiple", guess, variables="central")
+    about_start = build(system, "multiple", guess)
+    assert central.transcription == "multiple" and central.method.name == "central"
+    g_central = ca.Function("g", [central.x], [central.g])
+    g_start = ca.Function("g", [about_start.x], [about_start.g])
+    for seed in range(2):
+        controls = _controls(system, seed)
+        g = np.array(g_central(central.start(system, controls))).ravel()
+        reference = np.array(g_start(about_start.start(system, controls))).ravel()
+        assert np.max(np.abs(g[: central.n_dynamics])) < 1e-9
+        rows, expected = g[central.n_dynamics:], reference[about_start.n_dynamics:]
+        assert np.allclose(rows, expected, rtol=1e-7, atol=1e-9 * max(1.0, np.max(np.abs(expected))))
+
+
+def test_angle_states_have_no_fallback():
+    """A unicycle's heading is not shifted: its sin and cos keep raw moments, where central
+    moments of the other states did not help (see MultipleShooting.fallback)."""
+    system = compile_problem(load_problem(ROOT / "tests" / "assets" / "homotopy" / "unicycle_ellipse.yaml"))
+    assert TRANSCRIPTIONS["multiple"].fallback(system) is None
+    assert TRANSCRIPTIONS["single"].fallback(system) is None
+
+
+@pytest.mark.slow
+def test_multiple_shooting_finds_the_plan_round_a_post():
+    """integrator_post: in moments about the start IPOPT fails from both sides' starts (it
+    leaves even single shooting's optimum); each start is then solved again in central moments,
+    and both reach single shooting's plan."""
+    system = compile_problem(load_problem(POST))
+    single = solve(system, "single")
+    multiple = solve(system, "multiple", max_iter=200, jobs=1)
+    assert single.status == multiple.status == "solved"
+    assert multiple.objective == pytest.approx(single.objective, rel=1e-5)
+    # the problem is mirror-symmetric: the two sides cost the same to rounding, either may be kept
+    assert np.allclose(np.abs(multiple.controls), np.abs(single.controls), atol=1e-3)
+    assert all(s["certified"] for s in multiple.starts)
