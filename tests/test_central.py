@@ -14,7 +14,7 @@ from riskplan.nlp.shooting import TRANSCRIPTIONS
 from riskplan.nlp.transcription import build
 from riskplan.solve import solve
 from riskplan.solve.search import initial_guess
-from riskplan.spec import load_problem
+from riskplan.spec import load_problem, problem_from_text
 
 POST = ROOT / "tests" / "assets" / "homotopy" / "integrator_post.yaml"
 
@@ -59,13 +59,25 @@ def test_angle_states_have_no_fallback():
     assert TRANSCRIPTIONS["single"].fallback(system) is None
 
 
+def _far_away(text: str) -> str:
+    """integrator_post moved 4 km east and 2.5 km south (its initial means, post and goal)."""
+    for old, new in (("\n  x: {dist: normal, mean: 0,", "\n  x: {dist: normal, mean: 4000,"),
+                     ("\n  y: {dist: normal, mean: 0,", "\n  y: {dist: normal, mean: -2500,"),
+                     ("(x - 1 - cx)**2 + (y - cy)**2", "(x - 4001 - cx)**2 + (y + 2500 - cy)**2"),
+                     ("(x - 2)**2 + y**2", "(x - 4002)**2 + (y + 2500)**2")):
+        assert old in text
+        text = text.replace(old, new)
+    return text
+
+
 @pytest.mark.slow
-def test_multiple_shooting_finds_the_plan_round_a_post():
-    """integrator_post: in moments about the start IPOPT fails from both sides' starts (it
-    leaves even single shooting's optimum); each start is then solved again in central moments,
-    and both reach single shooting's plan."""
-    system = compile_problem(load_problem(POST))
-    single = solve(system, "single")
+def test_multiple_shooting_finds_the_plan_round_a_post_far_from_the_origin():
+    """integrator_post, 4.7 km from the origin: in moments about the start IPOPT fails from
+    both sides' starts (at the origin too: it leaves even single shooting's optimum); each
+    start is then solved again in central moments, and both reach the plan single shooting
+    finds at the origin."""
+    single = solve(compile_problem(load_problem(POST)), "single")
+    system = compile_problem(problem_from_text(_far_away(POST.read_text())))
     multiple = solve(system, "multiple", max_iter=200, jobs=1)
     assert single.status == multiple.status == "solved"
     assert multiple.objective == pytest.approx(single.objective, rel=1e-5)
