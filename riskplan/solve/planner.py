@@ -100,7 +100,9 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
 
     # IPOPT's iterations on the status line when one start runs here (workers do not print)
     per_start = max_iter if len(points) == 1 else min(max_iter, START_ITERATIONS)
-    solvers = Solvers(program, verbose, per_start, iterating if progress is not None and len(points) == 1 else None,
+    # where the transcription has other variables to fall back to, each attempt gets half
+    share = max(per_start // 2, 1) if program.method.fallback(system) else per_start
+    solvers = Solvers(program, verbose, share, iterating if progress is not None and len(points) == 1 else None,
                       near=near)
     solvers.prepare(exact=len(points) > 1)  # built once, before the workers fork
     timings["nlp_build"] += time.perf_counter() - started
@@ -245,7 +247,7 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
     cert = _certified(system, attempt, timings)
     solved = STATUS_MAP.get(attempt.solver_status) is Status.SOLVED
     variables = None if solved else program.method.fallback(system)
-    if variables is not None:  # once more from the same start in the transcription's other variables
+    if variables is not None:  # once more from the same start in the other variables, with the same share
         again, program_again, cert_again = _main_solve(system, transcription, start.controls, verbose,
                                                        solvers.max_iter, timings, variables=variables)
         again.iterations += attempt.iterations
