@@ -17,6 +17,7 @@ try:  # typer >= 0.26 vendors click
     from typer._click import exceptions as click_exceptions
 except ImportError:  # pragma: no cover - older typer depends on click
     from click import exceptions as click_exceptions  # type: ignore[no-redef]
+from riskplan import interrupts
 from riskplan.arguments import count
 from riskplan.arguments import order as parse_order
 from riskplan.cli_common import Debug, ProblemArg, Quiet, Samples, Scheduler, Verbose, _settings, app
@@ -175,6 +176,7 @@ def main(argv: list[str] | None = None) -> None:
     """Run the CLI and exit with a code of the contract, whatever happens."""
     args = sys.argv[1:] if argv is None else argv
     settings = Settings(debug="--debug" in args)
+    interrupts.install()
     command = typer.main.get_command(app)
     code = 0
     try:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from riskplan import interrupts
 from riskplan.errors import InfeasibleError, SolverFailure
 from riskplan.options import SolveOptions
 from riskplan.spec import Problem, load_problem
@@ -226,6 +227,7 @@ def write_solve_outputs(run: SolveRun, output: str | None, csv_path: str | None)
     from riskplan.report.files import write_atomic, write_json
     from riskplan.report.trajectory import trajectory_csv
 
+    interrupts.check()  # Ctrl-C during the solve, if CasADi absorbed it: write nothing
     solved = run.document["status"] == Status.SOLVED
     if output != "-":
         target = Path(output) if output else Path(f"{Path(run.problem.file).stem}.solution.json")

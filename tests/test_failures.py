@@ -111,6 +111,28 @@ def test_ctrl_c_exits_130_and_writes_nothing(tmp_path, command):
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
 
 
+def test_a_ctrl_c_that_casadi_absorbed_is_still_honoured():
+    """CasADi swallows a KeyboardInterrupt raised inside its calls (a 320-step solve
+    interrupted while its NLP was built ran to the end and exited 0): the signal is recorded,
+    and the next check raises, once."""
+    from riskplan import interrupts
+
+    previous = signal.getsignal(signal.SIGINT)
+    try:
+        interrupts.install()
+        assert signal.getsignal(signal.SIGINT) is interrupts.handler
+        interrupts.check()  # nothing recorded yet
+        try:
+            interrupts.handler(signal.SIGINT, None)  # what CasADi then absorbs
+        except KeyboardInterrupt:
+            pass
+        with pytest.raises(KeyboardInterrupt):
+            interrupts.check()
+        interrupts.check()  # forgotten once raised
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def test_atomic_write_keeps_the_old_file_on_failure(tmp_path):
     from riskplan.report.files import write_json
 

@@ -14,6 +14,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from riskplan import interrupts
 from riskplan.nlp.transcription import Program
 from riskplan.status import Status
 
@@ -268,24 +269,17 @@ def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000)
 def _interruptible():
     """Ctrl-C while IPOPT runs. CasADi absorbs the KeyboardInterrupt that Python's handler
     raises inside its callbacks and returns an ordinary status (a failed solve), so for the
-    duration of the call the signal is also recorded here; the caller raises once IPOPT has
-    returned. Only the main thread can receive signals; elsewhere nothing is installed."""
+    duration of the call the signal is also recorded (riskplan.interrupts); the caller raises
+    once IPOPT has returned. Only the main thread can receive signals; elsewhere nothing is
+    installed."""
     import signal
-    import threading
 
-    seen: list[int] = []
-    if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGINT) is signal.SIG_IGN):  # a worker: Ctrl-C is its parent's
-        yield lambda: False
+    if not interrupts.receives():  # a worker: Ctrl-C is its parent's
+        yield
         return
-
-    def handler(signum, frame):
-        seen.append(signum)
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGINT, handler)
+    previous = signal.signal(signal.SIGINT, interrupts.handler)
     try:
-        yield lambda: bool(seen)
+        yield
     finally:
         signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
 
@@ -298,12 +292,13 @@ def run_solver(solver: Any, program: Program, x0: np.ndarray, lam_x0: np.ndarray
         start["lam_x0"] = lam_x0
     if lam_g0 is not None:
         start["lam_g0"] = lam_g0
-    with stdout_to_stderr(True), _interruptible() as interrupted:
+    with stdout_to_stderr(True), _interruptible():
         sol = solver(**start, lbx=program.lbx, ubx=program.ubx, lbg=program.lbg, ubg=program.ubg)
     done = time.perf_counter()
     stats = solver.stats()
-    if interrupted() or stats.get("return_status") == "User_Requested_Stop":
-        raise KeyboardInterrupt  # Ctrl-C while IPOPT ran
+    interrupts.check()  # Ctrl-C while IPOPT ran
+    if stats.get("return_status") == "User_Requested_Stop":
+        raise KeyboardInterrupt
     x = np.asarray(sol["x"], dtype=float).ravel()
     return Attempt(
         controls=program.controls_of(x),

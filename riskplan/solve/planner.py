@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from riskplan import bounds
+from riskplan import bounds, interrupts
 from riskplan.compile.centre import recentred
 from riskplan.compile.model import CompiledSystem
 from riskplan.errors import InputError, Location
@@ -93,6 +93,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     system = recentred(system, guess)
     started = time.perf_counter()
     program = build(system, transcription, guess)
+    interrupts.check()  # Ctrl-C while CasADi built the program
 
     def iterating(iteration: int, objective: float, violation: float) -> None:
         say(f"solving ({transcription} shooting): iteration {iteration}, objective {objective:.6g}, "

@@ -1,0 +1,42 @@
+"""Ctrl-C that CasADi cannot swallow.
+
+Python's handler raises KeyboardInterrupt in the main thread at its next bytecode; while
+CasADi builds or evaluates a graph, that can be inside one of its calls, which absorbs the
+exception and carries on (measured: a 320-step multiple-shooting solve interrupted while its
+NLP was being built ran to the end and exited 0). So the signal is also recorded here, and
+:func:`check` raises at the boundaries of the stages (after building a program, after each
+IPOPT run, before anything is written)."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from typing import Any
+
+_seen: list[int] = []
+
+
+def handler(signum: int, frame: Any) -> None:
+    _seen.append(signum)
+    raise KeyboardInterrupt
+
+
+def receives() -> bool:
+    """Whether this thread gets Ctrl-C: the main thread, unless SIGINT is ignored (a worker
+    process, whose Ctrl-C is its parent's)."""
+    return (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN)
+
+
+def install() -> None:
+    """Record Ctrl-C for the rest of the process (the command line)."""
+    _seen.clear()
+    if receives():
+        signal.signal(signal.SIGINT, handler)
+
+
+def check() -> None:
+    """Raise KeyboardInterrupt if Ctrl-C came since the last check (and forget it)."""
+    if _seen:
+        _seen.clear()
+        raise KeyboardInterrupt
