@@ -235,13 +235,11 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
           variables: str | None = None) -> Program:
     """The NLP of ``system``: ``guess`` has shape (T, n_controls); ``constraints`` selects
     chance constraints by index (default all); ``risks`` overrides their risk levels;
-    ``widen`` multiplies the margin below each risk; the moments-bound constraints in
-    ``full`` get the full certificate instead of the one-square one; ``variables`` names other
-    variables for the transcription (``VARIABLES``, as its ``fallback`` gives them)."""
+    ``widen`` multiplies the margin below each risk; moments-bound constraints in ``full`` get
+    the full certificate; ``variables`` names other variables (``VARIABLES``, a ``fallback``)."""
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(transcription)
-    objective = objective or Objective()
-    method = VARIABLES[variables] if variables else TRANSCRIPTIONS[transcription]
+    objective, method = objective or Objective(), VARIABLES[variables] if variables else TRANSCRIPTIONS[transcription]
     system = method.system_for(system)
     fns = step_functions(system)
     T, nu = system.steps, len(system.controls)

@@ -101,8 +101,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
 
     # IPOPT's iterations on the status line when one start runs here (workers do not print)
     per_start = max_iter if len(points) == 1 else min(max_iter, START_ITERATIONS)
-    # where the transcription has other variables to fall back to, each attempt gets half
-    share = max(per_start // 2, 1) if program.method.fallback(system) else per_start
+    share = max(per_start // 2, 1) if program.method.fallback(system) else per_start  # two attempts: half each
     solvers = Solvers(program, verbose, share, iterating if progress is not None and len(points) == 1 else None,
                       near=near)
     solvers.prepare(exact=len(points) > 1)  # built once, before the workers fork
