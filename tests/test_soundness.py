@@ -4,6 +4,7 @@ must be the original's; a certified plan must never be refuted by Monte Carlo.""
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
@@ -218,6 +219,24 @@ def test_an_active_constraint_ends_certified_with_room_for_its_error():
     goal = result.bound_check["goal"]
     assert goal["certified"] and goal["upper"] <= 0.1 and goal["error"] >= 0
     assert goal["upper"] > 0.1 * (1 - 1e-4)  # the margin costs (almost) nothing
+
+
+def test_a_plan_that_misses_its_bounds_by_their_error_is_solved_again_below_it(monkeypatch):
+    """Certification errors far above the NLP's margin (as the moments bound has at order 6 on
+    aerial): the plan is solved once more aiming below them, and ends certified."""
+    certify_module = importlib.import_module("riskplan.solve.certify")
+    exact = certify_module.propagate_with_error
+
+    def rougher(system, controls):
+        m, e = exact(system, controls)
+        return m, e + 1e-5 * np.abs(m)
+
+    monkeypatch.setattr(certify_module, "propagate_with_error", rougher)
+    result = solve(compile_problem(problem_from_text(INTEGRATOR)))
+    assert result.status == "solved"
+    for check in result.bound_check.values():
+        assert check["certified"] and check["upper"] <= check["risk"]
+        assert check["error"] > 1e-5 and check["value"] < check["risk"] - check["error"]
 
 
 # a family of Cantelli problems away from the paper's: map frames, heavy tails, bimodal

@@ -68,8 +68,13 @@ def constraint_tolerance(risks: list[float]) -> float:
     return min([CONSTRAINT_TOLERANCE] + [CONSTRAINT_TOLERANCE_PER_RISK * r for r in risks if r > 0])
 
 
+def margin_unit(risk: float, tolerance: float) -> float:
+    """The margin below ``risk`` that ``widen`` = 1 leaves (see :func:`target_risk`)."""
+    return 1e-6 * risk + 3.0 * tolerance
+
+
 def target_risk(risk: float, tolerance: float, widen: float = 1.0) -> float:
     """The risk the NLP aims at: below ``risk`` by a margin that covers IPOPT's constraint
     tolerance (a row violated by v moves the bound by at most about 3 v) and the rounding of
     the final certification, so that an active constraint still ends certified."""
-    return max(risk - widen * (1e-6 * risk + 3.0 * tolerance), 0.5 * risk)
+    return max(risk - widen * margin_unit(risk, tolerance), 0.5 * risk)

@@ -155,7 +155,7 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         def target_of(risk: float, ci: int = ci) -> Any:
             if allocated and ci in allocated:  # each step's risk is an NLP variable (mission risk)
                 delta = allocated[ci]
-                return ca.fmax(delta - widen * (1e-6 * delta + 3.0 * tolerance), 0.5 * delta)
+                return ca.fmax(delta - widen * bounds.margin_unit(delta, tolerance), 0.5 * delta)
             return bounds.target_risk(risk, tolerance, widen)
 
         if allocated and ci in allocated:

@@ -108,6 +108,26 @@ class Certification:
         bound = self.mission_bound
         return bound is None or bound <= float(self.system.mission_risk)  # type: ignore[arg-type]
 
+    def widen_to_cover(self, floor: float = 100.0) -> float:
+        """The ``widen`` of :func:`riskplan.bounds.target_risk` (at least ``floor``) whose margin
+        below each risk is twice the error this certification added where it fell short: a
+        plan can miss its bounds by their error estimate, not by IPOPT's tolerance (aerial
+        with the moments bound at order 6: errors up to 3.4e-5 against a margin of 7.4e-8).
+        With a mission risk, each step's risk is an allocated share, so the margin is sized
+        without its relative part."""
+        mission = self.system.mission_risk
+        tolerance = bounds.constraint_tolerance([c.risk for c in self.constraints] + ([mission] if mission else []))
+        need = floor
+        for c in self.constraints:
+            short = (c.upper > c.risk) & (c.values <= c.risk) & (c.upper < 1.0)
+            if np.any(short):
+                unit = bounds.margin_unit(0.0 if mission else c.risk, tolerance)
+                need = max(need, 2.0 * float(np.max((c.upper - c.values)[short])) / unit)
+        if not self.mission_certified:
+            error = sum(float(np.sum(c.upper - c.values)) for c in self.constraints if c.kind == "obstacle")
+            need = max(need, 2.0 * error / bounds.margin_unit(float(mission), tolerance))  # type: ignore[arg-type]
+        return need
+
     def risk_bounds(self) -> dict[str, Any]:
         obstacles: dict[str, list[float]] = {}
         goal = None

@@ -257,7 +257,8 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
         attempt, program, cert = again, program_again, cert_again
     if cert is not None and not cert.certified and solved:
         again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
-                                                       max_iter, timings, widen=100.0, variables=variables)
+                                                       max_iter, timings, widen=cert.widen_to_cover(),
+                                                       variables=variables)
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
     elif cert is not None and cert.certified and attempt.solver_status in STALLED:

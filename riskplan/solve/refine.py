@@ -89,10 +89,10 @@ def refine(attempt: Attempt, cert: Certification, transcription: str, verbose: b
     again, size, checked = _solved(system, transcription, attempt.controls, selected, verbose, max_iter, timings,
                                    widen=WIDEN)
     if checked is not None and not checked.certified and STATUS_MAP.get(again.solver_status) is Status.SOLVED:
-        # a hair over a risk: once more about this plan with a hundred times the margin
+        # a hair over a risk: once more about this plan with a margin that covers the errors
         iterations = again.iterations
         again, size, checked = _solved(system, transcription, again.controls, selected, verbose, max_iter, timings,
-                                       widen=100.0)
+                                       widen=checked.widen_to_cover())
         again.iterations += iterations
     used = bool(checked is not None and checked.certified and STATUS_MAP.get(again.solver_status) is Status.SOLVED
                 and again.objective < attempt.objective)
