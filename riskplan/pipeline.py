@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from riskplan import interrupts
+from riskplan.bounds import BOUNDS
 from riskplan.errors import InfeasibleError, SolverFailure
 from riskplan.options import SolveOptions
 from riskplan.spec import Problem, load_problem
@@ -182,6 +183,23 @@ def check_unimodality(problem: Problem, controls: Any, steps: dict[str, int], se
     return dip_tests(problem, controls, steps, seed=seed)
 
 
+def _as_planned(problem: Problem, solution: dict[str, Any]) -> Problem:
+    """``problem`` with each constraint's bound as the plan was certified with (``solve
+    --bound`` may have replaced the file's): the report names it, and VP's unimodality test
+    runs only where VP was used."""
+    check = solution.get("bound_check")
+    if not isinstance(check, dict):
+        return problem
+
+    def planned(c: Any) -> Any:
+        entry = check.get(c.name)
+        used = entry.get("bound") if isinstance(entry, dict) else None
+        return dataclasses.replace(c, bound=used) if used in BOUNDS and used != c.bound else c
+
+    return dataclasses.replace(problem, obstacles=[planned(o) for o in problem.obstacles],
+                               goal=planned(problem.goal) if problem.goal is not None else None)
+
+
 def _steps_from_bounds(problem: Problem, solution: dict[str, Any]) -> dict[str, int]:
     """Binding steps of a solution that carries no ``bound_check``: from ``risk_bounds``."""
     bounds = (solution.get("risk_bounds") or {}).get("obstacles") or {}
@@ -277,6 +295,7 @@ def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, str
     from riskplan.verify.montecarlo import simulate
 
     solution = check_solution(solution, problem, source)
+    problem = _as_planned(problem, solution)
     controls = controls_array(solution, problem)
     if scheduler is not None:
         from riskplan.verify.distributed import open_scheduler

@@ -312,6 +312,22 @@ def test_vp_on_a_bimodal_q_warns(cli, tmp_path):
     assert cli("verify", cantelli, tmp_path / "c.json", "-n", "200000").code == 0
 
 
+def test_verify_judges_a_plan_by_the_bound_it_was_solved_with(cli, tmp_path):
+    """A VP file planned with ``--bound cantelli``: the report names Cantelli, and VP's
+    unimodality test (of a bound the plan does not use) neither runs nor warns."""
+    import json
+
+    path = tmp_path / "wall.yaml"
+    path.write_text(WALL)
+    out = tmp_path / "wall.json"
+    solved = cli("solve", path, "--bound", "cantelli", "-o", out)
+    assert solved.code == 0 and "not unimodal" not in solved.stderr
+    verified = cli("verify", path, out, "-n", "20000", "--json")
+    report = json.loads(verified.stdout)
+    assert verified.code == 0 and report["obstacles"]["wall"]["bound_kind"] == "cantelli"
+    assert "unimodality" not in report and not any("unimodal" in w for w in report["warnings"])
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["underwater_feasible.yaml", "aerial.yaml", "ground_vehicle.yaml"])
 def test_shipped_vp_plans_pass_the_dip_test(name):
