@@ -60,9 +60,11 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
 
         refuse_higher_orders(system)
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
-    result, coarse = _solved(problem, system, options, use_cache, progress)
+    result, coarse, low = _solved(problem, system, options, use_cache, progress)
     if coarse is not None:
         timings["coarse"] = coarse.seconds
+    if low is not None:
+        timings["low_order"] = low.seconds
     timings["nlp_build"] = result.timings.get("nlp_build", 0.0)
     timings["solve"] = result.timings.get("solve", 0.0) + result.timings.get("phase1", 0.0)
     for stage in ("phase1", "certify"):
@@ -82,6 +84,8 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     document["compile_cache"] = "hit" if cache_hit else ("miss" if use_cache else "off")
     if coarse is not None:
         document["coarse"] = coarse.to_json()
+    if low is not None:
+        document["low_order"] = low.to_json()
     return SolveRun(problem, result.system or system, result, document)
 
 
@@ -148,27 +152,35 @@ def _compiled(problem: Problem, options: SolveOptions, use_cache: bool):
 def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: bool,
             progress: Callable[[str], None] | None):
     """The planner's result, on a long horizon from a coarse plan (see
-    :mod:`riskplan.solve.coarse`); the fine problem is solved from its ordinary starts when
-    there is no coarse plan or the fine solve from it is not certified."""
+    :mod:`riskplan.solve.coarse`; from the ordinary starts when there is none or the solve from
+    it is not certified); with moments bounds of order 6 or 8 of which a start failed, the
+    order-4 plan is one more start (see :mod:`riskplan.solve.loworder`)."""
     from riskplan.solve import solve
     from riskplan.solve.coarse import applies, coarse_start
+    from riskplan.solve.loworder import low_order_start, lowered
 
-    def run(system: Any, guess: Any = None, transcription: str = options.transcription):
+    def run(system: Any, guess: Any = None, transcription: str = options.transcription, label: str = "coarse plan"):
         return solve(system, transcription, verbose=options.verbose, progress=progress, max_iter=options.max_iter,
-                     starts=options.starts, seed=options.seed, jobs=options.jobs, guess=guess)
+                     starts=options.starts, seed=options.seed, jobs=options.jobs, guess=guess, label=label)
 
-    coarse = None
+    say = progress or (lambda _msg: None)
+    coarse, low = None, None
     if applies(problem.steps, options.coarse):
-        coarse = coarse_start(problem, lambda p: run(_compiled(p, options, use_cache)[0], transcription="auto"),
-                              progress or (lambda _msg: None))
+        coarse = coarse_start(problem, lambda p: run(_compiled(p, options, use_cache)[0], transcription="auto"), say)
     if coarse is not None and coarse.controls is not None:
         result = run(system, coarse.controls)
         if result.status is Status.SOLVED:
-            return result, coarse
+            return result, coarse, low
         coarse.used = False
-        if progress is not None:
-            progress("the plan from the coarse horizon's start is not certified: solving from the usual starts")
-    return run(system), coarse
+        say("the plan from the coarse horizon's start is not certified: solving from the usual starts")
+    result, capped = run(system), lowered(problem, system)
+    if capped is None or all(s["certified"] for s in result.starts):
+        return result, coarse, low
+    say("a start failed at the full orders of the moments bound: one more from the plan at order 4")
+    low = low_order_start(capped, lambda p: run(_compiled(p, options, use_cache)[0]), say)
+    if low.controls is not None:
+        result = low.combined(result, run(system, low.controls, label=low.label))
+    return result, coarse, low
 
 
 def binding_steps(bound_check: dict[str, Any]) -> dict[str, int]:

@@ -284,3 +284,19 @@ def test_a_tiny_risk_far_from_the_origin_is_certified_and_confirmed():
     assert {v["order"] for v in solution.document["bound_check"].values()} == {8}
     assert solution.document["bound_check"]["post"]["upper"] <= 0.001
     assert api.verify(problem, solution, samples=200_000, seed=5).passed
+
+
+@pytest.mark.slow
+def test_more_moments_never_cost_more_where_a_start_fails():
+    """A moving obstacle in a map frame, a U-shaped initial spread: at order 6 the start on
+    the cheaper side runs out of iterations. The best bound from six moments is never above
+    the one from four, so the order-6 plan must cost no more than the order-4 plan: the
+    order-4 plan, one more start, finds that side. Monte Carlo confirms the plan."""
+    problem = load_problem(MOMENTS / "moving_bimodal.yaml")
+    four = api.solve(problem, bound="moments", order=4)
+    six = api.solve(problem, bound="moments", order=6)
+    assert four.solved and six.solved, (four.message, six.message)
+    assert six.objective <= four.objective * (1 + 1e-6)
+    assert [s["label"] for s in six.starts][-1] == "order-4 plan"
+    assert six.document["low_order"]["objective"] == pytest.approx(four.objective, rel=1e-6)
+    assert api.verify(problem, six, samples=50_000, seed=3).passed

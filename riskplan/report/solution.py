@@ -65,6 +65,15 @@ class CoarsePlan(BaseModel):
     used: bool = Field(description="whether the fine plan was solved from it (else from the usual starts)")
 
 
+class LowOrderPlan(BaseModel):
+    order: int = Field(description="the order every moments bound was capped at")
+    status: Literal["solved", "infeasible", "solver_failed"]
+    objective: float | None
+    seconds: float
+    starts: list[StartOutcome] = Field(description="the starts of that solve")
+    used: bool = Field(description="whether the plan kept at the full orders came from its plan, one more start")
+
+
 class FullCertificate(BaseModel):
     constraints: list[str] = Field(description="the moments-bound constraints whose one-square certificate "
                                    "was near the risk while the best bound from the moments was lower")
@@ -109,6 +118,9 @@ class Solution(BaseModel):
         "g = A^2 + B^2, g - 1 = C^2 + D^2 - q (E^2 + F^2) where the one-square one fell short")
     coarse: CoarsePlan | None = Field(None, description="on a horizon of 40 steps or more: the plan of the same "
                                       "problem in 10 steps that started the fine solve")
+    low_order: LowOrderPlan | None = Field(
+        None, description="bound: moments of order 6 or 8 where a start failed: the plan with every order capped at "
+        "4, from which the full orders were solved once more (one more start)")
     certificates: dict[str, Any] | None = Field(
         None, description="per constraint with bound: moments, per step: the polynomial g (coefficients of "
         "q^0..q^order) with g >= 0 and g >= 1 on q <= 0, the moments E[q^j] and their error estimate; "

@@ -53,6 +53,8 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
         table.add_row("starts", starts_summary(doc), "")
     if doc.get("coarse"):
         table.add_row("coarse start", coarse_summary(doc["coarse"]), "")
+    if doc.get("low_order"):
+        table.add_row(f"order-{doc['low_order']['order']} start", low_order_summary(doc["low_order"]), "")
     t = doc["timings_s"]
     table.add_row("time (s)", f"parse {t['parse']:.2f}, compile {t['compile']:.2f}, build {t['nlp_build']:.2f}, "
                   f"solve {t['solve']:.2f}, total {t['total']:.2f}", "")
@@ -66,6 +68,12 @@ def coarse_summary(coarse: dict[str, Any]) -> str:
     elif not coarse["used"]:
         line += "; solved from the usual starts"
     return line
+
+
+def low_order_summary(low: dict[str, Any]) -> str:
+    objective = f" at {low['objective']:.6g}" if low["objective"] is not None else ""
+    line = f"{low['status']}{objective} from {len(low['starts'])} start(s) in {low['seconds']:.2f} s"
+    return line + ("; its plan, one more start, gave the plan kept" if low["used"] else "")
 
 
 def starts_summary(doc: dict[str, Any]) -> str:

@@ -59,15 +59,15 @@ class SolveResult:
     full_certificate: dict[str, Any] | None = None  # the solve with full certificates (see riskplan.solve.refine)
 
 
-def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False,
-          max_iter: int = 1000, progress: Callable[[str], None] | None = None, starts: int | None = None,
-          seed: int = 0, jobs: int | None = None, guess: np.ndarray | None = None) -> SolveResult:
+def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False, max_iter: int = 1000,
+          progress: Callable[[str], None] | None = None, starts: int | None = None, seed: int = 0,
+          jobs: int | None = None, guess: np.ndarray | None = None, label: str = "coarse plan") -> SolveResult:
     """Plan: phase 1 on the goal, then the full problem from ``starts`` starting points
     (None: one per way round the obstacles the twin crosses, else one; see
-    :mod:`riskplan.solve.starts`), in up to ``jobs`` processes. A ``guess`` (a coarse
-    horizon's plan, see :mod:`riskplan.solve.coarse`) is the one start instead, and ``auto``
-    then takes multiple shooting on a long horizon. Never raises for an infeasible or failed
-    solve: the result's status says what happened."""
+    :mod:`riskplan.solve.starts`), in up to ``jobs`` processes. A ``guess`` (a coarse horizon's
+    or a lower order's plan: :mod:`riskplan.solve.coarse`, :mod:`~.loworder`) is the one start
+    instead, named ``label``; ``auto`` then takes multiple shooting on a long horizon.
+    Never raises for an infeasible or failed solve: the result's status says what happened."""
     say = progress or (lambda _msg: None)
     near = guess is not None
     if transcription == "auto":
@@ -83,7 +83,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
             f"solver failed: the moment system overflows (NaN or Inf) at step {overflow} along the "
             "initial guess; the dynamics grow too fast for this horizon (shorten it, or scale the states)")
     if near:
-        points, phase1 = [Start("coarse plan", guess)], {}
+        points, phase1 = [Start(label, guess)], {}
     else:
         guess, phase1, failed = _phase1(system, transcription, guess, verbose, timings, say)
         if failed is not None:
@@ -256,9 +256,8 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
             return attempt, program.size, cert, timings
         attempt, program, cert = again, program_again, cert_again
     if cert is not None and not cert.certified and solved:
-        again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
-                                                       max_iter, timings, widen=cert.widen_to_cover(),
-                                                       variables=variables)
+        again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose, max_iter,
+                                                       timings, widen=cert.widen_to_cover(), variables=variables)
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
     elif cert is not None and cert.certified and attempt.solver_status in STALLED:

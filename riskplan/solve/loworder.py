@@ -1,0 +1,90 @@
+"""Moments bounds of order 6 and 8: where a start fails, one more from the plan at order 4.
+
+The best bound from more moments of q is never above the one from fewer (a distribution
+with the higher moments has the lower ones too), and an order-4 one-square certificate is an
+order-8 one with its higher coefficients 0: the order-4 plan is feasible at order 8. The
+order-8 NLP (its rows are degree-8 polynomials in q's normalized moments) converges from the
+steered starts less surely than the order-4 one. On tests/assets/moments/moving_bimodal.yaml
+(a map frame, an obstacle moving across the path, a U-shaped initial spread) at order 6 the
+start on the cheaper side ran out of its 300 iterations, and the plan kept cost 20.668,
+more than order 4's 19.156; at order 8 one start failed and the other took 604 iterations.
+
+So when a start fails at the full orders, the problem is solved again with every order
+capped at four (with the same starts: they are cheap there), and the full orders once more
+from that plan, near it (moving_bimodal: 62 iterations at order 6, to 17.705; 46 at order
+8, to the 17.291 of the usual starts). The cheaper certified plan is kept. As a replacement
+for the usual starts it was worse elsewhere: underwater_feasible with the moments bound went
+from the order-4 plan to 19.319 where its usual start finds 19.248, so it is only one more
+start, and only where a usual one failed (no time is added where none fails).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from riskplan.status import Status
+
+#: the orders the first solve is capped at
+FIRST_ORDER = 4
+
+
+@dataclass
+class LowOrderStart:
+    order: int
+    status: Status
+    objective: float
+    seconds: float
+    controls: np.ndarray | None   # the plan (T, n_controls); None if not solved
+    starts: list[dict[str, Any]] = field(default_factory=list)
+    used: bool = False            # the plan kept at the full orders came from this start
+
+    @property
+    def label(self) -> str:
+        return f"order-{self.order} plan"
+
+    def combined(self, usual: Any, again: Any) -> Any:
+        """The planner's result from the ``usual`` starts and the one from this plan (``again``),
+        with every start in one list: the cheaper certified plan is kept (``usual`` on ties)."""
+        self.used = again.status is Status.SOLVED and (usual.status is not Status.SOLVED
+                                                       or again.objective < usual.objective)
+        kept = again if self.used else usual
+        index = kept.start if kept is usual else len(usual.starts)
+        kept.starts = list(usual.starts) + [dict(s, index=len(usual.starts)) for s in again.starts[:1]]
+        kept.start = index
+        return kept
+
+    def to_json(self) -> dict[str, Any]:
+        return {"order": self.order, "status": str(self.status),
+                "objective": float(self.objective) if np.isfinite(self.objective) else None,
+                "seconds": self.seconds, "starts": self.starts, "used": self.used}
+
+
+def lowered(problem: Any, system: Any) -> Any | None:
+    """``problem`` with every moments bound at most of order ``FIRST_ORDER`` (the orders
+    ``auto`` resolved to in the compiled ``system``), or None if none is higher."""
+    orders = {c.name: c.order for c in system.constraints if c.bound == "moments"}
+    if not orders or max(orders.values()) <= FIRST_ORDER:
+        return None
+
+    def capped(c: Any) -> Any:
+        return dataclasses.replace(c, order=min(orders[c.name], FIRST_ORDER)) if c.name in orders else c
+
+    return dataclasses.replace(problem, obstacles=[capped(o) for o in problem.obstacles],
+                               goal=capped(problem.goal) if problem.goal is not None else None)
+
+
+def low_order_start(problem: Any, solve_low: Callable[[Any], Any], say: Callable[[str], None]) -> LowOrderStart:
+    """Solve the ``lowered`` ``problem`` with ``solve_low`` (problem -> planner result).
+    Unless that plan is certified, the returned start has no controls."""
+    say(f"moments bound: planning with at most {FIRST_ORDER} moments")
+    started = time.perf_counter()
+    result = solve_low(problem)
+    solved = result.status is Status.SOLVED
+    return LowOrderStart(FIRST_ORDER, result.status, result.objective, time.perf_counter() - started,
+                         np.array(result.controls, dtype=float) if solved else None, list(result.starts or []))
