@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from riskplan import interrupts
 from riskplan.errors import InputError, Location
 from riskplan.options import SolveOptions
 from riskplan.spec import Problem, problem_from_text
@@ -154,13 +155,15 @@ def solve(problem: Problem, *, transcription: str = "auto", min_risk: bool = Fal
     if min_risk and method != "moments":
         raise InputError(f"--min-risk searches the risks the moment bounds certify; the {method} method certifies "
                          "nothing", hint="drop --min-risk, or use --method moments")
-    run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache, two_moments_only=min_risk)
-    if min_risk:
-        if progress is not None:
-            progress("finding the smallest certifiable risks")
-        from riskplan.minrisk import add_min_risk
+    with interrupts.recording():
+        run = pipeline.solve_problem(problem, options, progress=progress, use_cache=cache,
+                                     two_moments_only=min_risk)
+        if min_risk:
+            if progress is not None:
+                progress("finding the smallest certifiable risks")
+            from riskplan.minrisk import add_min_risk
 
-        add_min_risk(run, verbose)
+            add_min_risk(run, verbose)
     solution = Solution.from_document(run.document)
     solution.message = run.result.message
     solution.run = run
@@ -177,8 +180,9 @@ def verify(problem: Problem, solution: Solution | dict[str, Any] | np.ndarray, *
     from riskplan import pipeline
 
     document = _solution_document(problem, solution)
-    return Report.from_document(pipeline.verify_problem(problem, document, samples, seed, strict, progress,
-                                                        scheduler=scheduler))
+    with interrupts.recording():
+        report = pipeline.verify_problem(problem, document, samples, seed, strict, progress, scheduler=scheduler)
+    return Report.from_document(report)
 
 
 def _solution_document(problem: Problem, solution: Solution | dict[str, Any] | np.ndarray) -> dict[str, Any]:

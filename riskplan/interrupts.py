@@ -9,8 +9,10 @@ IPOPT run, before anything is written)."""
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
+from collections.abc import Iterator
 from typing import Any
 
 _seen: list[int] = []
@@ -33,6 +35,25 @@ def install() -> None:
     _seen.clear()
     if receives():
         signal.signal(signal.SIGINT, handler)
+
+
+@contextlib.contextmanager
+def recording() -> Iterator[None]:
+    """Record Ctrl-C while the block runs, raise at its end one that CasADi absorbed, and
+    put the previous handler back: the Python API's solve and verify, so that a notebook's
+    Ctrl-C while CasADi builds is not lost."""
+    if not receives():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    _seen.clear()
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+        check()
+    finally:
+        _seen.clear()  # a Ctrl-C that already raised must not stop the next call
+        signal.signal(signal.SIGINT, previous)
 
 
 def check() -> None:

@@ -158,3 +158,34 @@ def test_min_risk_search_that_certifies_nothing_is_exit_4(cli, monkeypatch, tmp_
     assert "did not converge" in result.stdout + result.stderr
     doc = json.loads((tmp_path / "plan.json").read_text())
     assert doc["min_risk"]["converged"] is False
+
+
+def test_the_python_api_honours_a_ctrl_c_that_casadi_absorbed(monkeypatch):
+    """In a notebook nothing installs the command line's handler: solve and verify record
+    Ctrl-C themselves while they run, raise at the end one that was absorbed, put the
+    previous handler back, and forget a Ctrl-C that already stopped them."""
+    import importlib
+
+    from riskplan import api, interrupts
+
+    planner = importlib.import_module("riskplan.solve.planner")
+    problem = api.load_problem(PROBLEMS / "underwater_feasible.yaml")
+    previous = signal.getsignal(signal.SIGINT)
+    seen = []
+    build = planner.build
+
+    def absorbed(*args, **kwargs):
+        seen.append(signal.getsignal(signal.SIGINT))
+        try:
+            interrupts.handler(signal.SIGINT, None)  # raised inside CasADi, which carries on
+        except KeyboardInterrupt:
+            pass
+        return build(*args, **kwargs)
+
+    monkeypatch.setattr(planner, "build", absorbed)
+    with pytest.raises(KeyboardInterrupt):
+        api.solve(problem, jobs=1)
+    assert seen and seen[0] is interrupts.handler
+    assert signal.getsignal(signal.SIGINT) is previous
+    monkeypatch.setattr(planner, "build", build)
+    assert api.solve(problem, jobs=1).solved  # the Ctrl-C that stopped the first is forgotten
