@@ -46,6 +46,23 @@ def assert_confirmed(problem, controls, samples: int = 20_000, seed: int = 11) -
         assert clopper_pearson(samples - counts.goal_reached, samples)[0] <= problem.goal.risk
 
 
+def roughen_certification(monkeypatch, relative: float) -> None:
+    """Make the certification's moment error estimates ``relative`` of the moments larger
+    (certificates then miss their risks by more than the NLP's margin)."""
+    import importlib
+
+    import numpy as np
+
+    certify_module = importlib.import_module("riskplan.solve.certify")
+    exact = certify_module.propagate_with_error
+
+    def rougher(system, controls):
+        m, e = exact(system, controls)
+        return m, e + relative * np.abs(m)
+
+    monkeypatch.setattr(certify_module, "propagate_with_error", rougher)
+
+
 @pytest.fixture
 def cli():
     return run_cli

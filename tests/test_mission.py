@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS
+from conftest import PROBLEMS, roughen_certification
 
 from riskplan import api
 from riskplan.verify.montecarlo import clopper_pearson
@@ -93,16 +93,7 @@ def test_the_bound_option_overrides_the_file_like_an_edited_file(cli, tmp_path):
 def test_a_mission_that_misses_by_the_certification_error_is_solved_again_below_it(monkeypatch):
     """Error estimates far above the NLP's margin: the sum of the per-step bounds misses the
     mission risk by them, and the plan is solved once more aiming below them."""
-    import importlib
-
-    certify_module = importlib.import_module("riskplan.solve.certify")
-    exact = certify_module.propagate_with_error
-
-    def rougher(system, controls):
-        m, e = exact(system, controls)
-        return m, e + 1e-5 * np.abs(m)
-
-    monkeypatch.setattr(certify_module, "propagate_with_error", rougher)
+    roughen_certification(monkeypatch, 1e-5)
     solution = api.solve(api.parse_problem(_mission(0.3)), cache=False)
     assert solution.solved, solution.message
     assert solution.bound_check["mission"]["certified"] and solution.risk_bounds["mission"] <= 0.3

@@ -4,12 +4,11 @@ must be the original's; a certified plan must never be refuted by Monte Carlo.""
 
 from __future__ import annotations
 
-import importlib
 import math
 
 import numpy as np
 import pytest
-from conftest import PROBLEMS
+from conftest import PROBLEMS, roughen_certification
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shifting import shift_problem
@@ -224,14 +223,7 @@ def test_an_active_constraint_ends_certified_with_room_for_its_error():
 def test_a_plan_that_misses_its_bounds_by_their_error_is_solved_again_below_it(monkeypatch):
     """Certification errors far above the NLP's margin (as the moments bound has at order 6 on
     aerial): the plan is solved once more aiming below them, and ends certified."""
-    certify_module = importlib.import_module("riskplan.solve.certify")
-    exact = certify_module.propagate_with_error
-
-    def rougher(system, controls):
-        m, e = exact(system, controls)
-        return m, e + 1e-5 * np.abs(m)
-
-    monkeypatch.setattr(certify_module, "propagate_with_error", rougher)
+    roughen_certification(monkeypatch, 1e-5)
     result = solve(compile_problem(problem_from_text(INTEGRATOR)))
     assert result.status == "solved"
     for check in result.bound_check.values():
