@@ -40,20 +40,19 @@ def install() -> None:
 @contextlib.contextmanager
 def recording() -> Iterator[None]:
     """Record Ctrl-C while the block runs, raise at its end one that CasADi absorbed, and
-    put the previous handler back: the Python API's solve and verify, so that a notebook's
-    Ctrl-C while CasADi builds is not lost."""
+    put the previous handler back: each IPOPT run, and the Python API's solve and verify (so
+    that a notebook's Ctrl-C while CasADi builds is not lost). Elsewhere than in a thread that
+    :func:`receives` Ctrl-C, nothing is installed."""
     if not receives():
         yield
         return
-    previous = signal.getsignal(signal.SIGINT)
-    _seen.clear()
-    signal.signal(signal.SIGINT, handler)
+    previous = signal.signal(signal.SIGINT, handler)
     try:
         yield
         check()
     finally:
         _seen.clear()  # a Ctrl-C that already raised must not stop the next call
-        signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
 
 
 def check() -> None:

@@ -265,25 +265,6 @@ def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000)
     return attempt, solvers.built
 
 
-@contextlib.contextmanager
-def _interruptible():
-    """Ctrl-C while IPOPT runs. CasADi absorbs the KeyboardInterrupt that Python's handler
-    raises inside its callbacks and returns an ordinary status (a failed solve), so for the
-    duration of the call the signal is also recorded (riskplan.interrupts); the caller raises
-    once IPOPT has returned. Only the main thread can receive signals; elsewhere nothing is
-    installed."""
-    import signal
-
-    if not interrupts.receives():  # a worker: Ctrl-C is its parent's
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, interrupts.handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
-
-
 def run_solver(solver: Any, program: Program, x0: np.ndarray, lam_x0: np.ndarray | None = None,
                lam_g0: np.ndarray | None = None) -> Attempt:
     started = time.perf_counter()
@@ -292,11 +273,10 @@ def run_solver(solver: Any, program: Program, x0: np.ndarray, lam_x0: np.ndarray
         start["lam_x0"] = lam_x0
     if lam_g0 is not None:
         start["lam_g0"] = lam_g0
-    with stdout_to_stderr(True), _interruptible():
+    with stdout_to_stderr(True), interrupts.recording():  # Ctrl-C while IPOPT ran raises at its end
         sol = solver(**start, lbx=program.lbx, ubx=program.ubx, lbg=program.lbg, ubg=program.ubg)
     done = time.perf_counter()
     stats = solver.stats()
-    interrupts.check()  # Ctrl-C while IPOPT ran
     if stats.get("return_status") == "User_Requested_Stop":
         raise KeyboardInterrupt
     x = np.asarray(sol["x"], dtype=float).ravel()
