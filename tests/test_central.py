@@ -10,6 +10,7 @@ import pytest
 from conftest import PROBLEMS, ROOT
 
 from riskplan.compile import compile_problem
+from riskplan.nlp.rotation import rotation_of
 from riskplan.nlp.shooting import TRANSCRIPTIONS
 from riskplan.nlp.transcription import build
 from riskplan.solve import solve
@@ -17,6 +18,7 @@ from riskplan.solve.search import initial_guess
 from riskplan.spec import load_problem, problem_from_text
 
 POST = ROOT / "tests" / "assets" / "homotopy" / "integrator_post.yaml"
+HOMOTOPY, LONG = ROOT / "tests" / "assets" / "homotopy", ROOT / "tests" / "assets" / "long"
 
 
 def _controls(system, seed: int) -> np.ndarray:
@@ -28,12 +30,14 @@ def _controls(system, seed: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("path", [POST, PROBLEMS / "aerial.yaml", PROBLEMS / "underwater_feasible.yaml",
-                                  ROOT / "tests" / "assets" / "long" / "integrator_far.yaml"])
+                                  LONG / "integrator_far.yaml", HOMOTOPY / "unicycle_ellipse.yaml",
+                                  LONG / "unicycle_long.yaml"])
 def test_the_central_start_obeys_the_dynamics_and_gives_the_rows_of_multiple_shooting(path):
     """At the start made from any controls the defects vanish, and every chance row equals
     multiple shooting's (about the start) at the same controls: E[q] and E[q^2] do not depend
-    on the point the moments are taken about. The means here travel 0.5-2 m, and
-    integrator_far's sit 3 km from the origin."""
+    on the point the moments are taken about, nor on the frame an angle's sin and cos are
+    taken in. The means here travel 0.5-2 m, integrator_far's sit 3 km from the origin, and
+    the unicycles turn."""
     system = compile_problem(load_problem(path))
     assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
     guess = initial_guess(system)
@@ -51,12 +55,29 @@ def test_the_central_start_obeys_the_dynamics_and_gives_the_rows_of_multiple_sho
         assert np.allclose(rows, expected, rtol=1e-7, atol=1e-9 * max(1.0, np.max(np.abs(expected))))
 
 
-def test_angle_states_have_no_fallback():
-    """A unicycle's heading is not shifted: its sin and cos keep raw moments, where central
-    moments of the other states did not help (see MultipleShooting.fallback)."""
-    system = compile_problem(load_problem(ROOT / "tests" / "assets" / "homotopy" / "unicycle_ellipse.yaml"))
-    assert TRANSCRIPTIONS["multiple"].fallback(system) is None
-    assert TRANSCRIPTIONS["single"].fallback(system) is None
+def test_the_angle_frame_maps_sample_moments_exactly():
+    """The frame maps are identities of polynomials on the circle, so they hold for the
+    moments of any sample: the raw sample moments of (x, y, theta, cos theta, sin theta)
+    mapped into the frame at phi are the sample moments of (x, y, theta - phi,
+    1 - cos(theta - phi), sin(theta - phi)), and back; in a frame at the angle's mean the
+    versine's mean is of the size of the angle's variance, not of 1."""
+    system = compile_problem(load_problem(HOMOTOPY / "unicycle_ellipse.yaml"))
+    rotation = rotation_of(system)
+    assert rotation is not None
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(0.4, 0.1, 4000), rng.normal(-0.2, 0.05, 4000)
+    theta = 2.0 + rng.gamma(2.0, 0.05, 4000)              # skewed, far from 0
+
+    def moments(*atoms):
+        return np.array([np.mean(np.prod([v**e for v, e in zip(atoms, a)], axis=0)) for a in system.basis])
+
+    raw = moments(x, y, theta, np.cos(theta), np.sin(theta))
+    phi = np.array([theta.mean()])
+    d = theta - phi[0]
+    frame = moments(x, y, d, 1 - np.cos(d), np.sin(d))
+    assert np.allclose(rotation.numeric(True, phi, raw), frame, rtol=1e-10, atol=1e-13)
+    assert np.allclose(rotation.numeric(False, phi, frame), raw, rtol=1e-10, atol=1e-13)
+    assert 0 < frame[system.basis_index[(0, 0, 0, 1, 0)]] < 0.01
 
 
 def _far_away(text: str) -> str:
@@ -83,4 +104,18 @@ def test_multiple_shooting_finds_the_plan_round_a_post_far_from_the_origin():
     assert multiple.objective == pytest.approx(single.objective, rel=1e-5)
     # the problem is mirror-symmetric: the two sides cost the same to rounding, either may be kept
     assert np.allclose(np.abs(multiple.controls), np.abs(single.controls), atol=1e-3)
+    assert all(s["certified"] for s in multiple.starts)
+
+
+@pytest.mark.slow
+def test_multiple_shooting_finds_the_plan_round_a_post_with_a_turning_unicycle():
+    """unicycle_offset_post: about the start multiple shooting fails from both starts (1000
+    iterations without the angle's frame); in central moments with the heading's sin and cos
+    in a frame at its mean, both starts converge, the cheaper to single shooting's plan."""
+    system = compile_problem(load_problem(HOMOTOPY / "unicycle_offset_post.yaml"))
+    assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
+    single = solve(system, "single")
+    multiple = solve(system, "multiple")
+    assert single.status == multiple.status == "solved"
+    assert multiple.objective == pytest.approx(single.objective, rel=1e-5)
     assert all(s["certified"] for s in multiple.starts)

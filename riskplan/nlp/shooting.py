@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from riskplan.compile.model import CompiledSystem
+from riskplan.nlp.rotation import rotation_of
 from riskplan.nlp.steps import StepFunctions, about_the_start, control_bounds, shift_at
 
 
@@ -95,13 +96,13 @@ class SingleShooting(Transcription):
         return steps <= self.exact_continuation_steps
 
 
-def moment_scales(system, moments: np.ndarray) -> np.ndarray:
+def moment_scales(system, moments: np.ndarray, sizes: dict[int, float] | None = None) -> np.ndarray:
     """Per step and moment, the size a moment variable is measured in: its magnitude along
     the guess, but at least its natural size prod_v rho_v^alpha_v, where rho_v is the largest
     root-mean-square of the augmented variable v over the horizon (1 for sin/cos atoms and
     where E[v^2] is not carried). A moment that is 0 at the guess (an odd moment of
     symmetric noise) is then not measured in units of 1e-12, which let IPOPT's first step
-    run to 1e12."""
+    run to 1e12. ``sizes`` gives rho_v where E[v^2] is not carried but known otherwise."""
     basis = np.array(system.basis, dtype=float)           # (n, n_aug)
     rho = np.ones(basis.shape[1])
     index = system.basis_index
@@ -112,6 +113,8 @@ def moment_scales(system, moments: np.ndarray) -> np.ndarray:
         if j is not None:
             rms = float(np.sqrt(np.max(np.abs(moments[:, j]))))
             rho[v] = rms if np.isfinite(rms) and rms > 0 else 1.0
+    for v, size in (sizes or {}).items():
+        rho[v] = size
     natural = np.exp(basis @ np.log(rho))                 # (n,)
     return np.maximum(np.abs(moments), natural[None, :])
 
@@ -127,15 +130,16 @@ class MultipleShooting(Transcription):
         return about_the_start(system)
 
     def fallback(self, system):
-        """Central moments (riskplan.nlp.central) where every state is shifted. Measured: about
-        the start IPOPT leaves even single shooting's optimum on integrator_post (its chance
-        rows' gradients in the moments are 10^4-10^5 times their values along the dynamics) and
-        fails from every start; in central moments it converges in 11 iterations. They are not
-        the first choice: on underwater_feasible and aerial they converged to costlier plans
-        (19.223 and 136.36 against 19.151 and 134.92) in more iterations. Angle states have none:
-        the raw moments of their sin and cos cancel in the same way, and central moments of the
-        other states did not help there (unicycle_ellipse failed either way)."""
-        return "central" if system.shifted and not system.angle_states else None
+        """Central moments (riskplan.nlp.central) where every state is shifted or an angle.
+        Measured: about the start IPOPT leaves even single shooting's optimum on integrator_post
+        (its chance rows' gradients in the moments are 10^4-10^5 times their values along the
+        dynamics) and fails from every start; in central moments it converges in 11 iterations.
+        They are not the first choice: on underwater_feasible and aerial they converged to
+        costlier plans (19.223 and 136.36 against 19.151 and 134.92) in more iterations. Angle
+        states' sin and cos are taken in a frame at the angle's mean (riskplan.nlp.rotation),
+        where the basis is closed under it: unicycle_offset_post then converges from both
+        starts (it failed in 1000 iterations without)."""
+        return "central" if system.shifted and (not system.angle_states or rotation_of(system)) else None
 
     def layout(self, system, fns, guess, guess_moments, Uflat, U):
         T, n = system.steps, system.size
