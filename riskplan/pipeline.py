@@ -158,9 +158,11 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     from riskplan.solve import solve
     from riskplan.solve.coarse import applies, coarse_start
     from riskplan.solve.loworder import low_order_start, lowered
+    from riskplan.solve.planner import START_ITERATIONS
 
-    def run(system: Any, guess: Any = None, transcription: str = options.transcription, label: str = "coarse plan"):
-        return solve(system, transcription, verbose=options.verbose, progress=progress, max_iter=options.max_iter,
+    def run(system: Any, guess: Any = None, transcription: str = options.transcription, label: str = "coarse plan",
+            max_iter: int = options.max_iter):
+        return solve(system, transcription, verbose=options.verbose, progress=progress, max_iter=max_iter,
                      starts=options.starts, seed=options.seed, jobs=options.jobs, guess=guess, label=label)
 
     say = progress or (lambda _msg: None)
@@ -179,7 +181,9 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     say("a start failed at the full orders of the moments bound: one more from the plan at order 4")
     low = low_order_start(capped, lambda p: run(_compiled(p, options, use_cache)[0]), say)
     if low.controls is not None:
-        result = low.combined(result, run(system, low.controls, label=low.label))
+        # one more start: a start's share of the iterations, not the whole of a single start's
+        share = min(options.max_iter, START_ITERATIONS)
+        result = low.combined(result, run(system, low.controls, label=low.label, max_iter=share))
     return result, coarse, low
 
 

@@ -5,6 +5,7 @@ certifies and Monte Carlo confirms (tests/assets/moments)."""
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import math
 
@@ -16,6 +17,7 @@ from scipy import stats
 from riskplan import api
 from riskplan.bounds import moments as mb
 from riskplan.compile import compile_problem
+from riskplan.solve.planner import START_ITERATIONS
 from riskplan.spec import load_problem
 from riskplan.verify.unimodality import sample_constraints
 
@@ -287,14 +289,24 @@ def test_a_tiny_risk_far_from_the_origin_is_certified_and_confirmed():
 
 
 @pytest.mark.slow
-def test_more_moments_never_cost_more_where_a_start_fails():
+def test_more_moments_never_cost_more_where_a_start_fails(monkeypatch):
     """A moving obstacle in a map frame, a U-shaped initial spread: at order 6 the start on
     the cheaper side runs out of iterations. The best bound from six moments is never above
     the one from four, so the order-6 plan must cost no more than the order-4 plan: the
-    order-4 plan, one more start, finds that side. Monte Carlo confirms the plan."""
+    order-4 plan, one more start, finds that side, with a start's share of the iterations
+    (not the whole limit of a single start). Monte Carlo confirms the plan."""
     problem = load_problem(MOMENTS / "moving_bimodal.yaml")
     four = api.solve(problem, bound="moments", order=4)
+    planner = importlib.import_module("riskplan.solve")
+    limits, solve = {}, planner.solve
+
+    def recorded(*args, **kwargs):
+        limits[kwargs.get("label")] = kwargs.get("max_iter")
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(planner, "solve", recorded)
     six = api.solve(problem, bound="moments", order=6)
+    assert limits["order-4 plan"] == START_ITERATIONS
     assert four.solved and six.solved, (four.message, six.message)
     assert six.objective <= four.objective * (1 + 1e-6)
     assert [s["label"] for s in six.starts][-1] == "order-4 plan"
