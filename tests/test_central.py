@@ -108,11 +108,15 @@ def test_multiple_shooting_finds_the_plan_round_a_post_far_from_the_origin():
 
 
 @pytest.mark.slow
-def test_multiple_shooting_finds_the_plan_round_a_post_with_a_turning_unicycle():
-    """unicycle_offset_post: about the start multiple shooting fails from both starts (1000
-    iterations without the angle's frame); in central moments with the heading's sin and cos
-    in a frame at its mean, both starts converge, the cheaper to single shooting's plan."""
-    system = compile_problem(load_problem(HOMOTOPY / "unicycle_offset_post.yaml"))
+@pytest.mark.parametrize("name", ["unicycle_offset_post", "unicycle_ellipse"])
+def test_multiple_shooting_finds_the_plan_of_a_turning_unicycle(name):
+    """About the start multiple shooting fails from both starts of each (1000 iterations
+    without the heading's frame). unicycle_offset_post: in central moments, with the
+    heading's sin and cos in a frame at its mean, both starts converge. unicycle_ellipse
+    (an ellipse centred on the straight path): there too IPOPT wanders off from both, and
+    through looser risks first (riskplan.solve.continuation) both reach the plan single
+    shooting finds."""
+    system = compile_problem(load_problem(HOMOTOPY / f"{name}.yaml"))
     assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
     single = solve(system, "single")
     multiple = solve(system, "multiple")

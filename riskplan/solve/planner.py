@@ -21,6 +21,7 @@ from riskplan.nlp.memory import available_memory, memory_estimate
 from riskplan.nlp.transcription import Program, auto_transcription, build
 from riskplan.numbers import digits
 from riskplan.solve.certify import Certification, certify
+from riskplan.solve.continuation import continued
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
 from riskplan.solve.multistart import choose, run_starts
 from riskplan.solve.refine import refine
@@ -238,8 +239,7 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
     """The main solve from one start, certified, and polished once about the plan with a
     wider margin when IPOPT's point misses a bound by a hair (or the plan moved far from
     the centre the NLP was built about)."""
-    timings = {"nlp_build": 0.0, "solve": 0.0}
-    built = solvers.built
+    timings, built = {"nlp_build": 0.0, "solve": 0.0}, solvers.built
     assert start.controls is not None
     attempt = solvers.solve(program.start(system, start.controls))
     timings["nlp_build"] += solvers.built - built
@@ -248,8 +248,8 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
     solved = STATUS_MAP.get(attempt.solver_status) is Status.SOLVED
     variables = None if solved else program.method.fallback(system)
     if variables is not None:  # once more from the same start in the other variables, with the same share
-        again, program_again, cert_again = _main_solve(system, transcription, start.controls, verbose,
-                                                       solvers.max_iter, timings, variables=variables)
+        again, program_again, cert_again = continued(system, start.controls, solvers.max_iter, lambda s, g, n, r: (
+            _main_solve(s, transcription, g, verbose, n, timings, variables=variables, risks=r)))
         again.iterations += attempt.iterations
         solved = STATUS_MAP.get(again.solver_status) is Status.SOLVED
         if not solved:
@@ -286,11 +286,11 @@ def _certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, floa
 
 
 def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
-                timings: dict[str, float], widen: float = 1.0, variables: str | None = None):
+                timings: dict[str, float], widen: float = 1.0, variables: str | None = None, risks: Any = None):
     """Build and solve the full NLP from ``guess`` (in the transcription's ``variables``, if
-    given); certify the result (None if not finite)."""
+    given; at ``risks`` by constraint, if given); certify the result (None if not finite)."""
     started = time.perf_counter()
-    program = build(system, transcription, guess, widen=widen, variables=variables)
+    program = build(system, transcription, guess, widen=widen, variables=variables, risks=risks)
     timings["nlp_build"] += time.perf_counter() - started
     attempt, build_seconds = solve_program(program, verbose, max_iter)
     timings["nlp_build"] += build_seconds
