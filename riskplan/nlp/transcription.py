@@ -65,7 +65,8 @@ class Program:
     n_controls: int
     steps: int
     constraint_tolerance: float = bounds.CONSTRAINT_TOLERANCE
-    moment_scale: np.ndarray | None = None   # multiple shooting: z = m / scale (central: the means', then the moments')
+    #: multiple shooting: z = m / scale (central: the means', the angles' reference, the moments')
+    moment_scale: np.ndarray | None = None
     tau: bool = False                        # a trailing max-min variable
     n_dynamics: int = 0                      # leading rows of g that are equalities (dynamics defects first)
     jac_g: Any = None                        # the hand-written constraint Jacobian, if any

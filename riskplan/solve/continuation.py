@@ -9,7 +9,8 @@ converges in 8 iterations, and from each plan the next, tighter level converges 
 risks x4, x2.5, x1.6, x1.25, then the file's, 62 iterations in all to single shooting's
 plan (18.806152) from both starts. Each level is solved about the previous level's plan
 (the system re-centred on it), and a level that does not converge still hands on where it
-stopped (from x2 directly the solve failed, and x1.4 from its point converged).
+stopped (from x2 directly the solve failed, and x1.4 from its point converged). Every
+constraint's risk is loosened, a mission risk is not.
 
 The levels come after a direct attempt, not instead of it, and with iterations of their
 own: integrator_post converges directly in 11 iterations from each start, where through the
