@@ -76,9 +76,7 @@ class CentralShooting(Transcription):
         columns = np.array([system.aug_vars.index(s) for s in system.shifted] + angles, dtype=np.int64)
         first = []
         for c in columns.tolist():
-            key = [0] * len(system.aug_vars)
-            key[c] = 1
-            first.append(system.basis_index[tuple(key)])
+            first.append(system.basis_index[_power_of(system, c, 1)])
         first_arr = np.array(first, dtype=np.int64)
         rest = np.setdiff1d(np.arange(1, system.size), first_arr)
         return columns, first_arr, rest
@@ -120,8 +118,8 @@ class CentralShooting(Transcription):
         means, central = self.central(system, guess)
         r = np.hstack([_reference(system), means[:, ns:]])   # the angles' reference: the guess's means
         scale = np.maximum(moment_scales(system, central, _sine_sizes(system, central)),
-                           _rounding(system, means, central)[None, :])[:, rest]
-        squares = [system.basis_index.get(_square(system, c)) for c in columns]
+                           _rounding(system, columns, means, central)[None, :])[:, rest]
+        squares = [system.basis_index.get(_power_of(system, c, 2)) for c in columns]
         rho = np.array([np.sqrt(max(np.max(central[:, j]), 1e-300)) if j is not None else 1.0 for j in squares])
         Y = ca.MX.sym("y", nm * T)                 # mu_k = r_k + rho * y_k
         Z = ca.MX.sym("z", nr * T)                 # moments about mu_k / their scale
@@ -178,26 +176,22 @@ class CentralShooting(Transcription):
 ROUNDING = 1e-6
 
 
-def _rounding(system: CompiledSystem, means: np.ndarray, central: np.ndarray) -> np.ndarray:
+def _rounding(system: CompiledSystem, columns: np.ndarray, means: np.ndarray, central: np.ndarray) -> np.ndarray:
     """Per moment, ROUNDING times the size of the raw moments the NLP reaches it from where
     it involves an angle (0 elsewhere): the frame's moments are differences of raw ones of
     size 1 in sin and cos (riskplan.nlp.rotation), of the mean angle in the angle, and of
     the spread plus a step's travel in a shifted state (the step's result is about the
     previous mean). Taken over the whole horizon, not per step: along a straight guess the
     raw moments that mix y with the heading vanish by symmetry, and at the controls IPOPT
-    tries they do not (2^n for the terms of a power n of sin and cos)."""
-    rotation = rotation_of(system)
-    basis = np.array(system.basis, dtype=np.int64).reshape(system.size, len(system.aug_vars))
-    if rotation is None:
+    tries they do not (2^n for the terms of a power n of sin and cos). ``columns`` are the
+    means' augmented columns (see ``CentralShooting._indices``)."""
+    if rotation_of(system) is None:
         return np.zeros(system.size)
+    basis = np.array(system.basis, dtype=np.int64).reshape(system.size, len(system.aug_vars))
     ns = len(system.shifted)
-    columns = [system.aug_vars.index(s) for s in system.shifted]
     sizes = np.ones(len(system.aug_vars))
-    index = system.basis_index
-    for j, c in enumerate(columns + [a[0] for a in angle_columns(system)]):
-        square = [0] * len(system.aug_vars)
-        square[c] = 2
-        i = index.get(tuple(square))
+    for j, c in enumerate(columns.tolist()):
+        i = system.basis_index.get(_power_of(system, c, 2))
         spread = float(np.sqrt(max(np.max(central[:, i]), 0.0))) if i is not None else 0.0
         travel = np.max(np.abs(np.diff(means[:, j]))) if j < ns else np.max(np.abs(means[:, j]))
         sizes[c] = max(spread + travel, 1e-300)
@@ -211,9 +205,7 @@ def _sine_sizes(system: CompiledSystem, central: np.ndarray) -> dict[int, float]
     square is not carried (s'^2 = 2 v' - v'^2), so its root-mean-square is read from there."""
     sizes = {}
     for _, c, s in angle_columns(system):
-        v1, v2 = [0] * len(system.aug_vars), [0] * len(system.aug_vars)
-        v1[c], v2[c] = 1, 2
-        j1, j2 = system.basis_index.get(tuple(v1)), system.basis_index.get(tuple(v2))
+        j1, j2 = (system.basis_index.get(_power_of(system, c, e)) for e in (1, 2))
         if j1 is not None and j2 is not None:
             square = float(np.max(2 * central[:, j1] - central[:, j2]))
             if np.isfinite(square) and square > 0:
@@ -256,9 +248,10 @@ def _reference(system: CompiledSystem) -> np.ndarray:
     return system.reference[:, [system.states.index(s) for s in system.shifted]]
 
 
-def _square(system: CompiledSystem, column: int) -> tuple[int, ...]:
+def _power_of(system: CompiledSystem, column: int, power: int) -> tuple[int, ...]:
+    """The exponents of the monomial v^power of the augmented variable in ``column``."""
     key = [0] * len(system.aug_vars)
-    key[column] = 2
+    key[column] = power
     return tuple(key)
 
 
