@@ -81,6 +81,9 @@ class CompiledSystem:
     #: relative accuracy of the noise moments in the transition coefficients
     moment_accuracy: float = 1e-14
     mission_risk: float | None = None     # the obstacles' per-step bounds must sum to at most this
+    #: the controls move only the means: the central moments are the same for every control
+    #: sequence (see riskplan.compile.spread)
+    fixed_spread: bool = False
     #: built CasADi functions, shared by every re-centred copy (they do not depend on r)
     functions: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 

@@ -16,6 +16,7 @@ from riskplan.compile.centre import recentred, shift_pattern
 from riskplan.compile.closure import Closure, downward_closure, grevlex
 from riskplan.compile.model import CompiledSystem, ConstraintRows, Monomial, ParameterMoments
 from riskplan.compile.poly import CoefficientOverflow, Poly
+from riskplan.compile.spread import fixed_spread
 from riskplan.distributions import LOGNORMAL_TOLERANCE, LogNormal, MomentAccuracyError
 from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem, Scene
@@ -198,6 +199,7 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         moment_accuracy=max([1e-14] + [LOGNORMAL_TOLERANCE for d in problem.noise.values()
                                        if isinstance(d, LogNormal)]),
         mission_risk=problem.mission_risk,
+        fixed_spread=fixed_spread(aug, parsed.updates),
     )
     return recentred(template, template.guess_controls())
 

@@ -28,7 +28,7 @@ from riskplan.nlp.shooting import Layout, Transcription, moment_scales
 from riskplan.nlp.steps import ccs_sparsity, control_bounds, step_functions
 
 
-class _Shift:
+class Shift:
     """S(delta): moments about a moved to moments about b = a - delta, symbolic in delta."""
 
     def __init__(self, system: CompiledSystem):
@@ -38,8 +38,12 @@ class _Shift:
         self.rows, self.cols = p["rows"][order], p["cols"][order]
         self.coefs, self.exps = p["coefs"][order], p["exps"][order]
         delta = ca.SX.sym("delta", ns)
-        values = [float(c) * _power(delta, e) for c, e in zip(self.coefs, self.exps)]
-        matrix = ca.SX(ccs_sparsity(self.rows, self.cols, (n, n)), ca.vertcat(*values))
+        # each distinct monomial of delta once (a shift of degree-16 moments in two states:
+        # 153 monomials for 4,365 entries)
+        unique, inverse = np.unique(self.exps.reshape(len(self.coefs), ns), axis=0, return_inverse=True)
+        monomials = ca.vertcat(*[power_of_delta(delta, e) for e in unique]) if len(unique) else ca.SX(0, 1)
+        values = ca.DM(self.coefs) * monomials[inverse.ravel().tolist()]
+        matrix = ca.SX(ccs_sparsity(self.rows, self.cols, (n, n)), values)
         self.function = ca.Function("shift", [delta], [matrix])
 
     def numeric(self, delta: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -47,7 +51,7 @@ class _Shift:
         return np.bincount(self.rows, weights=values * m[self.cols], minlength=len(m))
 
 
-def _power(delta: Any, exps: np.ndarray) -> Any:
+def power_of_delta(delta: Any, exps: np.ndarray) -> Any:
     value = ca.SX(1)
     for j, e in enumerate(exps.tolist()):
         if e:
@@ -55,9 +59,9 @@ def _power(delta: Any, exps: np.ndarray) -> Any:
     return value
 
 
-def _shift_of(system: CompiledSystem) -> _Shift:
+def shift_of(system: CompiledSystem) -> Shift:
     if "central_shift" not in system.functions:
-        system.functions["central_shift"] = _Shift(system)
+        system.functions["central_shift"] = Shift(system)
     return system.functions["central_shift"]
 
 
@@ -85,7 +89,7 @@ class CentralShooting(Transcription):
         """Means of the shifted and angle states (T+1, n_means) and the moments about them
         (T+1, n), propagated about each step's mean as the NLP does (through moments about a
         distant reference E[d^4] would cancel to sigma^4 and lose its digits)."""
-        shift, rotation = _shift_of(system), rotation_of(system)
+        shift, rotation = shift_of(system), rotation_of(system)
         _, first, _ = self._indices(system)
         ns = len(system.shifted)
         step = step_functions(system).step
@@ -217,7 +221,7 @@ def _step_maps(system: CompiledSystem, fns: Any, first: np.ndarray, rest: np.nda
     """The defect of one step and the moments about the reference at one step, as SX
     functions mapped over the horizon (CasADi's derivatives of them are then cheap)."""
     n, nm, nr, nu, ns = system.size, len(first), len(rest), len(system.controls), len(system.shifted)
-    shift, rotation = _shift_of(system).function, rotation_of(system)
+    shift, rotation = shift_of(system).function, rotation_of(system)
     step = fns.derived.get("expanded_step")
     if step is None:
         step = fns.derived["expanded_step"] = fns.step.expand()

@@ -41,6 +41,8 @@ class Transcription:
     quadratic_rows = False
     #: IPOPT's Hessian: "limited-memory" (L-BFGS) or "exact"
     hessian = "exact"
+    #: the constraint Jacobian is the transcription's (``jacobian``), not CasADi's AD
+    own_jacobian = True
 
     def system_for(self, system: CompiledSystem) -> CompiledSystem:
         return system
@@ -189,7 +191,7 @@ def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moment
     control, at T^2 times the cost of a step; this costs T^2 small products of the moment
     maps (underwater at T = 80: 1.8 s of a 2.2 s IPOPT run went to the Jacobian)."""
     _, blocks = forward_sensitivities(system, fns, moments, U)
-    return ca.mtimes(_rows_by_moments(system, risk_rows_of, moments, extra), ca.vertcat(*blocks))
+    return ca.mtimes(rows_by_moments(system, risk_rows_of, moments, extra), ca.vertcat(*blocks))
 
 
 def forward_sensitivities(system: CompiledSystem, fns: StepFunctions, moments: list, U) -> tuple[list, list]:
@@ -207,7 +209,7 @@ def forward_sensitivities(system: CompiledSystem, fns: StepFunctions, moments: l
     return maps, blocks
 
 
-def _rows_by_moments(system: CompiledSystem, risk_rows_of, moments: list, extra: Any = None):
+def rows_by_moments(system: CompiledSystem, risk_rows_of, moments: list, extra: Any = None):
     """The chance-constraint rows' derivative in the moments m(1..T), evaluated at ``moments``
     (each row depends on the moments of its own step only) and at the NLP's ``extra``
     variables where the rows have some (certificates, the mission's allocation)."""
@@ -244,6 +246,6 @@ def _multiple_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, mome
     J = ca.horzcat(Ju, Jz)
     if has_rows:
         into_z = ca.diagcat(*[ca.vertcat(ca.DM(1, m), ca.diag(ca.DM(scale[k]))) for k in range(T)])
-        risk = ca.mtimes(_rows_by_moments(system, risk_rows_of, moments, extra), into_z)
+        risk = ca.mtimes(rows_by_moments(system, risk_rows_of, moments, extra), into_z)
         J = ca.vertcat(J, ca.horzcat(ca.MX(risk.shape[0], T * nu), risk))
     return J

@@ -28,10 +28,13 @@ from riskplan.compile.model import CompiledSystem
 from riskplan.nlp.central import VARIABLES
 from riskplan.nlp.extras import Extras, appended, certificate_starts, full_value, one_square_value, row_scales
 from riskplan.nlp.hessian import single_shooting_builder
+from riskplan.nlp.means import MeanShooting
 from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
 from riskplan.nlp.steps import StepFunctions, step_functions
 
 DELTA = 1e-10
+#: single shooting where the controls move only the means (riskplan.nlp.means)
+MEANS = MeanShooting()
 #: weight of the penalty that keeps the NLP from accepting impossible moments
 #: (E[q^2] < E[q]^2, a negative variance), on the scaled rows
 IMPOSSIBLE_MOMENTS = 1e6
@@ -241,6 +244,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(transcription)
     objective, method = objective or Objective(), VARIABLES[variables] if variables else TRANSCRIPTIONS[transcription]
+    if method is TRANSCRIPTIONS["single"] and MEANS.applies(system):
+        method = MEANS   # the same NLP, its moments written through the means
     system = method.system_for(system)
     fns = step_functions(system)
     T, nu = system.steps, len(system.controls)
@@ -278,13 +283,13 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
          else _objective(system, fns, objective, moments_at, U))
     g, lbg, ubg, n_dyn = _constraints_of(g_dyn + matched, risk_exprs)
     jac_g = None  # the transcription's own variables by hand, the appended ones by CasADi's AD
-    if objective.kind != "maxmin" and (risk_exprs or n_dyn):
+    if objective.kind != "maxmin" and method.own_jacobian and (risk_exprs or n_dyn):
         J = _with_equalities(method.jacobian(system, fns, layout, U, risk_rows_of, bool(risk_exprs), extra.symbols),
                              g_dyn, matched, g, extra.symbols)
         jac_g = ca.Function("jac_g", [x, ca.MX.sym("p", 0, 1)], [g, J], ["x", "p"], ["g", "jac_g_x"])
     hess_lag = (_hessian(system, fns, layout, U, f, pieces, n_dyn, g) if jac_g is not None and extra.symbols is None
                 and method is TRANSCRIPTIONS["multiple"] and objective.kind == "cost" else None)
-    builder = None if jac_g is None or transcription != "single" or objective.kind != "cost" else (
+    builder = None if jac_g is None or method is not TRANSCRIPTIONS["single"] or objective.kind != "cost" else (
         single_shooting_builder(system, fns, layout, U, x, extra.symbols, partial(_objective, system, fns, objective),
                                 matched, risk_rows_of, int(g.numel())))
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,

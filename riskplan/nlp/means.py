@@ -1,0 +1,118 @@
+"""Single shooting in the means, where the controls move nothing else.
+
+Where the controls move only the means of the states (:mod:`riskplan.compile.spread`:
+x(k+1) = A_k x(k) + b_k(u_k) + c_k(w_k)), the moments about each step's mean, C_k, are the
+same for every control sequence. They are computed once, at the guess, by propagating about
+each step's mean (as :class:`riskplan.nlp.central.CentralShooting` does), and the moments
+about the reference the rows read are their binomial shift by the mean's offset,
+
+    m(k) = S(mu_k - r_k) C_k,     mu_(k+1) = mu_k + E[b_k(u_k) + c_k(w_k) + (A_k - I) mu_k],
+
+the second a small map of the controls (the compiled step's first-moment rows about mu_k).
+Single shooting's moments otherwise nest T deep in the full moment vector, and so do their
+derivatives: here each step's moments are a polynomial of a few means, and CasADi's own
+derivatives are cheap. The NLP is single shooting's (the same rows and cost of the same
+moments, the same variables and solver options), so the plans are its plans.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from riskplan.compile.model import CompiledSystem
+from riskplan.nlp.central import CentralShooting, power_of_delta
+from riskplan.nlp.shooting import Layout, SingleShooting
+from riskplan.nlp.steps import control_bounds, sparse_dm
+
+
+class MeanShooting(SingleShooting):
+    """Single shooting whose moments are the shift of fixed central moments by the means."""
+
+    #: CasADi's derivatives of the graph expanded to scalar operations: each step's moments
+    #: are a polynomial of a few means, so the expanded graph is small and its exact Hessian
+    #: cheap (corridor-like double integrator at order 4, 415 moments: 1.5 ms per Hessian)
+    own_jacobian = False
+
+    @staticmethod
+    def applies(system: CompiledSystem) -> bool:
+        """Where the controls move only the means and the basis is larger than the general
+        moment budget: below it single shooting's own derivatives are as fast or faster
+        (whole solves, warm, one process: order-8 discs in the plane, 145 moments, 2.7 s
+        against 12.6 s here, most of it building the expanded graph's exact Hessian; a
+        double integrator in the plane at order 4, 415 moments: 54.6 s against 7.3 s)."""
+        from riskplan.compile.system import MOMENT_BUDGET
+
+        return (system.fixed_spread and not system.angle_states and len(system.shifted) == len(system.states)
+                and system.size > MOMENT_BUDGET)
+
+    def layout(self, system, fns, guess, guess_moments, Uflat, U):
+        T = system.steps
+        means, central = CentralShooting().central(system, guess)
+        moves = _mean_step(system, fns)
+        shift = _MonomialShift(system)
+        reference = system.reference if system.reference is not None else np.zeros((T + 1, len(system.states)))
+        times = system.input_matrix()[0]
+        mu: Any = ca.DM(means[0])
+        moments = [ca.DM(system.m0)]
+        for k in range(T):
+            mu = mu + moves(U[:, k], ca.vertcat(times[k], mu))
+            moments.append(ca.mtimes(shift.matrix(central[k + 1]), shift.monomials(mu - ca.DM(reference[k + 1]))))
+        lbu, ubu = control_bounds(system)
+        return Layout(Uflat, lbu, ubu, guess.ravel(), lambda k: moments[k], [], moments)
+
+    def ipopt_options(self) -> dict[str, Any]:
+        return {"expand": True}
+
+
+def _mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
+    """(u_k, p_k) -> mu_(k+1) - mu_k with p_k = (t_k, mu_k): the compiled step's first-moment
+    rows about the mean mu_k, where the first moments are 0 and only the constant column
+    contributes (the dynamics are affine in the states)."""
+    if "mean_step" not in system.functions:
+        system.functions["mean_step"] = _built_mean_step(system, fns)
+    return system.functions["mean_step"]
+
+
+def _built_mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
+    index = system.basis_index
+    first = [index[tuple(1 if j == system.aug_vars.index(s) else 0 for j in range(len(system.aug_vars)))]
+             for s in system.shifted]
+    constant = index[(0,) * len(system.aug_vars)]
+    tr = system.transition
+    rows = np.isin(tr["rows"], first)
+    assert np.all(np.isin(tr["cols"][rows], first + [constant])), "the dynamics are affine in the states"
+    u = ca.SX.sym("u", len(system.controls))
+    p = ca.SX.sym("p", len(system.known_inputs))
+    F = fns.features(u, p)
+    out = [ca.SX(0)] * len(first)
+    where = {row: i for i, row in enumerate(first)}
+    for row, col, feat, coef in zip(tr["rows"][rows], tr["cols"][rows], tr["feats"][rows], tr["coefs"][rows]):
+        if col == constant:
+            out[where[int(row)]] = out[where[int(row)]] + float(coef) * F[int(feat)]
+    return ca.Function("mean_step", [u, p], [ca.vertcat(*out)])
+
+
+class _MonomialShift:
+    """S(delta) C = Chat(C) phi(delta): the distinct monomials phi of delta that the binomial
+    shift takes, times a numeric matrix made of C, so that the expanded graph has one
+    product per non-zero of Chat (a degree-8 basis in four states: 495 monomials)."""
+
+    def __init__(self, system: CompiledSystem):
+        p = system.shift_pattern
+        ns = len(system.shifted)
+        self.n = system.size
+        self.rows, self.cols, self.coefs = p["rows"], p["cols"], p["coefs"]
+        unique, inverse = np.unique(p["exps"].reshape(len(self.coefs), ns), axis=0, return_inverse=True)
+        self.which = inverse.ravel()
+        self.count = len(unique)
+        delta = ca.SX.sym("delta", ns)
+        phi = ca.vertcat(*[power_of_delta(delta, e) for e in unique]) if len(unique) else ca.SX(0, 1)
+        self.monomials = ca.Function("monomials", [delta], [phi])
+
+    def matrix(self, central: np.ndarray) -> ca.DM:
+        values = self.coefs * central[self.cols]
+        keep = values != 0
+        return sparse_dm(self.rows[keep], self.which[keep], values[keep], (self.n, self.count))

@@ -1,0 +1,113 @@
+"""Single shooting through the means (riskplan.nlp.means): which systems qualify, that their
+moments are the propagated ones, and that the plan is single shooting's."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+from conftest import ASSETS, assert_confirmed
+
+from riskplan.compile import compile_problem
+from riskplan.compile.system import MOMENT_BUDGET
+from riskplan.nlp.means import MeanShooting
+from riskplan.nlp.steps import step_functions
+from riskplan.nlp.transcription import MEANS
+from riskplan.solve import solve
+from riskplan.spec import load_problem, problem_from_text
+
+CORRIDOR = ASSETS / "moments" / "corridor_far.yaml"
+POST = ASSETS / "homotopy" / "integrator_post.yaml"
+
+BASE = """
+name: spread
+horizon: {{steps: 4, dt: 0.1}}
+states: [x, y]
+controls:
+  v: {{low: 0, high: 2}}
+  a: {{}}
+noise:
+  w: {{dist: uniform, low: -0.1, high: 0.1}}
+dynamics:
+  x: {x}
+  y: {y}
+initial:
+  x: {{dist: normal, mean: 0, std: 0.01}}
+  y: {{dist: normal, mean: 0, std: 0.01}}
+goal: {{p: (x - 1)**2 + y**2 - 0.5**2, risk: 0.2}}
+cost: {{stage: v**2 + a**2}}
+"""
+
+
+@pytest.mark.parametrize("x, y, fixed", [
+    ("x + dt*y + dt*v", "y + dt*(a + w)", True),                  # a double integrator
+    ("x + dt*(1 + t)*y + dt*cos(v)", "0.9*y + dt*(a**2 + w**3)", True),   # time-varying, nonlinear in u and w
+    ("x + dt*cos(y)*v", "y + dt*(a + w)", False),                 # a heading: cos of a state
+    ("x + dt*v*(1 + w)", "y + dt*a", False),                      # a speed multiplies a noise
+    ("x*(1 + dt*w) + dt*v", "y + dt*a", False),                   # a noise multiplies a state
+    ("x + dt*v*y", "y + dt*a", False),                            # a control multiplies a state
+])
+def test_the_controls_move_only_the_means_exactly_where_the_dynamics_say_so(x, y, fixed):
+    system = compile_problem(problem_from_text(BASE.format(x=x, y=y)))
+    assert system.fixed_spread is fixed
+
+
+def _controls(system, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    low = np.array([-2.0 if c["low"] is None else c["low"] for c in system.controls])
+    high = np.array([2.0 if c["high"] is None else c["high"] for c in system.controls])
+    return low + (high - low) * rng.random((system.steps, len(system.controls)))
+
+
+@pytest.mark.parametrize("path, order", [(CORRIDOR, 4), (POST, None)])
+def test_the_moments_through_the_means_are_the_propagated_moments(path, order):
+    """At controls far from the guess the moments S(mu_k - r_k) C_k, with C_k taken once at
+    the guess, equal the moments propagated step by step (corridor_far at order 4: 415
+    moments of degree up to 8, 3 km from the origin)."""
+    problem = load_problem(path)
+    system = compile_problem(problem.with_bound("moments", order) if order else problem)
+    assert system.fixed_spread
+    guess = system.guess_controls()
+    T, nu = guess.shape
+    Uflat = ca.MX.sym("u", T * nu)
+    layout = MEANS.layout(system, step_functions(system), guess, system.propagate(guess), Uflat,
+                          ca.reshape(Uflat, nu, T))
+    moments = ca.Function("m", [Uflat], [ca.horzcat(*layout.moments)])
+    for seed in range(2):
+        controls = _controls(system, seed)
+        expected = system.propagate(controls)
+        got = np.array(moments(controls.ravel())).T
+        size = np.max(np.abs(expected), axis=0)
+        assert np.max(np.abs(got - expected) / size) < 1e-9
+
+
+def test_above_the_budget_single_shooting_runs_through_the_means():
+    corridor = compile_problem(load_problem(CORRIDOR).with_bound("moments", 4))
+    assert corridor.size > MOMENT_BUDGET and MEANS.applies(corridor)
+    assert not MEANS.applies(compile_problem(load_problem(POST)))            # 54 moments
+    assert not MEANS.applies(compile_problem(load_problem(ASSETS / "homotopy" / "unicycle_ellipse.yaml")))
+
+
+def test_the_plan_through_the_means_is_single_shootings(monkeypatch):
+    """The same NLP: integrator_post solved through the means (forced below the budget)
+    reaches single shooting's plan from both sides."""
+    system = compile_problem(load_problem(POST))
+    usual = solve(system, "single", jobs=1)
+    monkeypatch.setattr(MeanShooting, "applies", staticmethod(lambda s: s.fixed_spread))
+    means = solve(compile_problem(load_problem(POST)), "single", jobs=1)
+    assert usual.status == means.status == "solved"
+    assert means.objective == pytest.approx(usual.objective, rel=1e-6)
+    assert [s["certified"] for s in means.starts] == [s["certified"] for s in usual.starts]
+
+
+@pytest.mark.slow
+def test_a_double_integrator_at_order_four_is_solved_and_confirmed():
+    """corridor_far at order 4 (415 moments, through the means): solved, certified, cheaper
+    than at the two moments the budget allows by default, and Monte Carlo confirms it."""
+    problem = load_problem(CORRIDOR)
+    default = solve(compile_problem(problem))
+    fourth = problem.with_bound("moments", 4)
+    plan = solve(compile_problem(fourth))
+    assert default.status == plan.status == "solved"
+    assert plan.objective < 0.5 * default.objective
+    assert_confirmed(fourth, plan.controls)
