@@ -153,8 +153,8 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
             progress: Callable[[str], None] | None):
     """The planner's result, on a long horizon from a coarse plan (see
     :mod:`riskplan.solve.coarse`; from the ordinary starts when there is none or the solve from
-    it is not certified); with moments bounds of order 6 or 8 of which a start failed, the
-    order-4 plan is one more start (see :mod:`riskplan.solve.loworder`)."""
+    it is not certified); with moments bounds above two moments of which a start failed, the
+    plan at order 4 (or 2) is one more start (see :mod:`riskplan.solve.loworder`)."""
     from riskplan.solve import solve
     from riskplan.solve.coarse import applies, coarse_start
     from riskplan.solve.loworder import low_order_start, lowered
@@ -178,7 +178,7 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     result, capped = run(system), lowered(problem, system)
     if capped is None or all(s["certified"] for s in result.starts):
         return result, coarse, low
-    say("a start failed at the full orders of the moments bound: one more from the plan at order 4")
+    say(f"a start failed at the full orders of the moments bound: one more from the plan at order {capped[1]}")
     low = low_order_start(capped, lambda p: run(_compiled(p, options, use_cache)[0]), say)
     if low.controls is not None:
         # one more start: a start's share of the iterations, not the whole of a single start's

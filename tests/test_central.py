@@ -38,7 +38,7 @@ def test_the_central_start_obeys_the_dynamics_and_gives_the_rows_of_multiple_sho
     on the point the moments are taken about, nor on the frame an angle's sin and cos are
     taken in. The means here travel 0.5-2 m, integrator_far's sit 3 km from the origin, and
     the unicycles turn."""
-    system = compile_problem(load_problem(path))
+    system = compile_problem(_two_moments(load_problem(path)) if path == POST else load_problem(path))
     assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
     guess = initial_guess(system)
     central = build(system, "multiple", guess, variables="central")
@@ -80,6 +80,13 @@ def test_the_angle_frame_maps_sample_moments_exactly():
     assert 0 < frame[system.basis_index[(0, 0, 0, 1, 0)]] < 0.01
 
 
+def _two_moments(problem):
+    """integrator_post with Cantelli's bound: under its default bound the double integrator
+    gets four moments of q (415 moments in all), and multiple shooting would carry them all
+    per step; its two-moment rows are what these tests exercise."""
+    return problem.with_bound("cantelli")
+
+
 def _far_away(text: str) -> str:
     """integrator_post moved 4 km east and 2.5 km south (its initial means, post and goal)."""
     for old, new in (("\n  x: {dist: normal, mean: 0,", "\n  x: {dist: normal, mean: 4000,"),
@@ -97,8 +104,8 @@ def test_multiple_shooting_finds_the_plan_round_a_post_far_from_the_origin():
     both sides' starts (at the origin too: it leaves even single shooting's optimum); each
     start is then solved again in central moments, and both reach the plan single shooting
     finds at the origin."""
-    single = solve(compile_problem(load_problem(POST)), "single")
-    system = compile_problem(problem_from_text(_far_away(POST.read_text())))
+    single = solve(compile_problem(_two_moments(load_problem(POST))), "single")
+    system = compile_problem(_two_moments(problem_from_text(_far_away(POST.read_text()))))
     multiple = solve(system, "multiple", max_iter=200, jobs=1)
     assert single.status == multiple.status == "solved"
     assert multiple.objective == pytest.approx(single.objective, rel=1e-5)

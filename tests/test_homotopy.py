@@ -162,7 +162,9 @@ def test_starts_that_run_out_of_their_share_of_iterations(monkeypatch):
     """With several starts each runs a share of the iteration limit; when none is certified
     within it, the one closest to certified goes on, and the plan is the one found without
     the share (here the share is 3 iterations, so that every start runs out)."""
-    problem = api.load_problem(ROOT / "tests" / "assets" / "homotopy" / "integrator_post.yaml")
+    # Cantelli's rows: under the default bound (four moments here) a start cut at three
+    # iterations brings one more from the two-moment plan (riskplan.solve.loworder)
+    problem = api.load_problem(ROOT / "tests" / "assets" / "homotopy" / "integrator_post.yaml").with_bound("cantelli")
     full = api.solve(problem, jobs=1)
     monkeypatch.setattr(planner, "START_ITERATIONS", 3)
     short = api.solve(problem, jobs=1)

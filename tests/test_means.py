@@ -9,7 +9,7 @@ import pytest
 from conftest import ASSETS, assert_confirmed
 
 from riskplan.compile import compile_problem
-from riskplan.compile.system import MOMENT_BUDGET
+from riskplan.compile.model import FIXED_SPREAD_BUDGET, MOMENT_BUDGET
 from riskplan.nlp.means import MeanShooting
 from riskplan.nlp.steps import step_functions
 from riskplan.nlp.transcription import MEANS
@@ -59,7 +59,7 @@ def _controls(system, seed: int) -> np.ndarray:
     return low + (high - low) * rng.random((system.steps, len(system.controls)))
 
 
-@pytest.mark.parametrize("path, order", [(CORRIDOR, 4), (POST, None)])
+@pytest.mark.parametrize("path, order", [(CORRIDOR, 4), (POST, 4)])
 def test_the_moments_through_the_means_are_the_propagated_moments(path, order):
     """At controls far from the guess the moments S(mu_k - r_k) C_k, with C_k taken once at
     the guess, equal the moments propagated step by step (corridor_far at order 4: 415
@@ -84,30 +84,33 @@ def test_the_moments_through_the_means_are_the_propagated_moments(path, order):
 def test_above_the_budget_single_shooting_runs_through_the_means():
     corridor = compile_problem(load_problem(CORRIDOR).with_bound("moments", 4))
     assert corridor.size > MOMENT_BUDGET and MEANS.applies(corridor)
-    assert not MEANS.applies(compile_problem(load_problem(POST)))            # 54 moments
+    assert not MEANS.applies(compile_problem(load_problem(POST).with_bound("cantelli")))     # 54 moments
     assert not MEANS.applies(compile_problem(load_problem(ASSETS / "homotopy" / "unicycle_ellipse.yaml")))
 
 
 def test_the_plan_through_the_means_is_single_shootings(monkeypatch):
-    """The same NLP: integrator_post solved through the means (forced below the budget)
-    reaches single shooting's plan from both sides."""
-    system = compile_problem(load_problem(POST))
-    usual = solve(system, "single", jobs=1)
+    """The same NLP: integrator_post under Cantelli's bound (54 moments) solved through the
+    means (forced below the budget) reaches single shooting's plan from both sides."""
+    problem = load_problem(POST).with_bound("cantelli")      # 54 moments: below the budget
+    usual = solve(compile_problem(problem), "single", jobs=1)
     monkeypatch.setattr(MeanShooting, "applies", staticmethod(lambda s: s.fixed_spread))
-    means = solve(compile_problem(load_problem(POST)), "single", jobs=1)
+    means = solve(compile_problem(problem), "single", jobs=1)
     assert usual.status == means.status == "solved"
     assert means.objective == pytest.approx(usual.objective, rel=1e-6)
     assert [s["certified"] for s in means.starts] == [s["certified"] for s in usual.starts]
 
 
 @pytest.mark.slow
-def test_a_double_integrator_at_order_four_is_solved_and_confirmed():
-    """corridor_far at order 4 (415 moments, through the means): solved, certified, cheaper
-    than at the two moments the budget allows by default, and Monte Carlo confirms it."""
+def test_a_double_integrator_gets_four_moments_and_is_confirmed():
+    """corridor_far under the default bound: order 4 (415 moments, within the budget of a
+    system whose controls move only the means), solved through the means, less than half
+    the cost of Cantelli's plan (its two moments), and Monte Carlo confirms it."""
     problem = load_problem(CORRIDOR)
-    default = solve(compile_problem(problem))
-    fourth = problem.with_bound("moments", 4)
-    plan = solve(compile_problem(fourth))
-    assert default.status == plan.status == "solved"
-    assert plan.objective < 0.5 * default.objective
-    assert_confirmed(fourth, plan.controls)
+    system = compile_problem(problem)
+    assert {c.order for c in system.constraints} == {4} and system.size <= FIXED_SPREAD_BUDGET
+    assert MEANS.applies(system)
+    plan = solve(system)
+    cantelli = solve(compile_problem(problem.with_bound("cantelli")))
+    assert plan.status == cantelli.status == "solved"
+    assert plan.objective < 0.5 * cantelli.objective
+    assert_confirmed(problem, plan.controls)

@@ -126,7 +126,7 @@ def test_exact_moments_of_q_agree_with_monte_carlo():
 
 
 def test_auto_takes_the_highest_order_within_the_moment_budget():
-    from riskplan.compile.system import MOMENT_BUDGET
+    from riskplan.compile.model import MOMENT_BUDGET
 
     def orders(path):
         system = compile_problem(load_problem(path).with_bound("moments"))
@@ -312,3 +312,20 @@ def test_more_moments_never_cost_more_where_a_start_fails(monkeypatch):
     assert [s["label"] for s in six.starts][-1] == "order-4 plan"
     assert six.document["low_order"]["objective"] == pytest.approx(four.objective, rel=1e-6)
     assert api.verify(problem, six, samples=50_000, seed=3).passed
+
+
+def test_the_lower_plan_has_four_moments_or_two_where_none_is_above_four():
+    """One more start where a start fails: from order 8 (discs in the plane) the plan at
+    order 4; from order 4 (a double integrator's default) the plan with two moments."""
+    from riskplan.solve.loworder import lowered
+
+    post = ASSETS / "homotopy" / "integrator_post.yaml"
+    for path, full, cap in ((MOMENTS / "point_bimodal.yaml", 8, 4), (post, 4, 2)):
+        problem = load_problem(path)
+        system = compile_problem(problem)
+        assert {c.order for c in system.constraints} == {full}
+        lower = lowered(problem, system)
+        assert lower is not None and lower[1] == cap
+        assert {c.order for c in compile_problem(lower[0]).constraints} == {cap}
+    cantelli = load_problem(post).with_bound("cantelli")
+    assert lowered(cantelli, compile_problem(cantelli)) is None

@@ -23,6 +23,13 @@ import numpy as np
 
 Monomial = tuple[int, ...]
 
+#: the moments bound with ``order: auto`` takes the highest order (8, 6, 4) whose closure
+#: carries at most this many moments (a count, not a time: the plan never depends on the machine)
+MOMENT_BUDGET = 250
+#: ... or this many where the controls move only the means (riskplan.compile.spread): there the
+#: NLP works on the few moments its rows read (riskplan.nlp.means), and compiling is the cost
+FIXED_SPREAD_BUDGET = 500
+
 
 @dataclass
 class ConstraintRows:

@@ -14,7 +14,14 @@ import numpy as np
 from riskplan.compile.augment import Augmenter, augment_dynamics, build_updates, centre, reference_inputs
 from riskplan.compile.centre import recentred, shift_pattern
 from riskplan.compile.closure import Closure, downward_closure, grevlex
-from riskplan.compile.model import CompiledSystem, ConstraintRows, Monomial, ParameterMoments
+from riskplan.compile.model import (
+    FIXED_SPREAD_BUDGET,
+    MOMENT_BUDGET,
+    CompiledSystem,
+    ConstraintRows,
+    Monomial,
+    ParameterMoments,
+)
 from riskplan.compile.poly import CoefficientOverflow, Poly
 from riskplan.compile.spread import fixed_spread
 from riskplan.distributions import LOGNORMAL_TOLERANCE, LogNormal, MomentAccuracyError
@@ -22,9 +29,6 @@ from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem, Scene
 
 DEFAULT_MAX_BASIS = 4000
-#: the moments bound with ``order: auto`` takes the highest order (8, 6, 4) whose closure
-#: carries at most this many moments (a count, not a time: the plan never depends on the machine)
-MOMENT_BUDGET = 250
 AUTO_ORDERS = (8, 6, 4, 2)
 
 
@@ -98,16 +102,18 @@ def _orders(problem: Problem, auto: int) -> dict[str, int]:
 
 def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials: list[dict[str, int]] | None):
     """The parsed problem and its closure, at the highest automatic order within
-    ``MOMENT_BUDGET`` moments where a moments bound says ``order: auto``."""
+    ``MOMENT_BUDGET`` moments (``FIXED_SPREAD_BUDGET`` where the controls move only the means)
+    where a moments bound says ``order: auto``."""
     has_auto = any(c.bound == "moments" and c.order == "auto" for c in problem.constraints)
     attempts = AUTO_ORDERS if has_auto else AUTO_ORDERS[:1]
     for i, auto in enumerate(attempts):
         orders = _orders(problem, auto)
         parsed = _parse(problem, pythagorean, extra_monomials, orders)
         last = i == len(attempts) - 1
+        budget = FIXED_SPREAD_BUDGET if fixed_spread(parsed.aug, parsed.updates) else MOMENT_BUDGET
         try:
             closure = Closure(parsed.aug, parsed.updates, max_basis if last else
-                              min(max_basis, MOMENT_BUDGET)).run(parsed.seeds)
+                              min(max_basis, budget)).run(parsed.seeds)
         except InputError:
             if last:
                 raise

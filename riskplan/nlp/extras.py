@@ -13,6 +13,7 @@ import numpy as np
 
 from riskplan import bounds
 from riskplan.compile.model import CompiledSystem
+from riskplan.nlp.steps import functionals
 
 
 def one_square_value(c: Any, M: Any, scale: np.ndarray, C: Any) -> Any:
@@ -51,7 +52,7 @@ def full_value(c: Any, M: Any, scale: np.ndarray, X: Any) -> tuple[Any, list[Any
 
 def _normalized_powers(c: Any, M: Any, scale: np.ndarray) -> list[Any]:
     """E[(q/s_r)^j], j = 0..order, at every step (a row each), from the moment columns ``M``."""
-    return [ca.sum1(ca.sparsify(ca.DM((c.powers[:, j, :] / scale[:, None] ** j).T)) * M) for j in range(c.order + 1)]
+    return [functionals(M, c.powers[:, j, :] / scale[:, None] ** j) for j in range(c.order + 1)]
 
 
 def full_layout(d: int) -> list[tuple[int, int]]:

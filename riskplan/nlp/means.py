@@ -22,7 +22,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from riskplan.compile.model import CompiledSystem
+from riskplan.compile.model import MOMENT_BUDGET, CompiledSystem
 from riskplan.nlp.central import CentralShooting, power_of_delta
 from riskplan.nlp.shooting import Layout, SingleShooting
 from riskplan.nlp.steps import control_bounds, sparse_dm
@@ -43,8 +43,6 @@ class MeanShooting(SingleShooting):
         (whole solves, warm, one process: order-8 discs in the plane, 145 moments, 2.7 s
         against 12.6 s here, most of it building the expanded graph's exact Hessian; a
         double integrator in the plane at order 4, 415 moments: 54.6 s against 7.3 s)."""
-        from riskplan.compile.system import MOMENT_BUDGET
-
         return (system.fixed_spread and not system.angle_states and len(system.shifted) == len(system.states)
                 and system.size > MOMENT_BUDGET)
 
@@ -56,12 +54,13 @@ class MeanShooting(SingleShooting):
         reference = system.reference if system.reference is not None else np.zeros((T + 1, len(system.states)))
         times = system.input_matrix()[0]
         mu: Any = ca.DM(means[0])
-        moments = [ca.DM(system.m0)]
+        monomials = [None]
         for k in range(T):
             mu = mu + moves(U[:, k], ca.vertcat(times[k], mu))
-            moments.append(ca.mtimes(shift.matrix(central[k + 1]), shift.monomials(mu - ca.DM(reference[k + 1]))))
+            monomials.append(shift.monomials(mu - ca.DM(reference[k + 1])))
+        at = _MeanMoments(system.m0, shift, central, monomials)
         lbu, ubu = control_bounds(system)
-        return Layout(Uflat, lbu, ubu, guess.ravel(), lambda k: moments[k], [], moments)
+        return Layout(Uflat, lbu, ubu, guess.ravel(), at, [], [at(k) for k in range(T + 1)])
 
     def ipopt_options(self) -> dict[str, Any]:
         return {"expand": True}
@@ -116,3 +115,41 @@ class _MonomialShift:
         values = self.coefs * central[self.cols]
         keep = values != 0
         return sparse_dm(self.rows[keep], self.which[keep], values[keep], (self.n, self.count))
+
+    def weights(self, functional: np.ndarray, central: np.ndarray) -> np.ndarray:
+        """functional . Chat(C): the functional of the moments as coefficients of phi."""
+        return np.bincount(self.which, weights=functional[self.rows] * self.coefs * central[self.cols],
+                           minlength=self.count)
+
+
+class _MeanMoments:
+    """m(k) = Chat(C_k) phi(mu_k - r_k) for k = 0..T, and for the chance rows the columns of
+    several steps, whose functionals L . m(k) are taken as (L . Chat(C_k)) . phi: a few
+    dozen products each, where L . (Chat phi) would expand to one per non-zero of Chat."""
+
+    def __init__(self, m0: np.ndarray, shift: _MonomialShift, central: np.ndarray, monomials: list[Any]):
+        self.m0, self.shift, self.central, self.monomials = m0, shift, central, monomials
+
+    def __call__(self, k: int) -> Any:
+        if k == 0:
+            return ca.DM(self.m0)
+        return ca.mtimes(self.shift.matrix(self.central[k]), self.monomials[k])
+
+    def columns(self, steps: list[int]) -> _MeanColumns:
+        return _MeanColumns(self, steps)
+
+
+class _MeanColumns:
+    def __init__(self, moments: _MeanMoments, steps: list[int]):
+        self.moments, self.steps = moments, steps
+
+    def functionals(self, L: np.ndarray) -> Any:
+        at = self.moments
+        out = []
+        for r, k in enumerate(self.steps):
+            if k == 0:
+                out.append(ca.DM(float(L[r] @ at.m0)))
+                continue
+            w = at.shift.weights(np.asarray(L[r], dtype=float), at.central[k])
+            out.append(ca.dot(ca.sparsify(ca.DM(w)), at.monomials[k]))
+        return ca.horzcat(*out)

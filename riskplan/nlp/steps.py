@@ -3,6 +3,7 @@ the compiled sparse data as ``M @ kron(F(u, p), m)``, and the sparse helpers aro
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -183,3 +184,16 @@ def control_bounds(system: CompiledSystem) -> tuple[np.ndarray, np.ndarray]:
     lo = np.array([-np.inf if c["low"] is None else c["low"] for c in system.controls])
     hi = np.array([np.inf if c["high"] is None else c["high"] for c in system.controls])
     return np.tile(lo, system.steps), np.tile(hi, system.steps)
+
+
+def moment_columns(moments_at: Callable[[int], Any], steps: list[int]) -> Any:
+    """The moment vectors of ``steps`` as columns: an MX matrix, or the transcription's own
+    columns (``moments_at.columns``) where it evaluates functionals of them more cheaply."""
+    own = getattr(moments_at, "columns", None)
+    return own(steps) if own is not None else ca.horzcat(*[moments_at(k) for k in steps])
+
+
+def functionals(M: Any, L: np.ndarray) -> Any:
+    """L[r] . m(step r) for every column r of ``M`` (see :func:`moment_columns`), as a row."""
+    own = getattr(M, "functionals", None)
+    return own(L) if own is not None else ca.sum1(ca.sparsify(ca.DM(L.T)) * M)

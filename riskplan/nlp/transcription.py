@@ -30,7 +30,7 @@ from riskplan.nlp.extras import Extras, appended, certificate_starts, full_value
 from riskplan.nlp.hessian import single_shooting_builder
 from riskplan.nlp.means import MeanShooting
 from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
-from riskplan.nlp.steps import StepFunctions, step_functions
+from riskplan.nlp.steps import StepFunctions, functionals, moment_columns, step_functions
 
 DELTA = 1e-10
 #: single shooting where the controls move only the means (riskplan.nlp.means)
@@ -169,14 +169,14 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 bounds.target_risk(risk, tolerance, widen), c.bound)
         # all steps of a constraint at once: column r of M is the moment vector at its step
         scale = row_scales(c, guess_moments)
-        M = ca.horzcat(*[moments_at(k) for k in c.steps])
+        M = moment_columns(moments_at, c.steps)
         value = _certificate_value(c, ci, M, scale, certificates, full, equalities)
         if value is not None:
             exprs.append(target_of(risk) - value)
             rows += [RiskRow(ci, k, r, float("nan"), float(scale[r])) for r, k in enumerate(c.steps)]
             continue
-        mean = ca.sum1(ca.sparsify(ca.DM((c.mean / scale[:, None]).T)) * M).T
-        second = ca.sum1(ca.sparsify(ca.DM((c.second / scale[:, None] ** 2).T)) * M).T
+        mean = functionals(M, c.mean / scale[:, None]).T
+        second = functionals(M, c.second / scale[:, None] ** 2).T
         fixed = kap if isinstance(kap, float) else float("nan")
         block = [RiskRow(ci, k, r, fixed, float(scale[r])) for r, k in enumerate(c.steps)]
         # multiple shooting's iterates off the dynamics carry inconsistent moments until the
@@ -241,11 +241,7 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     chance constraints by index (default all); ``risks`` overrides their risk levels;
     ``widen`` multiplies the margin below each risk; moments-bound constraints in ``full`` get
     the full certificate; ``variables`` names other variables (``VARIABLES``, a ``fallback``)."""
-    if transcription not in TRANSCRIPTIONS:
-        raise ValueError(transcription)
-    objective, method = objective or Objective(), VARIABLES[variables] if variables else TRANSCRIPTIONS[transcription]
-    if method is TRANSCRIPTIONS["single"] and MEANS.applies(system):
-        method = MEANS   # the same NLP, its moments written through the means
+    objective, method = objective or Objective(), _method(system, transcription, variables)
     system = method.system_for(system)
     fns = step_functions(system)
     T, nu = system.steps, len(system.controls)
@@ -296,6 +292,15 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
                    frozenset(extra.full), builder, None if method is TRANSCRIPTIONS[transcription] else method)
 
+
+
+def _method(system: CompiledSystem, transcription: str, variables: str | None) -> Transcription:
+    """The transcription's variables: its own, the ``variables`` it falls back to, or in single
+    shooting where the controls move only the means, the same NLP written through them."""
+    if transcription not in TRANSCRIPTIONS:
+        raise ValueError(transcription)
+    method = VARIABLES[variables] if variables else TRANSCRIPTIONS[transcription]
+    return MEANS if method is TRANSCRIPTIONS["single"] and MEANS.applies(system) else method
 
 
 def _hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, f: Any, pieces: list[Any], n_dyn: int,

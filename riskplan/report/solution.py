@@ -119,8 +119,8 @@ class Solution(BaseModel):
     coarse: CoarsePlan | None = Field(None, description="on a horizon of 40 steps or more: the plan of the same "
                                       "problem in 10 steps that started the fine solve")
     low_order: LowOrderPlan | None = Field(
-        None, description="bound: moments of order 6 or 8 where a start failed: the plan with every order capped at "
-        "4, from which the full orders were solved once more (one more start)")
+        None, description="bound: moments above two moments where a start failed: the plan with every order capped "
+        "at 4 (at 2 where none was above 4), from which the full orders were solved once more (one more start)")
     certificates: dict[str, Any] | None = Field(
         None, description="per constraint with bound: moments, per step: the polynomial g (coefficients of "
         "q^0..q^order) with g >= 0 and g >= 1 on q <= 0, the moments E[q^j] and their error estimate; "

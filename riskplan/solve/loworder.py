@@ -1,4 +1,4 @@
-"""Moments bounds of order 6 and 8: where a start fails, one more from the plan at order 4.
+"""Moments bounds above two moments: where a start fails, one more from a lower order's plan.
 
 The best bound from more moments of q is never above the one from fewer (a distribution
 with the higher moments has the lower ones too), and an order-4 one-square certificate is an
@@ -16,6 +16,11 @@ from that plan, near it (moving_bimodal: 62 iterations at order 6, to 17.705; 46
 for the usual starts it was worse elsewhere: underwater_feasible with the moments bound went
 from the order-4 plan to 19.319 where its usual start finds 19.248, so it is only one more
 start, and only where a usual one failed (no time is added where none fails).
+
+Where no order is above four, the lower plan is the one with two moments (Cantelli's rows):
+a double integrator's order-4 NLP (tests/assets/homotopy/integrator_post.yaml, whose default
+bound carries four moments of q) lost both starts when they were cut at three iterations,
+as the order-8 ones of moving_bimodal were, and its two-moment plan converges from anywhere.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ import numpy as np
 
 from riskplan.status import Status
 
-#: the orders the first solve is capped at
+#: the orders the first solve is capped at (where every order is at most this already: two,
+#: whose rows are Cantelli's)
 FIRST_ORDER = 4
 
 
@@ -65,26 +71,30 @@ class LowOrderStart:
                 "seconds": self.seconds, "starts": self.starts, "used": self.used}
 
 
-def lowered(problem: Any, system: Any) -> Any | None:
+def lowered(problem: Any, system: Any) -> tuple[Any, int] | None:
     """``problem`` with every moments bound at most of order ``FIRST_ORDER`` (the orders
-    ``auto`` resolved to in the compiled ``system``), or None if none is higher."""
+    ``auto`` resolved to in the compiled ``system``), or of order 2 where none is higher than
+    ``FIRST_ORDER``, and that cap; None if every order is 2 already."""
     orders = {c.name: c.order for c in system.constraints if c.bound == "moments"}
-    if not orders or max(orders.values()) <= FIRST_ORDER:
+    if not orders or max(orders.values()) <= 2:
         return None
+    cap = FIRST_ORDER if max(orders.values()) > FIRST_ORDER else 2
 
     def capped(c: Any) -> Any:
-        return dataclasses.replace(c, order=min(orders[c.name], FIRST_ORDER)) if c.name in orders else c
+        return dataclasses.replace(c, order=min(orders[c.name], cap)) if c.name in orders else c
 
     return dataclasses.replace(problem, obstacles=[capped(o) for o in problem.obstacles],
-                               goal=capped(problem.goal) if problem.goal is not None else None)
+                               goal=capped(problem.goal) if problem.goal is not None else None), cap
 
 
-def low_order_start(problem: Any, solve_low: Callable[[Any], Any], say: Callable[[str], None]) -> LowOrderStart:
-    """Solve the ``lowered`` ``problem`` with ``solve_low`` (problem -> planner result).
-    Unless that plan is certified, the returned start has no controls."""
-    say(f"moments bound: planning with at most {FIRST_ORDER} moments")
+def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
+                    say: Callable[[str], None]) -> LowOrderStart:
+    """Solve the ``lowered`` problem with ``solve_low`` (problem -> planner result). Unless
+    that plan is certified, the returned start has no controls."""
+    problem, cap = lower
+    say(f"moments bound: planning with at most {cap} moments")
     started = time.perf_counter()
     result = solve_low(problem)
     solved = result.status is Status.SOLVED
-    return LowOrderStart(FIRST_ORDER, result.status, result.objective, time.perf_counter() - started,
+    return LowOrderStart(cap, result.status, result.objective, time.perf_counter() - started,
                          np.array(result.controls, dtype=float) if solved else None, list(result.starts or []))
