@@ -114,3 +114,17 @@ def test_a_double_integrator_gets_four_moments_and_is_confirmed():
     assert plan.status == cantelli.status == "solved"
     assert plan.objective < 0.5 * cantelli.objective
     assert_confirmed(problem, plan.controls)
+
+
+def test_auto_counts_the_moments_the_rows_read_where_the_controls_move_only_the_means():
+    """Where the controls move only the means, auto's closure may hold up to
+    FIXED_SPREAD_BUDGET moments if the chance rows read at most MOMENT_BUDGET: a double
+    integrator in the plane gets order 4 (415 moments, its rows read 41), a point in 3D stays
+    at 4 (order 6 would read 377); a unicycle keeps the general budget."""
+    homotopy = ASSETS / "homotopy"
+    for path, order, fixed in ((CORRIDOR, 4, True), (POST, 4, True), (homotopy / "point3d_ball.yaml", 4, True),
+                               (homotopy / "unicycle_ellipse.yaml", 2, False)):
+        system = compile_problem(load_problem(path))
+        assert system.fixed_spread is fixed
+        assert {c.order for c in system.constraints} == {order}, path.name
+        assert system.size <= (FIXED_SPREAD_BUDGET if fixed else MOMENT_BUDGET)

@@ -102,15 +102,20 @@ def _orders(problem: Problem, auto: int) -> dict[str, int]:
 
 def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials: list[dict[str, int]] | None):
     """The parsed problem and its closure, at the highest automatic order within
-    ``MOMENT_BUDGET`` moments (``FIXED_SPREAD_BUDGET`` where the controls move only the means)
-    where a moments bound says ``order: auto``."""
+    ``MOMENT_BUDGET`` moments where a moments bound says ``order: auto``; where the controls
+    move only the means, within ``FIXED_SPREAD_BUDGET`` moments of which the chance rows read
+    at most ``MOMENT_BUDGET``."""
     has_auto = any(c.bound == "moments" and c.order == "auto" for c in problem.constraints)
     attempts = AUTO_ORDERS if has_auto else AUTO_ORDERS[:1]
     for i, auto in enumerate(attempts):
         orders = _orders(problem, auto)
         parsed = _parse(problem, pythagorean, extra_monomials, orders)
         last = i == len(attempts) - 1
-        budget = FIXED_SPREAD_BUDGET if fixed_spread(parsed.aug, parsed.updates) else MOMENT_BUDGET
+        budget = MOMENT_BUDGET
+        if fixed_spread(parsed.aug, parsed.updates):
+            if not last and _read(problem, parsed, orders) > MOMENT_BUDGET:
+                continue
+            budget = FIXED_SPREAD_BUDGET
         try:
             closure = Closure(parsed.aug, parsed.updates, max_basis if last else
                               min(max_basis, budget)).run(parsed.seeds)
@@ -127,6 +132,16 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
                 f"whose transition loses accuracy past power {MAX_TRIG_POWER} (sin^2 = 1 - cos^2 cancels)",
                 Location(problem.file), "use a lower order (or order: auto, which stays within it)")
     raise AssertionError("unreachable")
+
+
+def _read(problem: Problem, parsed: _Parsed, orders: dict[str, int]) -> int:
+    """How many moments the chance rows read (their E[q^j]): where the controls move only the
+    means, the NLP's cost grows with these monomials of the means, not with the closure."""
+    read: set[Monomial] = set()
+    for c in problem.constraints:
+        if orders[c.name] > 2:
+            read.update(parsed.needs[c.name](orders[c.name]))
+    return len(read)
 
 
 def _raised(problem: Problem, orders: dict[str, int], parsed: _Parsed, basis: list[Monomial]) -> dict[str, int]:
