@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from conftest import ASSETS, assert_confirmed
 
+from riskplan import api
 from riskplan.compile import compile_problem
 from riskplan.compile.model import FIXED_SPREAD_BUDGET, MOMENT_BUDGET
 from riskplan.nlp.means import MeanShooting
@@ -128,3 +129,16 @@ def test_auto_counts_the_moments_the_rows_read_where_the_controls_move_only_the_
         assert system.fixed_spread is fixed
         assert {c.order for c in system.constraints} == {order}, path.name
         assert system.size <= (FIXED_SPREAD_BUDGET if fixed else MOMENT_BUDGET)
+
+
+@pytest.mark.slow
+def test_a_long_double_integrator_is_solved_through_the_means_and_confirmed():
+    """corridor_far over 40 steps of 0.15 (from its 10-step plan): through the means the
+    exact Hessian does not nest T deep, and IPOPT continues with it past single shooting's
+    32 steps (with L-BFGS alone the 60-step version ran 1000 iterations, exit 4)."""
+    text = CORRIDOR.read_text().replace("horizon: {steps: 15, dt: 0.4}", "horizon: {steps: 40, dt: 0.15}")
+    problem = problem_from_text(text)
+    assert MEANS.applies(compile_problem(problem)) and MEANS.continues_with_exact_hessian(40)
+    plan = api.solve(problem)
+    assert plan.solved
+    assert_confirmed(problem, plan.controls)

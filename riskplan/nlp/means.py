@@ -65,6 +65,11 @@ class MeanShooting(SingleShooting):
     def ipopt_options(self) -> dict[str, Any]:
         return {"expand": True}
 
+    def continues_with_exact_hessian(self, steps: int) -> bool:
+        """At any horizon: the expanded graph's exact Hessian does not nest T deep (a double
+        integrator at T = 60 ran L-BFGS for 1000 iterations without it)."""
+        return True
+
 
 def _mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
     """(u_k, p_k) -> mu_(k+1) - mu_k with p_k = (t_k, mu_k): the compiled step's first-moment
