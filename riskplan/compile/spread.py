@@ -14,6 +14,8 @@ shooting's moments as the binomial shift of fixed central moments by the means.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from riskplan.compile.augment import Augmenter
@@ -38,3 +40,14 @@ def fixed_spread(aug: Augmenter, updates: dict[str, Poly]) -> bool:
         if np.any(degree > 1) or np.any((degree == 1) & (control | noisy)) or np.any(control & noisy):
             return False
     return True
+
+
+def moments_read(needs: dict[str, Callable[[int], list[tuple[int, ...]]]], orders: dict[str, int]) -> int:
+    """How many moments the chance rows read (their E[q^j], for each constraint's ``needs``
+    at its order above 2): where the controls move only the means, the NLP's cost grows with
+    these monomials of the means, not with the closure."""
+    read: set[tuple[int, ...]] = set()
+    for name, order in orders.items():
+        if order > 2:
+            read.update(needs[name](order))
+    return len(read)

@@ -23,7 +23,7 @@ from riskplan.compile.model import (
     ParameterMoments,
 )
 from riskplan.compile.poly import CoefficientOverflow, Poly
-from riskplan.compile.spread import fixed_spread
+from riskplan.compile.spread import fixed_spread, moments_read
 from riskplan.distributions import LOGNORMAL_TOLERANCE, LogNormal, MomentAccuracyError
 from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem, Scene
@@ -113,7 +113,7 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
         last = i == len(attempts) - 1
         budget = MOMENT_BUDGET
         if fixed_spread(parsed.aug, parsed.updates):
-            if not last and _read(problem, parsed, orders) > MOMENT_BUDGET:
+            if not last and moments_read(parsed.needs, orders) > MOMENT_BUDGET:
                 continue
             budget = FIXED_SPREAD_BUDGET
         try:
@@ -132,16 +132,6 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
                 f"whose transition loses accuracy past power {MAX_TRIG_POWER} (sin^2 = 1 - cos^2 cancels)",
                 Location(problem.file), "use a lower order (or order: auto, which stays within it)")
     raise AssertionError("unreachable")
-
-
-def _read(problem: Problem, parsed: _Parsed, orders: dict[str, int]) -> int:
-    """How many moments the chance rows read (their E[q^j]): where the controls move only the
-    means, the NLP's cost grows with these monomials of the means, not with the closure."""
-    read: set[Monomial] = set()
-    for c in problem.constraints:
-        if orders[c.name] > 2:
-            read.update(parsed.needs[c.name](orders[c.name]))
-    return len(read)
 
 
 def _raised(problem: Problem, orders: dict[str, int], parsed: _Parsed, basis: list[Monomial]) -> dict[str, int]:
