@@ -142,3 +142,11 @@ def test_a_long_double_integrator_is_solved_through_the_means_and_confirmed():
     plan = api.solve(problem)
     assert plan.solved
     assert_confirmed(problem, plan.controls)
+
+
+def test_the_solve_table_names_the_order_auto_took(cli, tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text(BASE.format(x="x + dt*v", y="y + dt*(a + w)"))
+    result = cli("solve", path, "-o", tmp_path / "p.json")
+    assert result.code == 0
+    assert "goal miss bound (moments, order 8)" in result.stdout

@@ -28,12 +28,19 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
     table.add_row("objective", _fmt(doc.get("objective")), "")
     rb = doc["risk_bounds"]
     method = doc.get("method", "moments")
+    checks = doc.get("bound_check") or {}
+
+    def bound_of(c: Any) -> str:   # the moments bound with the order it took (2: Cantelli's rows)
+        if c.bound != "moments" or c.name not in checks:
+            return c.bound
+        return f"{c.bound}, order {checks[c.name].get('order', 2)}"
+
     for o in problem.obstacles:
         values = rb["obstacles"].get(o.name)
         if values:
             worst = max(values)
             k = values.index(worst) + 1
-            what = f"bound ({o.bound}," if method == "moments" else f"{method} estimate ("
+            what = f"bound ({bound_of(o)}," if method == "moments" else f"{method} estimate ("
             table.add_row(f"{o.name} {what} max over k)", f"{digits(worst, o.risk)} (k={k})",
                           f"<= {o.risk:g}")
     if rb.get("mission") is not None:
@@ -41,7 +48,7 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
                       f"<= {problem.mission_risk:g}")
     if problem.goal is not None:
         goal = rb.get("goal")
-        what = f"bound ({problem.goal.bound})" if method == "moments" else f"{method} estimate"
+        what = f"bound ({bound_of(problem.goal)})" if method == "moments" else f"{method} estimate"
         table.add_row(f"goal miss {what}",
                       _fmt(goal) if goal is None else digits(goal, problem.goal.risk), f"<= {problem.goal.risk:g}")
     nlp = doc["nlp"]
