@@ -49,7 +49,8 @@ cost: {{stage: v**2 + a**2}}
     ("x + dt*v*y", "y + dt*a", False),                            # a control multiplies a state
 ])
 def test_the_controls_move_only_the_means_exactly_where_the_dynamics_say_so(x, y, fixed):
-    system = compile_problem(problem_from_text(BASE.format(x=x, y=y)))
+    # two moments of q: the closure the decision is made on, without order 8's moments
+    system = compile_problem(problem_from_text(BASE.format(x=x, y=y)).with_bound("cantelli"))
     assert system.fixed_spread is fixed
 
 
