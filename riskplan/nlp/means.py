@@ -10,9 +10,11 @@ about the reference the rows read are their binomial shift by the mean's offset,
 
 the second a small map of the controls (the compiled step's first-moment rows about mu_k).
 Single shooting's moments otherwise nest T deep in the full moment vector, and so do their
-derivatives: here each step's moments are a polynomial of a few means, and CasADi's own
-derivatives are cheap. The NLP is single shooting's (the same rows and cost of the same
-moments, the same variables and solver options), so the plans are its plans.
+derivatives: here each chance row is a polynomial of a few means per step, and CasADi's own
+derivatives of the expanded graph are cheap. The NLP is single shooting's (the same
+variables, rows and cost of the same moments, to rounding); IPOPT runs as there, L-BFGS
+first, except that it continues with exact Hessians at any horizon. On the files measured
+the plans are single shooting's (corridor_far at order 4: 6.22834766 both ways).
 """
 
 from __future__ import annotations
@@ -40,9 +42,9 @@ class MeanShooting(SingleShooting):
     def applies(system: CompiledSystem) -> bool:
         """Where the controls move only the means and the basis is larger than the general
         moment budget: below it single shooting's own derivatives are as fast or faster
-        (whole solves, warm, one process: order-8 discs in the plane, 145 moments, 2.7 s
-        against 12.6 s here, most of it building the expanded graph's exact Hessian; a
-        double integrator in the plane at order 4, 415 moments: 54.6 s against 7.3 s)."""
+        (whole solves, warm, one process: order-8 discs in the plane, 145 moments, 2.5 s
+        against 4.3 s here, most of it building the expanded graph's exact Hessian; a
+        double integrator in the plane at order 4, 415 moments: 54.6 s against 3.8 s)."""
         return (system.fixed_spread and not system.angle_states and len(system.shifted) == len(system.states)
                 and system.size > MOMENT_BUDGET)
 
