@@ -41,8 +41,10 @@ class Shift:
         # each distinct monomial of delta once (a shift of degree-16 moments in two states:
         # 153 monomials for 4,365 entries)
         unique, inverse = np.unique(self.exps.reshape(len(self.coefs), ns), axis=0, return_inverse=True)
+        self.which, self.count = inverse.ravel(), len(unique)   # each entry's monomial, and how many
         monomials = ca.vertcat(*[power_of_delta(delta, e) for e in unique]) if len(unique) else ca.SX(0, 1)
-        values = ca.DM(self.coefs) * monomials[inverse.ravel().tolist()]
+        self.monomials = ca.Function("monomials", [delta], [monomials])
+        values = ca.DM(self.coefs) * monomials[self.which.tolist()]
         matrix = ca.SX(ccs_sparsity(self.rows, self.cols, (n, n)), values)
         self.function = ca.Function("shift", [delta], [matrix])
 

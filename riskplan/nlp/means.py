@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from riskplan.compile.model import MOMENT_BUDGET, CompiledSystem
-from riskplan.nlp.central import CentralShooting, power_of_delta
+from riskplan.nlp.central import CentralShooting, shift_of
 from riskplan.nlp.shooting import Layout, SingleShooting
 from riskplan.nlp.steps import control_bounds, sparse_dm
 
@@ -103,20 +103,14 @@ def _built_mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
 
 class _MonomialShift:
     """S(delta) C = Chat(C) phi(delta): the distinct monomials phi of delta that the binomial
-    shift takes, times a numeric matrix made of C, so that the expanded graph has one
-    product per non-zero of Chat (a degree-8 basis in four states: 495 monomials)."""
+    shift takes (:class:`riskplan.nlp.central.Shift`'s), times a numeric matrix made of C, so
+    that the expanded graph has one product per non-zero of Chat (a degree-8 basis in four
+    states: 495 monomials)."""
 
     def __init__(self, system: CompiledSystem):
-        p = system.shift_pattern
-        ns = len(system.shifted)
-        self.n = system.size
-        self.rows, self.cols, self.coefs = p["rows"], p["cols"], p["coefs"]
-        unique, inverse = np.unique(p["exps"].reshape(len(self.coefs), ns), axis=0, return_inverse=True)
-        self.which = inverse.ravel()
-        self.count = len(unique)
-        delta = ca.SX.sym("delta", ns)
-        phi = ca.vertcat(*[power_of_delta(delta, e) for e in unique]) if len(unique) else ca.SX(0, 1)
-        self.monomials = ca.Function("monomials", [delta], [phi])
+        shift = shift_of(system)
+        self.n, self.count, self.monomials = system.size, shift.count, shift.monomials
+        self.rows, self.cols, self.coefs, self.which = shift.rows, shift.cols, shift.coefs, shift.which
 
     def matrix(self, central: np.ndarray) -> ca.DM:
         values = self.coefs * central[self.cols]
