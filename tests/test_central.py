@@ -42,7 +42,7 @@ def test_the_central_start_obeys_the_dynamics_and_gives_the_rows_of_multiple_sho
     assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
     guess = initial_guess(system)
     central = build(system, "multiple", guess, variables="central")
-    about_start = build(system, "multiple", guess)
+    about_start = build(system, "multiple", guess, variables="moments")   # integrators: not in the means
     assert central.transcription == "multiple" and central.method.name == "central"
     g_central = ca.Function("g", [central.x], [central.g])
     g_start = ca.Function("g", [about_start.x], [about_start.g])
@@ -100,10 +100,11 @@ def _far_away(text: str) -> str:
 
 @pytest.mark.slow
 def test_multiple_shooting_finds_the_plan_round_a_post_far_from_the_origin():
-    """integrator_post, 4.7 km from the origin: in moments about the start IPOPT fails from
-    both sides' starts (at the origin too: it leaves even single shooting's optimum); each
-    start is then solved again in central moments, and both reach the plan single shooting
-    finds at the origin."""
+    """integrator_post, 4.7 km from the origin: in moments about the start IPOPT failed from
+    both sides' starts (at the origin too: it leaves even single shooting's optimum), and in
+    central moments both reached the plan. Its controls move only the means, so multiple
+    shooting's variables are the means (riskplan.nlp.means): both starts reach the plan
+    single shooting finds at the origin."""
     single = solve(compile_problem(_two_moments(load_problem(POST))), "single")
     system = compile_problem(_two_moments(problem_from_text(_far_away(POST.read_text()))))
     multiple = solve(system, "multiple", max_iter=200, jobs=1)

@@ -99,11 +99,12 @@ def test_ctrl_c_exits_130_and_writes_nothing(tmp_path, command):
     if command == "verify":
         args = ["verify", str(PROBLEMS / "underwater_feasible.yaml"), str(plan), "-n", "100000000", "-o", str(target)]
     else:
-        # a long horizon keeps IPOPT busy (minutes) when the signal arrives
+        # a long horizon from the usual starts keeps IPOPT busy (36 s) when the signal arrives
+        # (from the coarse plan it was done in 7 s, once before the signal)
         text = (PROBLEMS / "underwater_feasible.yaml").read_text()
         long = tmp_path / "long.yaml"
         long.write_text(text.replace("horizon: {steps: 10, dt: 0.1}", "horizon: {steps: 320, dt: 0.003125}"))
-        args = ["solve", str(long), "--transcription", "multiple", "-o", str(target)]
+        args = ["solve", str(long), "--transcription", "multiple", "--no-coarse", "-o", str(target)]
     code, err = _interrupt(args, 6.0, tmp_path)
     assert code == 130, err
     assert "interrupted" in err and "Traceback" not in err

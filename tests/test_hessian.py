@@ -22,7 +22,7 @@ def test_hand_hessian_equals_automatic(path):
     if problem.bound == "moments" and "integrator" in path.name:
         problem = problem.with_bound("cantelli")   # its default bound: 415 moments per step here
     system, _ = compiled(problem)
-    program = build(system, "multiple", initial_guess(system))
+    program = build(system, "multiple", initial_guess(system), variables="moments")   # integrators: not in the means
     assert program.hess_lag is not None
     _equals_automatic(program)
 

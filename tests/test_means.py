@@ -1,19 +1,19 @@
-"""Single shooting through the means (riskplan.nlp.means): which systems qualify, that their
-moments are the propagated ones, and that the plan is single shooting's."""
+"""Single and multiple shooting through the means (riskplan.nlp.means): which systems
+qualify, that their moments are the propagated ones, and that the plan is single shooting's."""
 
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import ASSETS, assert_confirmed
+from conftest import ASSETS, PROBLEMS, assert_confirmed
 
 from riskplan import api
 from riskplan.compile import compile_problem
 from riskplan.compile.model import FIXED_SPREAD_BUDGET, MOMENT_BUDGET
 from riskplan.nlp.means import MeanShooting
 from riskplan.nlp.steps import step_functions
-from riskplan.nlp.transcription import MEANS
+from riskplan.nlp.transcription import MEAN_VARIABLES, MEANS, auto_transcription, build
 from riskplan.solve import solve
 from riskplan.spec import load_problem, problem_from_text
 
@@ -151,3 +151,53 @@ def test_the_solve_table_names_the_order_auto_took(cli, tmp_path):
     result = cli("solve", path, "-o", tmp_path / "p.json")
     assert result.code == 0
     assert "goal miss bound (moments, order 8)" in result.stdout
+
+
+@pytest.mark.parametrize("path, order", [(CORRIDOR, 4), (POST, 2)])
+def test_multiple_shooting_in_the_means_starts_on_the_dynamics_with_the_propagated_moments(path, order):
+    """At the start made from controls far from the guess the means' defects vanish and the
+    moments read from the means are the propagated ones (corridor_far 3 km out at order 4)."""
+    problem = load_problem(path)
+    system = compile_problem(problem.with_bound("moments", order) if order > 2 else problem.with_bound("cantelli"))
+    guess = system.guess_controls()
+    program = build(system, "multiple", guess)
+    assert program.method is MEAN_VARIABLES and program.transcription == "multiple"
+    T, nu, d = system.steps, len(system.controls), len(system.states)
+    # the means beside the controls and the certificates' variables (as in single shooting)
+    assert program.size[0] == T * d + build(system, "single", guess).size[0]
+    Uflat = ca.MX.sym("u", T * nu)
+    layout = MEAN_VARIABLES.layout(system, step_functions(system), guess, system.propagate(guess), Uflat,
+                                   ca.reshape(Uflat, nu, T))
+    moments = ca.Function("m", [layout.x], [ca.horzcat(*layout.moments)])
+    defects = ca.Function("d", [layout.x], layout.g_dyn)
+    for seed in range(2):
+        controls = _controls(system, seed)
+        x = program.start(system, controls)[: layout.x.numel()]
+        assert np.max(np.abs(np.array(defects(x)))) < 1e-9
+        expected = system.propagate(controls)
+        got = np.array(moments(x)).T
+        assert np.max(np.abs(got - expected) / np.max(np.abs(expected), axis=0)) < 1e-9
+
+
+def test_auto_takes_multiple_shooting_in_the_means_and_single_shooting_elsewhere():
+    homotopy = ASSETS / "homotopy"
+    for path in (CORRIDOR, POST, homotopy / "point3d_ball.yaml", ASSETS / "moments" / "point_bimodal.yaml"):
+        system = compile_problem(load_problem(path))
+        assert system.in_means and auto_transcription(system) == "multiple", path.name
+    for path in (homotopy / "unicycle_ellipse.yaml", PROBLEMS / "underwater_feasible.yaml"):
+        system = compile_problem(load_problem(path))
+        assert not system.in_means and auto_transcription(system) == "single", path.name
+
+
+@pytest.mark.parametrize("name", ["point3d_ball", "integrator_gap"])
+def test_multiple_shooting_in_the_means_reaches_single_shootings_plan_from_every_start(name):
+    """point3d_ball diverged in multiple shooting of its 129 moments (a constraint violation
+    of 2.6e9 after 150 restoration iterations); integrator_gap's start from its twin's plan
+    ran 1000 iterations with the means in units of their standard deviation."""
+    system = compile_problem(load_problem(ASSETS / "homotopy" / f"{name}.yaml"))
+    single = solve(system, "single", jobs=1)
+    multiple = solve(system, "multiple", jobs=1)
+    assert single.status == multiple.status == "solved"
+    assert multiple.objective == pytest.approx(single.objective, rel=1e-6)
+    assert multiple.starts[0]["certified"]
+    assert_confirmed(load_problem(ASSETS / "homotopy" / f"{name}.yaml"), multiple.controls)

@@ -247,7 +247,7 @@ def test_the_jacobian_with_appended_variables_matches_automatic_differentiation(
         problem = dataclasses.replace(problem, mission_risk=0.05)
     system = compile_problem(problem)
     full = frozenset({len(system.constraints) - 1}) if variant == "full" else frozenset()
-    program = build(system, transcription, initial_guess(system), full=full)
+    program = build(system, transcription, initial_guess(system), full=full, variables="moments")  # not the means
     assert (program.n_dynamics > 0) == (variant == "full" or transcription == "multiple")
     x = program.x0 + 0.05 * np.random.default_rng(2).standard_normal(program.x0.shape)
     g, J = program.jac_g(x, ca.DM(0, 1))

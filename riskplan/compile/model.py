@@ -103,6 +103,12 @@ class CompiledSystem:
     def size(self) -> int:
         return len(self.basis)
 
+    @property
+    def in_means(self) -> bool:
+        """The controls move only the means and every state is shifted (no angle): the NLP can
+        be written in the means (riskplan.nlp.means)."""
+        return self.fixed_spread and not self.angle_states and len(self.shifted) == len(self.states)
+
     def index(self, monomial: Monomial) -> int:
         return self.basis_index[tuple(monomial)]
 

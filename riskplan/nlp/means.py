@@ -26,8 +26,8 @@ import numpy as np
 
 from riskplan.compile.model import MOMENT_BUDGET, CompiledSystem
 from riskplan.nlp.central import CentralShooting, shift_of
-from riskplan.nlp.shooting import Layout, SingleShooting
-from riskplan.nlp.steps import control_bounds, sparse_dm
+from riskplan.nlp.shooting import Layout, SingleShooting, Transcription
+from riskplan.nlp.steps import control_bounds, sparse_dm, step_functions
 
 
 class MeanShooting(SingleShooting):
@@ -45,22 +45,17 @@ class MeanShooting(SingleShooting):
         (whole solves, warm, one process: order-8 discs in the plane, 145 moments, 2.5 s
         against 4.3 s here, most of it building the expanded graph's exact Hessian; a
         double integrator in the plane at order 4, 415 moments: 54.6 s against 3.8 s)."""
-        return (system.fixed_spread and not system.angle_states and len(system.shifted) == len(system.states)
-                and system.size > MOMENT_BUDGET)
+        return system.in_means and system.size > MOMENT_BUDGET
 
     def layout(self, system, fns, guess, guess_moments, Uflat, U):
         T = system.steps
-        means, central = CentralShooting().central(system, guess)
-        moves = _mean_step(system, fns)
-        shift = _MonomialShift(system)
-        reference = system.reference if system.reference is not None else np.zeros((T + 1, len(system.states)))
-        times = system.input_matrix()[0]
-        mu: Any = ca.DM(means[0])
+        fixed = _Fixed(system, fns, guess)
+        mu: Any = ca.DM(fixed.means[0])
         monomials = [None]
         for k in range(T):
-            mu = mu + moves(U[:, k], ca.vertcat(times[k], mu))
-            monomials.append(shift.monomials(mu - ca.DM(reference[k + 1])))
-        at = _MeanMoments(system.m0, shift, central, monomials)
+            mu = mu + fixed.moves(U[:, k], ca.vertcat(fixed.times[k], mu))
+            monomials.append(fixed.shift.monomials(mu - ca.DM(fixed.reference[k + 1])))
+        at = fixed.moments(monomials)
         lbu, ubu = control_bounds(system)
         return Layout(Uflat, lbu, ubu, guess.ravel(), at, [], [at(k) for k in range(T + 1)])
 
@@ -73,6 +68,101 @@ class MeanShooting(SingleShooting):
         return True
 
 
+class MeanMultipleShooting(Transcription):
+    """Multiple shooting in the means, where the controls move nothing else: the variables
+    are the controls and each step's mean, mu_k = r_k + rho * y_k (rho the states' largest
+    standard deviation along the guess), tied by the means' step, whose defects are linear
+    in them; each chance row is a polynomial of its own step's mean. Multiple shooting of
+    the moments carries every moment of every step as a variable instead (a double
+    integrator in the plane at order 4: 415 per step) and diverged on a point in 3D (a
+    constraint violation of 2.6e9 after 150 restoration iterations). Here every iterate's
+    moments are those of a distribution (the fixed moments about the mean, shifted), so the
+    chance rows are single shooting's, not the quadratic pair."""
+
+    name = "multiple"
+    own_jacobian = False
+    hessian = "limited-memory"
+
+    def continues_with_exact_hessian(self, steps: int) -> bool:
+        return True
+
+    @staticmethod
+    def applies(system: CompiledSystem) -> bool:
+        return system.in_means
+
+    def layout(self, system, fns, guess, guess_moments, Uflat, U):
+        T, d = system.steps, len(system.states)
+        fixed = _Fixed(system, fns, guess)
+        rho = fixed.spread()
+        Y = ca.MX.sym("y", d * T)
+        Ym = ca.reshape(Y, d, T)
+        mu = [ca.DM(fixed.means[0])] + [ca.DM(fixed.reference[k]) + ca.DM(rho) * Ym[:, k - 1]
+                                         for k in range(1, T + 1)]
+        defects = [(mu[k] + fixed.moves(U[:, k], ca.vertcat(fixed.times[k], mu[k])) - mu[k + 1]) / ca.DM(rho)
+                   for k in range(T)]
+        at = fixed.moments([None] + [fixed.shift.monomials(ca.DM(rho) * Ym[:, k - 1]) for k in range(1, T + 1)])
+        lbu, ubu = control_bounds(system)
+        return Layout(ca.vertcat(Uflat, Y), np.concatenate([lbu, np.full(d * T, -np.inf)]),
+                      np.concatenate([ubu, np.full(d * T, np.inf)]),
+                      np.concatenate([guess.ravel(), ((fixed.means[1:] - fixed.reference[1:]) / rho).ravel()]),
+                      at, [ca.vertcat(*defects)], [at(k) for k in range(T + 1)], rho)
+
+    def start(self, system, program, controls):
+        means = _means_along(system, step_functions(system), controls)
+        reference = _reference_of(system)
+        return np.concatenate([np.asarray(controls, float).ravel(),
+                               ((means[1:] - reference[1:]) / program.moment_scale).ravel()])
+
+    def ipopt_options(self) -> dict[str, Any]:
+        return {"expand": True, "ipopt.mu_strategy": "adaptive", "ipopt.mumps_pivot_order": 0}
+
+
+class _Fixed:
+    """What both transcriptions in the means share: the moments about the mean along the
+    guess, the means' step, the binomial shift and the reference the rows read."""
+
+    def __init__(self, system: CompiledSystem, fns: Any, guess: np.ndarray):
+        self.system = system
+        self.means, self.central = CentralShooting().central(system, guess)
+        self.moves, self.shift = _mean_step(system, fns), _MonomialShift(system)
+        self.reference, self.times = _reference_of(system), system.input_matrix()[0]
+
+    def moments(self, monomials: list[Any]) -> _MeanMoments:
+        return _MeanMoments(self.system.m0, self.shift, self.central, monomials)
+
+    def spread(self) -> np.ndarray:
+        """Per state, the unit its mean is measured in: the file's own (as the controls are),
+        or the state's largest standard deviation over the horizon where that is larger.
+        Measured in units of the standard deviation alone, the L-BFGS phase's first steps
+        ran far off (integrator_gap from its deterministic twin's plan: 1000 iterations, a
+        constraint violation of 850 at the fifth; in metres: 39 iterations)."""
+        index, n_aug = self.system.basis_index, len(self.system.aug_vars)
+        out = np.ones(len(self.system.states))
+        for i, s in enumerate(self.system.states):
+            square = [0] * n_aug
+            square[self.system.aug_vars.index(s)] = 2
+            j = index.get(tuple(square))
+            variance = float(np.max(self.central[:, j])) if j is not None else 0.0
+            if np.isfinite(variance) and variance > 1.0:
+                out[i] = np.sqrt(variance)
+        return out
+
+
+def _reference_of(system: CompiledSystem) -> np.ndarray:
+    return system.reference if system.reference is not None else np.zeros((system.steps + 1, len(system.states)))
+
+
+def _means_along(system: CompiledSystem, fns: Any, controls: np.ndarray) -> np.ndarray:
+    """The means (T+1, states) under a control sequence, by the means' step."""
+    controls = np.asarray(controls, dtype=float).reshape(system.steps, -1)
+    moves, times = _mean_step(system, fns), system.input_matrix()[0]
+    means = np.empty((system.steps + 1, len(system.states)))
+    means[0] = _reference_of(system)[0] + system.m0[_first_moments(system)]
+    for k in range(system.steps):
+        means[k + 1] = means[k] + np.asarray(moves(controls[k], np.concatenate([[times[k]], means[k]]))).ravel()
+    return means
+
+
 def _mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
     """(u_k, p_k) -> mu_(k+1) - mu_k with p_k = (t_k, mu_k): the compiled step's first-moment
     rows about the mean mu_k, where the first moments are 0 and only the constant column
@@ -82,11 +172,16 @@ def _mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
     return system.functions["mean_step"]
 
 
+def _first_moments(system: CompiledSystem) -> list[int]:
+    """The basis indices of the states' first moments."""
+    n_aug = len(system.aug_vars)
+    return [system.basis_index[tuple(1 if j == system.aug_vars.index(s) else 0 for j in range(n_aug))]
+            for s in system.shifted]
+
+
 def _built_mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
-    index = system.basis_index
-    first = [index[tuple(1 if j == system.aug_vars.index(s) else 0 for j in range(len(system.aug_vars)))]
-             for s in system.shifted]
-    constant = index[(0,) * len(system.aug_vars)]
+    first = _first_moments(system)
+    constant = system.basis_index[(0,) * len(system.aug_vars)]
     tr = system.transition
     rows = np.isin(tr["rows"], first)
     assert np.all(np.isin(tr["cols"][rows], first + [constant])), "the dynamics are affine in the states"

@@ -11,8 +11,11 @@ def memory_estimate(system: CompiledSystem, transcription: str) -> int:
     constraint Jacobian (rows x T*nu) and the KKT matrix, times 8 for the copies CasADi's
     work vectors and MUMPS keep (calibrated on underwater: peak resident memory 137, 336 and
     784 MB at T = 80, 160 and 320, 125 MB at T = 10); multiple shooting: T blocks of the
-    KKT matrix, each about (n + nu)^2 numbers, many times over."""
+    KKT matrix, each about (n + nu)^2 numbers, many times over, with n the states where the
+    means are its variables (riskplan.nlp.means)."""
     n, nu, T = system.size, max(len(system.controls), 1), system.steps
+    if transcription != "single" and system.in_means:
+        n = len(system.states)
     rows = sum(len(c.steps) for c in system.constraints)
     if transcription == "single":
         numbers = 8 * (n * nu * T * T / 2 + 3 * rows * T * nu + (rows + T * nu) ** 2)

@@ -28,13 +28,15 @@ from riskplan.compile.model import CompiledSystem
 from riskplan.nlp.central import VARIABLES
 from riskplan.nlp.extras import Extras, appended, certificate_starts, full_value, one_square_value, row_scales
 from riskplan.nlp.hessian import single_shooting_builder
-from riskplan.nlp.means import MeanShooting
+from riskplan.nlp.means import MeanMultipleShooting, MeanShooting
 from riskplan.nlp.shooting import TRANSCRIPTIONS, Transcription
 from riskplan.nlp.steps import StepFunctions, functionals, moment_columns, step_functions
 
 DELTA = 1e-10
 #: single shooting where the controls move only the means (riskplan.nlp.means)
 MEANS = MeanShooting()
+#: multiple shooting there: the means are the variables beside the controls
+MEAN_VARIABLES = MeanMultipleShooting()
 #: weight of the penalty that keeps the NLP from accepting impossible moments
 #: (E[q^2] < E[q]^2, a negative variance), on the scaled rows
 IMPOSSIBLE_MOMENTS = 1e6
@@ -240,7 +242,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     """The NLP of ``system``: ``guess`` has shape (T, n_controls); ``constraints`` selects
     chance constraints by index (default all); ``risks`` overrides their risk levels;
     ``widen`` multiplies the margin below each risk; moments-bound constraints in ``full`` get
-    the full certificate; ``variables`` names other variables (``VARIABLES``, a ``fallback``)."""
+    the full certificate; ``variables`` names other variables (``VARIABLES``, a ``fallback``;
+    "moments": the transcription's own where the means would be taken)."""
     objective, method = objective or Objective(), _method(system, transcription, variables)
     system = method.system_for(system)
     fns = step_functions(system)
@@ -295,12 +298,19 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
 
 
 def _method(system: CompiledSystem, transcription: str, variables: str | None) -> Transcription:
-    """The transcription's variables: its own, the ``variables`` it falls back to, or in single
-    shooting where the controls move only the means, the same NLP written through them."""
+    """The transcription's variables: its own, the ``variables`` it falls back to, or where the
+    controls move only the means, the NLP written through them (single shooting above the
+    moment budget, multiple shooting always)."""
     if transcription not in TRANSCRIPTIONS:
         raise ValueError(transcription)
-    method = VARIABLES[variables] if variables else TRANSCRIPTIONS[transcription]
-    return MEANS if method is TRANSCRIPTIONS["single"] and MEANS.applies(system) else method
+    if variables == "moments":   # the transcription's own, where the means would otherwise be taken
+        return TRANSCRIPTIONS[transcription]
+    if variables:
+        return VARIABLES[variables]
+    method = TRANSCRIPTIONS[transcription]
+    if method is TRANSCRIPTIONS["single"] and MEANS.applies(system):
+        return MEANS
+    return MEAN_VARIABLES if method is TRANSCRIPTIONS["multiple"] and MEAN_VARIABLES.applies(system) else method
 
 
 def _hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, f: Any, pieces: list[Any], n_dyn: int,
@@ -353,7 +363,13 @@ def auto_transcription(system: CompiledSystem, near: bool = False) -> str:
     ``MULTIPLE_OVERHEAD`` puts the crossover where it was measured (warm solve processes,
     single against multiple): underwater_feasible from its 10-step plan at T = 80 1.95 s /
     2.81 s, T = 160 6.04 s / 5.66 s, T = 320 24.6 s / 12.4 s; the ground vehicle (155
-    moments) at T = 80: 2.2 s / 31.5 s."""
+    moments) at T = 80: 2.2 s / 31.5 s.
+
+    Where the controls move only the means (``CompiledSystem.in_means``), multiple shooting's
+    variables are the means (:class:`riskplan.nlp.means.MeanMultipleShooting`) and it is the
+    faster from every start measured (see the README's Method section)."""
+    if system.in_means:
+        return "multiple"
     if not near:
         return "single"
     T, nu, n = system.steps, len(system.controls), system.size
