@@ -70,17 +70,20 @@ class MeanShooting(SingleShooting):
 
 class MeanMultipleShooting(Transcription):
     """Multiple shooting in the means, where the controls move nothing else: the variables
-    are the controls and each step's mean, mu_k = r_k + rho * y_k (rho the states' largest
-    standard deviation along the guess), tied by the means' step, whose defects are linear
-    in them; each chance row is a polynomial of its own step's mean. Multiple shooting of
-    the moments carries every moment of every step as a variable instead (a double
-    integrator in the plane at order 4: 415 per step) and diverged on a point in 3D (a
-    constraint violation of 2.6e9 after 150 restoration iterations). Here every iterate's
-    moments are those of a distribution (the fixed moments about the mean, shifted), so the
-    chance rows are single shooting's, not the quadratic pair."""
+    are the controls and each step's mean, mu_k = r_k + rho * y_k (rho: see
+    ``_Fixed.spread``), tied by the means' step, whose defects are linear in them; each
+    chance row is a polynomial of its own step's mean. Multiple shooting of the moments
+    carries every moment of every step as a variable instead (a double integrator in the
+    plane at order 4: 415 per step) and diverged on a point in 3D (a constraint violation of
+    2.6e9 after 150 restoration iterations). Here every iterate's moments are those of a
+    distribution (the fixed moments about the mean, shifted), so the chance rows are single
+    shooting's, not the quadratic pair."""
 
     name = "multiple"
     own_jacobian = False
+    #: L-BFGS first, then exact Hessians (as in single shooting): with exact Hessians from the
+    #: start four of point3d_ball's five starts failed (the first step ran to a constraint
+    #: violation of 5e3 under heavy regularization); this way every start converges
     hessian = "limited-memory"
 
     def continues_with_exact_hessian(self, steps: int) -> bool:
@@ -114,7 +117,9 @@ class MeanMultipleShooting(Transcription):
                                ((means[1:] - reference[1:]) / program.moment_scale).ravel()])
 
     def ipopt_options(self) -> dict[str, Any]:
-        return {"expand": True, "ipopt.mu_strategy": "adaptive", "ipopt.mumps_pivot_order": 0}
+        """IPOPT's default (monotone) barrier: multiple shooting's adaptive one cost more
+        here (seven files, whole processes: 20.9 s against 17.2 s in all)."""
+        return {"expand": True}
 
 
 class _Fixed:
