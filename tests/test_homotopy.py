@@ -174,3 +174,16 @@ def test_starts_that_run_out_of_their_share_of_iterations(monkeypatch):
     kept = short.starts[short.start]
     assert kept["iterations"] > 3 and kept["certified"]
     assert short.objective == pytest.approx(full.objective, rel=1e-6)  # the same plan
+
+
+@pytest.mark.slow
+def test_when_no_start_is_certified_within_its_share_more_than_one_goes_on():
+    """walker_drag (a moving obstacle at risk 0.001): neither start is certified within 300
+    iterations, and the one closest to certified then is not the one that converges; the
+    next goes on too and is certified."""
+    problem = api.load_problem(HOMOTOPY / "walker_drag.yaml")
+    solution = api.solve(problem, jobs=1, cache=False)
+    assert solution.solved, solution.message
+    went_on = [s for s in solution.starts if s["iterations"] > planner.START_ITERATIONS]
+    assert len(went_on) == planner.CONTINUED
+    assert solution.starts[solution.start] in went_on

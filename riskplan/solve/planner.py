@@ -147,30 +147,30 @@ def _refined(best: Any, transcription: str, verbose: bool, max_iter: int, timing
     return best.attempt, best.size, best.cert, refined[3]
 
 
-#: with several starts, each runs at most this many IPOPT iterations (certified starts of the
-#: shipped and test problems take 15-60; on aerial.yaml with the moments bound one start
-#: diverged for 1000 iterations, 65 s, while the other three were certified in 32-37); when
-#: none is certified, the unfinished start closest to it continues with the rest
-START_ITERATIONS = 300
+#: with several starts, each runs at most this many IPOPT iterations (certified starts take
+#: 15-60; on aerial.yaml with the moments bound one diverged for 1000, 65 s); when none is
+#: certified, up to CONTINUED unfinished starts go on with the rest, closest first (a moving
+#: obstacle at risk 0.001: the closest at 300 ran out of the rest, the other converged in 365)
+START_ITERATIONS, CONTINUED = 300, 2
 
 
 def _continue_one(outcomes: list[Any], solvers: Solvers, system: CompiledSystem, program: Program,
                   say: Callable[[str], None]) -> None:
-    """The start that ran out of iterations and is closest to certified (ties: the lower
-    index) goes on from its last controls with ``solvers``; its outcome is replaced."""
+    """The starts that ran out of iterations go on from their last controls with
+    ``solvers``, closest to certified first (ties: the lower index), until one is certified
+    or CONTINUED have; their outcomes are replaced."""
     unfinished = [o for o in outcomes if o.attempt.solver_status == "Maximum_Iterations_Exceeded"]
-    if not unfinished:
-        return
-    o = min(unfinished, key=lambda o: (o.shortfall(), o.index))
-    say(f"no start certified within {START_ITERATIONS} iterations: start {o.index + 1} ({o.label}) goes on")
-    timings: dict[str, float] = {}
-    attempt = solvers.solve(program.start(system, o.attempt.controls))
-    attempt.iterations += o.attempt.iterations
-    o.cert = _certified(system, attempt, timings)
-    o.attempt = Attempt(attempt.controls, attempt.objective, attempt.solver_status, attempt.iterations,
-                        attempt.seconds + o.attempt.seconds)
-    o.seconds += attempt.seconds
-    o.timings["solve"] = o.timings.get("solve", 0.0) + attempt.seconds
+    for o in sorted(unfinished, key=lambda o: (o.shortfall(), o.index))[:CONTINUED]:
+        say(f"no start certified within {START_ITERATIONS} iterations: start {o.index + 1} ({o.label}) goes on")
+        attempt = solvers.solve(program.start(system, o.attempt.controls))
+        attempt.iterations += o.attempt.iterations
+        o.cert = _certified(system, attempt, {})
+        o.attempt = Attempt(attempt.controls, attempt.objective, attempt.solver_status, attempt.iterations,
+                            attempt.seconds + o.attempt.seconds)
+        o.seconds += attempt.seconds
+        o.timings["solve"] = o.timings.get("solve", 0.0) + attempt.seconds
+        if o.certified:
+            return
 
 
 def shared_starts(system: CompiledSystem, starts: int | None, seed: int,
