@@ -14,7 +14,8 @@ from conftest import ROOT, assert_confirmed
 
 from riskplan import api
 from riskplan.compile import compile_problem
-from riskplan.solve import planner
+from riskplan.nlp.means import MeanMultipleShooting
+from riskplan.solve import multistart, planner
 from riskplan.solve.starts import crossings, starting_points
 from riskplan.spec import problem_from_text
 
@@ -185,5 +186,23 @@ def test_when_no_start_is_certified_within_its_share_more_than_one_goes_on():
     solution = api.solve(problem, jobs=1, cache=False)
     assert solution.solved, solution.message
     went_on = [s for s in solution.starts if s["iterations"] > planner.START_ITERATIONS]
-    assert len(went_on) == planner.CONTINUED
+    assert len(went_on) == multistart.CONTINUED
     assert solution.starts[solution.start] in went_on
+
+
+@pytest.mark.slow
+def test_an_unfinished_start_goes_on_as_it_went(monkeypatch):
+    """In multiple shooting a start that fails in moments about the start is tried again in
+    central moments; when no start is certified within its share, the one that goes on
+    does the same with the rest. integrator_post in moments as variables (not in the means,
+    as its dynamics would have it) with every start cut at four iterations: about the start
+    neither start converges in the rest (998 iterations each), in central moments one does
+    (unicycle_two_posts likewise: in 23 iterations)."""
+    monkeypatch.setattr(MeanMultipleShooting, "applies", staticmethod(lambda system: False))
+    monkeypatch.setattr(planner, "START_ITERATIONS", 4)
+    problem = api.load_problem(HOMOTOPY / "integrator_post.yaml").with_bound("cantelli")
+    solution = api.solve(problem, transcription="multiple", jobs=1, cache=False)
+    assert solution.solved, solution.message
+    kept = solution.starts[solution.start]
+    assert kept["certified"] and kept["iterations"] > 4
+    assert_confirmed(problem, solution.controls)

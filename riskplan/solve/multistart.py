@@ -98,3 +98,26 @@ class _Task:
         assert start.controls is not None
         return Outcome(index, start.label, start.controls, light, size, cert, timings,
                        time.perf_counter() - started)
+
+
+#: when no start is certified within its share, at most this many unfinished starts go on with
+#: the rest of the iterations (a walker crossing a double integrator's path at risk 0.001: the
+#: start closest to certified at 300 iterations ran out of the rest, the other converged in 365)
+CONTINUED = 2
+
+
+def continue_unfinished(outcomes: list[Outcome], go_on: Callable[[np.ndarray], tuple[Attempt, Any]], why: str,
+                        say: Callable[[str], None]) -> None:
+    """The starts that ran out of iterations go on (``go_on``: attempt and certification from
+    the last controls), closest to certified first (ties: the lower index), until one is
+    certified or CONTINUED have; their outcomes are replaced."""
+    unfinished = [o for o in outcomes if o.attempt.solver_status == "Maximum_Iterations_Exceeded"]
+    for o in sorted(unfinished, key=lambda o: (o.shortfall(), o.index))[:CONTINUED]:
+        say(f"{why}: start {o.index + 1} ({o.label}) goes on")
+        attempt, o.cert = go_on(o.attempt.controls)
+        o.attempt = Attempt(attempt.controls, attempt.objective, attempt.solver_status,
+                            attempt.iterations + o.attempt.iterations, attempt.seconds + o.attempt.seconds)
+        o.seconds += attempt.seconds
+        o.timings["solve"] = o.timings.get("solve", 0.0) + attempt.seconds
+        if o.certified:
+            return

@@ -23,7 +23,7 @@ from riskplan.numbers import digits
 from riskplan.solve.certify import Certification, certify
 from riskplan.solve.continuation import continued
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
-from riskplan.solve.multistart import choose, run_starts
+from riskplan.solve.multistart import choose, continue_unfinished, run_starts
 from riskplan.solve.refine import refine
 from riskplan.solve.search import (
     Violation,
@@ -113,7 +113,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
 
     outcomes = run_starts(points, jobs, lambda s: realized(system, guess, s, verbose), solve_one, say)
     if per_start < max_iter and not any(o.certified for o in outcomes):
-        _continue_one(outcomes, Solvers(program, verbose, max_iter - per_start, near=near), system, program, say)
+        go_on = _going_on(system, transcription, program, verbose, max_iter - per_start, near)
+        continue_unfinished(outcomes, go_on, f"no start certified within {per_start} iterations", say)
     _add_timings(timings, outcomes)
     best = choose(outcomes)
     attempt, size, cert, refinement = _refined(best, transcription, verbose, max_iter, timings, say)
@@ -149,28 +150,24 @@ def _refined(best: Any, transcription: str, verbose: bool, max_iter: int, timing
 
 #: with several starts, each runs at most this many IPOPT iterations (certified starts take
 #: 15-60; on aerial.yaml with the moments bound one diverged for 1000, 65 s); when none is
-#: certified, up to CONTINUED unfinished starts go on with the rest, closest first (a moving
-#: obstacle at risk 0.001: the closest at 300 ran out of the rest, the other converged in 365)
-START_ITERATIONS, CONTINUED = 300, 2
+#: certified, some of the unfinished go on with the rest (multistart.continue_unfinished)
+START_ITERATIONS = 300
 
 
-def _continue_one(outcomes: list[Any], solvers: Solvers, system: CompiledSystem, program: Program,
-                  say: Callable[[str], None]) -> None:
-    """The starts that ran out of iterations go on from their last controls with
-    ``solvers``, closest to certified first (ties: the lower index), until one is certified
-    or CONTINUED have; their outcomes are replaced."""
-    unfinished = [o for o in outcomes if o.attempt.solver_status == "Maximum_Iterations_Exceeded"]
-    for o in sorted(unfinished, key=lambda o: (o.shortfall(), o.index))[:CONTINUED]:
-        say(f"no start certified within {START_ITERATIONS} iterations: start {o.index + 1} ({o.label}) goes on")
-        attempt = solvers.solve(program.start(system, o.attempt.controls))
-        attempt.iterations += o.attempt.iterations
-        o.cert = _certified(system, attempt, {})
-        o.attempt = Attempt(attempt.controls, attempt.objective, attempt.solver_status, attempt.iterations,
-                            attempt.seconds + o.attempt.seconds)
-        o.seconds += attempt.seconds
-        o.timings["solve"] = o.timings.get("solve", 0.0) + attempt.seconds
-        if o.certified:
-            return
+def _going_on(system: CompiledSystem, transcription: str, program: Program, verbose: bool, rest: int, near: bool):
+    """How an unfinished start goes on from its last controls: as it went, with ``rest``
+    iterations (in multiple shooting half of them about the start, then half in the
+    variables it falls back to: unicycle_two_posts converged there from no start within its
+    share, and from the one that went on in 23 central iterations; underwater_feasible's
+    starts cut at two iterations each went on in central moments alone for 996 without
+    converging). Returns (attempt, certification)."""
+    fallback = program.method.fallback(system)
+    solvers = Solvers(program, verbose, max(rest // 2, 1) if fallback else rest, near=near)
+
+    def go_on(controls: np.ndarray) -> tuple[Attempt, Any]:
+        attempt, _, cert, _ = _solve_from(system, transcription, program, solvers, Start("", controls), verbose, rest)
+        return attempt, cert
+    return go_on
 
 
 def shared_starts(system: CompiledSystem, starts: int | None, seed: int,
