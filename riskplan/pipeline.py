@@ -48,6 +48,7 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     moments bound uses more than two moments."""
     started = time.perf_counter() - problem.parse_seconds if started is None else started
     from riskplan.report.solution import solution_document
+    from riskplan.solve.loworder import higher_order_hint
 
     options = options or SolveOptions()
     if options.method != "moments":
@@ -61,6 +62,8 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
         refuse_higher_orders(system)
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
     result, coarse, low = _solved(problem, system, options, use_cache, progress)
+    if result.status in (Status.INFEASIBLE, Status.SOLVER_FAILED):
+        result.message += higher_order_hint(problem, system)
     if coarse is not None:
         timings["coarse"] = coarse.seconds
     if low is not None:

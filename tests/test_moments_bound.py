@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ASSETS, PROBLEMS
+from conftest import ASSETS, PROBLEMS, assert_confirmed
 from scipy import stats
 
 from riskplan import api
@@ -329,3 +329,23 @@ def test_the_lower_plan_has_four_moments_or_two_where_none_is_above_four():
         assert {c.order for c in compile_problem(lower[0]).constraints} == {cap}
     cantelli = load_problem(post).with_bound("cantelli")
     assert lowered(cantelli, compile_problem(cantelli)) is None
+
+
+def test_where_auto_took_fewer_moments_a_failed_solve_says_which_order_to_ask_for(cli, tmp_path):
+    """scaled_thrust: noise scales the accelerations (no fixed spread), so the general budget
+    gives its post two moments of q and no plan is certified at risk 0.02; the message names
+    the next order. A file that asked for its order gets no such hint."""
+    result = cli("solve", MOMENTS / "scaled_thrust.yaml", "-o", tmp_path / "plan.json")
+    assert result.code == 3
+    message = " ".join(result.stderr.split())
+    assert "order auto took 2 moments of q" in message and "--order 4" in message
+    result = cli("solve", MOMENTS / "scaled_thrust.yaml", "--bound", "cantelli", "-o", tmp_path / "c.json")
+    assert result.code == 3 and "--order" not in " ".join(result.stderr.split())
+
+
+@pytest.mark.slow
+def test_the_order_the_hint_names_certifies_a_plan_monte_carlo_confirms():
+    problem = load_problem(MOMENTS / "scaled_thrust.yaml").with_bound("moments", 4)
+    solution = api.solve(problem)
+    assert solution.solved, solution.message
+    assert_confirmed(problem, solution.controls)

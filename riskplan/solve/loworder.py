@@ -98,3 +98,17 @@ def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
     solved = result.status is Status.SOLVED
     return LowOrderStart(cap, result.status, result.objective, time.perf_counter() - started,
                          np.array(result.controls, dtype=float) if solved else None, list(result.starts or []))
+
+
+def higher_order_hint(problem: Any, system: Any) -> str:
+    """Where ``order: auto`` took fewer moments of q than the bound could use (the moment
+    budget), what to ask for instead; "" elsewhere. A double integrator whose accelerations
+    are scaled by noise (no fixed spread, so the general budget): two moments, exit 3 at
+    risk 0.02, where ``--order 4`` (415 moments) certifies a plan."""
+    asked = {c.name for c in problem.constraints if c.bound == "moments" and c.order == "auto"}
+    took = [c.order for c in system.constraints if c.name in asked]
+    if not took or min(took) >= 8:
+        return ""
+    more = next(o for o in (4, 6, 8) if o > min(took))
+    return (f"; order auto took {min(took)} moments of q (the most within its moment budget): --order {more} "
+            f"(more moments, a slower solve) may certify a plan")
