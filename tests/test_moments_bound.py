@@ -349,3 +349,14 @@ def test_the_order_the_hint_names_certifies_a_plan_monte_carlo_confirms():
     solution = api.solve(problem)
     assert solution.solved, solution.message
     assert_confirmed(problem, solution.controls)
+
+
+@pytest.mark.slow
+def test_a_tiny_risk_far_out_at_order_8_is_planned_and_confirmed():
+    """point_far_tiny (10 km out, risk 0.001, order 8): every usual start fails within its
+    share and the ones that go on do too (IPOPT ends at plans certification refuses); the
+    order-4 plan's start is certified (40 s)."""
+    problem = load_problem(ASSETS / "long" / "point_far_tiny.yaml")
+    solution = api.solve(problem)
+    assert solution.solved, solution.message
+    assert_confirmed(problem, solution.controls)
