@@ -25,7 +25,7 @@ import casadi as ca
 import numpy as np
 
 from riskplan.compile.model import MOMENT_BUDGET, CompiledSystem
-from riskplan.nlp.central import CentralShooting, shift_of
+from riskplan.nlp.central import CentralShooting, _power_of, shift_of
 from riskplan.nlp.shooting import Layout, SingleShooting, Transcription
 from riskplan.nlp.steps import control_bounds, sparse_dm, step_functions
 
@@ -141,12 +141,10 @@ class _Fixed:
         Measured in units of the standard deviation alone, the L-BFGS phase's first steps
         ran far off (integrator_gap from its deterministic twin's plan: 1000 iterations, a
         constraint violation of 850 at the fifth; in metres: 39 iterations)."""
-        index, n_aug = self.system.basis_index, len(self.system.aug_vars)
-        out = np.ones(len(self.system.states))
-        for i, s in enumerate(self.system.states):
-            square = [0] * n_aug
-            square[self.system.aug_vars.index(s)] = 2
-            j = index.get(tuple(square))
+        system = self.system
+        out = np.ones(len(system.states))
+        for i, s in enumerate(system.states):
+            j = system.basis_index.get(_power_of(system, system.aug_vars.index(s), 2))
             variance = float(np.max(self.central[:, j])) if j is not None else 0.0
             if np.isfinite(variance) and variance > 1.0:
                 out[i] = np.sqrt(variance)
@@ -179,9 +177,7 @@ def _mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
 
 def _first_moments(system: CompiledSystem) -> list[int]:
     """The basis indices of the states' first moments."""
-    n_aug = len(system.aug_vars)
-    return [system.basis_index[tuple(1 if j == system.aug_vars.index(s) else 0 for j in range(n_aug))]
-            for s in system.shifted]
+    return [system.basis_index[_power_of(system, system.aug_vars.index(s), 1)] for s in system.shifted]
 
 
 def _built_mean_step(system: CompiledSystem, fns: Any) -> ca.Function:

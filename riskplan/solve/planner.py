@@ -102,9 +102,8 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
 
     # IPOPT's iterations on the status line when one start runs here (workers do not print)
     per_start = max_iter if len(points) == 1 else min(max_iter, START_ITERATIONS)
-    share = max(per_start // 2, 1) if program.method.fallback(system) else per_start  # two attempts: half each
-    solvers = Solvers(program, verbose, share, iterating if progress is not None and len(points) == 1 else None,
-                      near=near)
+    solvers = Solvers(program, verbose, _first_share(system, program, per_start),
+                      iterating if progress is not None and len(points) == 1 else None, near=near)
     solvers.prepare(exact=len(points) > 1)  # built once, before the workers fork
     timings["nlp_build"] += time.perf_counter() - started
 
@@ -154,6 +153,11 @@ def _refined(best: Any, transcription: str, verbose: bool, max_iter: int, timing
 START_ITERATIONS = 300
 
 
+def _first_share(system: CompiledSystem, program: Program, iterations: int) -> int:
+    """A start's first attempt's iterations: half, where it falls back to other variables."""
+    return max(iterations // 2, 1) if program.method.fallback(system) else iterations
+
+
 def _going_on(system: CompiledSystem, transcription: str, program: Program, verbose: bool, rest: int, near: bool):
     """How an unfinished start goes on from its last controls: as it went, with ``rest``
     iterations (in multiple shooting half of them about the start, then half in the
@@ -161,8 +165,7 @@ def _going_on(system: CompiledSystem, transcription: str, program: Program, verb
     share, and from the one that went on in 23 central iterations; underwater_feasible's
     starts cut at two iterations each went on in central moments alone for 996 without
     converging). Returns (attempt, certification)."""
-    fallback = program.method.fallback(system)
-    solvers = Solvers(program, verbose, max(rest // 2, 1) if fallback else rest, near=near)
+    solvers = Solvers(program, verbose, _first_share(system, program, rest), near=near)
 
     def go_on(controls: np.ndarray) -> tuple[Attempt, Any]:
         attempt, _, cert, _ = _solve_from(system, transcription, program, solvers, Start("", controls), verbose, rest)
