@@ -17,7 +17,7 @@ This module has no sympy: a compiled system loads from the cache without it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -51,6 +51,19 @@ class ConstraintRows:
     order: int = 2       # the moments of q the bound uses: E[q^j], j <= order
     powers: np.ndarray | None = None      # order > 2: (len(steps), order + 1, n), E[q^j] = powers[r, j] . m
     powers_mag: np.ndarray | None = None
+
+
+class EntryPairs(NamedTuple):
+    """The transition's entries sorted by (row, col): ``order`` into the entries, their
+    coefficients and features in that order, where each pair's run ``starts``, and the
+    pairs' ``rows`` and ``cols``."""
+
+    order: np.ndarray
+    coefs: np.ndarray
+    feats: np.ndarray
+    starts: np.ndarray
+    rows: np.ndarray
+    cols: np.ndarray
 
 
 @dataclass
@@ -168,13 +181,34 @@ class CompiledSystem:
         A = self.compiled_step(u, k)
         return np.column_stack([self.shift(k, A[:, j]) for j in range(self.size)])
 
+    def entry_pairs(self) -> EntryPairs:
+        """The transition's entries by (row, col) pair: A(u) has far fewer non-zeros than
+        entries (underwater_feasible with the moments bound: 10,626 pairs of 560,488
+        entries, one per feature). Made once per transition."""
+        tr = self.transition
+        made = self.functions.get("entry_pairs")
+        if made is None or made[0] is not tr["coefs"]:
+            key = tr["rows"].astype(np.int64) * self.size + tr["cols"]
+            order = np.argsort(key, kind="stable")
+            key = key[order]
+            starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+            rows, cols = np.divmod(key[starts], self.size)
+            made = self.functions["entry_pairs"] = (
+                tr["coefs"], EntryPairs(order, tr["coefs"][order], tr["feats"][order], starts, rows, cols))
+        return made[1]
+
+    def step_entries(self, u: np.ndarray, k: int) -> np.ndarray:
+        """A(u_k, p_k)'s non-zeros, one per pair of :meth:`entry_pairs`."""
+        pairs = self.entry_pairs()
+        return np.add.reduceat(pairs.coefs * self.feature_values(u, k)[pairs.feats], pairs.starts)
+
     def compiled_step(self, u: np.ndarray, k: int) -> np.ndarray:
         """A(u_k, p_k): moments of d_k + g about r_k (before re-centring), dense."""
-        F = self.feature_values(u, k)
+        pairs = self.entry_pairs()
         n = self.size
-        tr = self.transition
-        flat = np.bincount(tr["rows"] * n + tr["cols"], weights=tr["coefs"] * F[tr["feats"]], minlength=n * n)
-        return flat.reshape(n, n)
+        A = np.zeros(n * n)
+        A[pairs.rows * n + pairs.cols] = self.step_entries(u, k)
+        return A.reshape(n, n)
 
     def shift(self, k: int, moments: np.ndarray) -> np.ndarray:
         """S_k applied to moments about r_k: the same moments about r_{k+1}."""
@@ -210,8 +244,11 @@ class CompiledSystem:
         controls = np.asarray(controls, dtype=float).reshape(self.steps, -1)
         m = np.empty((self.steps + 1, self.size))
         m[0] = self.m0
+        pairs = self.entry_pairs()
         for k in range(self.steps):
-            m[k + 1] = self.shift(k, self.compiled_step(controls[k], k) @ m[k])
+            moved = np.bincount(pairs.rows, weights=self.step_entries(controls[k], k) * m[k][pairs.cols],
+                                minlength=self.size)
+            m[k + 1] = self.shift(k, moved)
         return m
 
     def state_statistics(self, moments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -20,20 +20,37 @@ import casadi as ca
 import numpy as np
 
 from riskplan.compile.model import CompiledSystem
-from riskplan.nlp.steps import StepFunctions, shift_transpose_at, sparse_dm
+from riskplan.nlp.steps import StepFunctions, ccs_sparsity, shift_transpose_at, sparse_dm
 
 
 def _step_blocks(fns: StepFunctions, n: int, nu: int, n_inputs: int) -> ca.Function:
-    """(m, u, p, w) -> (d2/du2, d2/du dm) of w' step(m, u, p), dense, expanded to SX; made
-    once per step function (expanding it took 1.2 s on underwater_feasible with the moments
-    bound, and every program of a solve needs it)."""
+    """(m, u, p, w) -> (d2/du2, d2/du dm) of w' step(m, u, p), dense; made once per step
+    function. With the step written as Y(m) C F(u, p) (Y linear in m, see
+    :class:`riskplan.nlp.steps.StepFunctions`), w' step = a' F(u, p) where a = C' Q(w) m and
+    Q(w) = d(Y(m)' w)/dm is sparse and linear in w, so
+
+        d2/du2 = sum_f a_f d2F_f/du2,    d2/du dm = (C dF/du)' Q(w):
+
+    the features' Hessians in SX (a few controls), the rest sparse products. Expanding the
+    whole step's Hessian to SX instead took 0.6-0.8 s on underwater_feasible with the
+    moments bound."""
     key = ("step_hessian", n, nu, n_inputs)
     if key not in fns.derived:
+        groups, C = fns.groups, fns.poly
+        u_s, t_s, a_s = ca.SX.sym("u", nu), ca.SX.sym("t", n_inputs), ca.SX.sym("a", C.shape[1])
+        F = fns.features(u_s, t_s)
+        curvature = ca.Function("feature_curvature", [u_s, t_s, a_s],
+                                [ca.hessian(ca.dot(a_s, F), u_s)[0], ca.jacobian(F, u_s)])
+        # Q(w)[g, j] = sum of entry_scale * w[row] over the entries (row, j) of group g
+        pair = groups.entry_cols * groups.count + groups.entry_group
+        unique, which = np.unique(pair, return_inverse=True)
+        pattern_cols, pattern_rows = np.divmod(unique, groups.count)
+        spread = sparse_dm(which.ravel(), groups.entry_rows, groups.entry_scale, (len(unique), n))
         m, u, p, w = ca.MX.sym("m", n), ca.MX.sym("u", nu), ca.MX.sym("p", n_inputs), ca.MX.sym("w", n)
-        ell = ca.dot(w, fns.step(m, u, p))
-        grad_u = ca.gradient(ell, u)
+        Q = ca.MX(ccs_sparsity(pattern_rows, pattern_cols, (groups.count, n)), ca.mtimes(spread, w))
+        H_uu, dF = curvature(u, p, ca.mtimes(C.T, ca.mtimes(Q, m)))
         fns.derived[key] = ca.Function("step_hessian", [m, u, p, w], [
-            ca.densify(ca.jacobian(grad_u, u)), ca.densify(ca.jacobian(grad_u, m))]).expand()
+            ca.densify(H_uu), ca.densify(ca.mtimes(ca.mtimes(C, dF).T, Q))])
     return fns.derived[key]
 
 

@@ -131,6 +131,8 @@ class StepFunctions:
         B = ca.mtimes(Y, ca.mtimes(C, dF(mx_u, mx_t)))
         self.sensitivity = ca.Function("sensitivity", [mx_m, mx_u, mx_t], [A, B])
         self.n_shared = G
+        #: the pieces of the step, m_next = Y(m) C F(u, t), for derivatives built by hand
+        self.groups, self.poly = groups, C
         sc = system.stage_cost
         if len(sc["coefs"]):
             C = sparse_dm(sc["feats"], sc["cols"], sc["coefs"], (nf, n))
@@ -154,22 +156,33 @@ def about_the_start(system: CompiledSystem) -> CompiledSystem:
     return bind(system, np.repeat(system.reference[:1], system.steps + 1, axis=0))
 
 
+def shift_matrix(system: CompiledSystem, k: int) -> ca.DM:
+    """S_k, the re-centring of step k, as a sparse matrix: its sparsity is made once per
+    pattern (every step and re-centred copy shares it), only the values per step."""
+    p = system.shift_pattern
+    n = system.size
+    made = system.functions.get("shift_sparsity")
+    if made is None or made[0] is not p["rows"]:
+        key = np.asarray(p["cols"], dtype=np.int64) * n + np.asarray(p["rows"], dtype=np.int64)
+        unique, inverse = np.unique(key, return_inverse=True)
+        c, r = np.divmod(unique, n)
+        made = system.functions["shift_sparsity"] = (p["rows"], ccs_sparsity(r, c, (n, n)), inverse.ravel())
+    _, sparsity, inverse = made
+    return ca.DM(sparsity, np.bincount(inverse, weights=system.shifts[k], minlength=sparsity.nnz()))
+
+
 def shift_at(system: CompiledSystem, k: int, value: Any) -> Any:
     """S_k @ value: moments about r_k moved to r_{k+1} (identity without shifted states)."""
     if system.shifts is None:
         return value
-    p = system.shift_pattern
-    n = system.size
-    return ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (n, n)), value)
+    return ca.mtimes(shift_matrix(system, k), value)
 
 
 def shift_transpose_at(system: CompiledSystem, k: int, value: Any) -> Any:
     """S_k' @ value: a multiplier on the moments about r_{k+1} carried back to those about r_k."""
     if system.shifts is None:
         return value
-    p = system.shift_pattern
-    n = system.size
-    return ca.mtimes(sparse_dm(p["rows"], p["cols"], system.shifts[k], (n, n)).T, value)
+    return ca.mtimes(shift_matrix(system, k).T, value)
 
 
 def step_functions(system: CompiledSystem) -> StepFunctions:

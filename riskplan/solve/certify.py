@@ -178,12 +178,11 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any,
     """m(k), k = 0..T, in ``dtype`` arithmetic from the feature values of every step;
     ``perturbation`` scales the transition's coefficients (a probe of their accuracy)."""
     n = system.size
-    tr = system.transition
-    order = np.argsort(tr["rows"], kind="stable")
-    rows, cols, feats = tr["rows"][order], tr["cols"][order], tr["feats"][order]
-    coefs = tr["coefs"][order].astype(dtype)
+    pairs = system.entry_pairs()
+    coefs = pairs.coefs.astype(dtype)
     if perturbation is not None:
-        coefs = coefs * perturbation[order].astype(dtype)
+        coefs = coefs * perturbation[pairs.order].astype(dtype)
+    rows, cols = pairs.rows, pairs.cols
     starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
     shift = system.shift_pattern
     if system.shifts is not None and system.reference is not None:
@@ -200,7 +199,8 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any,
         for k in range(system.steps):
             F = features[k]
             v = np.zeros(n, dtype=dtype)
-            v[rows[starts]] = np.add.reduceat(coefs * F[feats] * m[k][cols], starts)
+            entries = np.add.reduceat(coefs * F[pairs.feats], pairs.starts)
+            v[rows[starts]] = np.add.reduceat(entries * m[k][cols], starts)
             if system.shifts is None:
                 m[k + 1] = v
                 continue
