@@ -159,7 +159,8 @@ def about_the_start(system: CompiledSystem) -> CompiledSystem:
 def shift_matrix(system: CompiledSystem, k: int) -> ca.DM:
     """S_k, the re-centring of step k, as a sparse matrix: its sparsity is made once per
     pattern (every step and re-centred copy shares it), only the values per step."""
-    p = system.shift_pattern
+    p, shifts = system.shift_pattern, system.shifts
+    assert shifts is not None, "a system with shifted states"
     n = system.size
     made = system.functions.get("shift_sparsity")
     if made is None or made[0] is not p["rows"]:
@@ -168,7 +169,7 @@ def shift_matrix(system: CompiledSystem, k: int) -> ca.DM:
         c, r = np.divmod(unique, n)
         made = system.functions["shift_sparsity"] = (p["rows"], ccs_sparsity(r, c, (n, n)), inverse.ravel())
     _, sparsity, inverse = made
-    return ca.DM(sparsity, np.bincount(inverse, weights=system.shifts[k], minlength=sparsity.nnz()))
+    return ca.DM(sparsity, np.bincount(inverse, weights=shifts[k], minlength=sparsity.nnz()).tolist())
 
 
 def shift_at(system: CompiledSystem, k: int, value: Any) -> Any:
