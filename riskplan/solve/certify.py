@@ -173,15 +173,11 @@ EXTENDED = np.longdouble
 HAS_EXTENDED = float(np.finfo(EXTENDED).eps) < 1e-17
 
 
-def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any,
-               perturbation: np.ndarray | None = None) -> np.ndarray:
-    """m(k), k = 0..T, in ``dtype`` arithmetic from the feature values of every step;
-    ``perturbation`` scales the transition's coefficients (a probe of their accuracy)."""
+def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any) -> np.ndarray:
+    """m(k), k = 0..T, in ``dtype`` arithmetic from the feature values of every step."""
     n = system.size
     pairs = system.entry_pairs()
     coefs = pairs.coefs.astype(dtype)
-    if perturbation is not None:
-        coefs = coefs * perturbation[pairs.order].astype(dtype)
     rows, cols = pairs.rows, pairs.cols
     starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
     shift = system.shift_pattern
@@ -228,13 +224,31 @@ def coefficient_accuracy(system: CompiledSystem) -> np.ndarray:
     return np.maximum(system.moment_accuracy, cancellation)
 
 
+def _coefficient_effect(system: CompiledSystem, controls: np.ndarray, m: np.ndarray,
+                        relative: np.ndarray) -> np.ndarray:
+    """The first-order change of m(k) when every transition coefficient c becomes
+    c (1 + relative): delta(k+1) = S_k (A_k delta(k) + dA_k m(k)), delta(0) = 0. Computed
+    directly rather than as the difference of two propagations, so that nothing cancels
+    and double precision is enough."""
+    pairs = system.entry_pairs()
+    changed = pairs.coefs * relative[pairs.order]
+    delta = np.zeros_like(m)
+    for k in range(system.steps):
+        F = system.feature_values(controls[k], k)[pairs.feats]
+        A = np.add.reduceat(pairs.coefs * F, pairs.starts)
+        dA = np.add.reduceat(changed * F, pairs.starts)
+        moved = A * delta[k][pairs.cols] + dA * m[k][pairs.cols]
+        delta[k + 1] = system.shift(k, np.bincount(pairs.rows, weights=moved, minlength=system.size))
+    return delta
+
+
 def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Moments m(k) in double precision and an estimate of their error, k = 0..T: the
     difference to the same propagation in extended precision (rounding), plus three times
     the change that perturbing every transition coefficient by its stated accuracy makes
     (the noise moments' own error, or the compiler's where its sums cancelled: see
-    :func:`coefficient_accuracy`). Where no extended type exists, a second double run
-    with the perturbation alone."""
+    :func:`coefficient_accuracy`), to first order. Where no extended type exists, a
+    margin of 1000 units of rounding instead of the first part."""
     controls = np.asarray(controls, dtype=float).reshape(system.steps, -1)
     m = system.propagate(controls)
     wide = EXTENDED if HAS_EXTENDED else np.float64
@@ -244,9 +258,9 @@ def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[
     # costs 13 ms to import)
     hashed = (np.arange(len(system.transition["coefs"]), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2**32)
     signs = np.where(hashed < 2**31, 1.0, -1.0)
-    probe = _propagate(system, features, wide, 1.0 + coefficient_accuracy(system) * signs)
+    effect = _coefficient_effect(system, controls, m, coefficient_accuracy(system) * signs)
     with np.errstate(all="ignore"):
-        error = (np.abs(m - exact) + 3.0 * np.abs(exact - probe)).astype(float)
+        error = np.abs(m - exact).astype(float) + 3.0 * np.abs(effect)
         if not HAS_EXTENDED:
             error += 1e3 * UNIT * np.abs(m)
     return m, error
