@@ -164,8 +164,10 @@ def test_verify_depends_only_on_seed_and_samples(tmp_path):
 def test_lbfgs_continues_with_exact_hessians_within_the_iteration_limit():
     """Aerial's L-BFGS run creeps with four ball constraints active: after LBFGS_ITERATIONS
     IPOPT continues with exact Hessians from the last iterate; the iteration limit counts
-    both runs, and L-BFGS alone from the same start reaches the same plan. (Properties, not
-    iteration counts, which move with any IPOPT or CasADi release.)"""
+    both runs, and L-BFGS alone from the same start reaches the same plan (where it may stop
+    unable to make a step at it: rounding-level changes to the program flip its creeping run
+    between Solve_Succeeded and Error_In_Step_Computation at the same point). (Properties,
+    not iteration counts, which move with any IPOPT or CasADi release.)"""
     from riskplan.nlp.transcription import build
     from riskplan.solve.ipopt import (
         LBFGS_ITERATIONS,
@@ -184,7 +186,8 @@ def test_lbfgs_continues_with_exact_hessians_within_the_iteration_limit():
     assert capped.iterations <= LBFGS_ITERATIONS + 2
     solver, _ = make_solver(program, max_iter=3000, hessian="limited-memory")
     reference = run_solver(solver, program, program.x0)
-    assert reference.solver_status == "Solve_Succeeded"
+    assert reference.solver_status in ("Solve_Succeeded", "Error_In_Step_Computation",
+                                       "Search_Direction_Becomes_Too_Small")
     assert attempt.objective == pytest.approx(reference.objective, rel=1e-6)
     assert np.allclose(attempt.controls, reference.controls, atol=1e-4)
 

@@ -224,11 +224,14 @@ class Solvers:
     The iteration limit counts both runs."""
 
     def __init__(self, program: Program, verbose: bool = False, max_iter: int = 1000,
-                 progress: Callable[[int, float, float], None] | None = None, near: bool = False):
+                 progress: Callable[[int, float, float], None] | None = None, near: bool = False,
+                 exact_first: bool = False):
         self.program, self.verbose, self.max_iter, self.progress = program, verbose, max_iter, progress
         self.near = near
         continues = program.method.continues_with_exact_hessian(program.steps)
-        self.first_limit = min(max_iter, LBFGS_ITERATIONS) if continues else max_iter
+        #: exact Hessians from the first iteration (where the transcription continues with them)
+        self.exact_first = exact_first and continues
+        self.first_limit = min(max_iter, LBFGS_ITERATIONS) if continues and not self.exact_first else max_iter
         self._first: Any = None
         self._exact: Any = None
         self.built = 0.0   # seconds spent building solvers
@@ -237,8 +240,9 @@ class Solvers:
         """Build the solvers now (before worker processes fork and inherit them); the
         exact-Hessian continuation too if ``exact``, else when it is first needed."""
         if self._first is None:
-            self._first, seconds = make_solver(self.program, self.verbose, self.first_limit, progress=self.progress,
-                                               near=self.near)
+            self._first, seconds = make_solver(self.program, self.verbose, self.first_limit,
+                                               hessian="exact" if self.exact_first else None,
+                                               progress=self.progress, near=self.near or self.exact_first)
             self.built += seconds
         if exact and self._exact is None and self.first_limit < self.max_iter:
             self._exact, seconds = make_solver(self.program, self.verbose, self.max_iter - self.first_limit,
@@ -258,9 +262,11 @@ class Solvers:
         return polished
 
 
-def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000) -> tuple[Attempt, float]:
-    """One solve of ``program`` from ``program.x0``; returns (attempt, seconds spent building)."""
-    solvers = Solvers(program, verbose, max_iter)
+def solve_program(program: Program, verbose: bool = False, max_iter: int = 1000,
+                  near: bool = False) -> tuple[Attempt, float]:
+    """One solve of ``program`` from ``program.x0`` (``near`` a solution: with exact Hessians
+    from the first iteration); returns (attempt, seconds spent building)."""
+    solvers = Solvers(program, verbose, max_iter, exact_first=near)
     attempt = solvers.solve(program.x0)
     return attempt, solvers.built
 

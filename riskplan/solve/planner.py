@@ -63,12 +63,12 @@ class SolveResult:
 def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False, max_iter: int = 1000,
           progress: Callable[[str], None] | None = None, starts: int | None = None, seed: int = 0,
           jobs: int | None = None, guess: np.ndarray | None = None, label: str = "coarse plan") -> SolveResult:
-    """Plan: phase 1 on the goal, then the full problem from ``starts`` starting points
-    (None: one per way round the obstacles the twin crosses, else one; see
-    :mod:`riskplan.solve.starts`), in up to ``jobs`` processes. A ``guess`` (a coarse horizon's
-    or a lower order's plan: :mod:`riskplan.solve.coarse`, :mod:`~.loworder`) is the one start
-    instead, named ``label``; ``auto`` then takes multiple shooting on a long horizon.
-    Never raises for an infeasible or failed solve: the result's status says what happened."""
+    """Plan: phase 1 on the goal, then the full problem from ``starts`` starting points (None:
+    one per way round the obstacles the twin crosses, :mod:`~.starts`), in up to ``jobs``
+    processes. A ``guess`` (a coarse horizon's or a lower order's plan: :mod:`~.coarse`,
+    :mod:`~.loworder`) is the one start instead, named ``label``; ``auto`` then takes multiple
+    shooting on a long horizon. Never raises for an infeasible or failed solve: the result's
+    status says what happened."""
     say = progress or (lambda _msg: None)
     near = guess is not None
     if transcription == "auto":
@@ -134,9 +134,8 @@ def _with_starts(result: SolveResult, outcomes: list[Any], kept: int, refinement
 
 def _refined(best: Any, transcription: str, verbose: bool, max_iter: int, timings: dict[str, float],
              say: Callable[[str], None]):
-    """The kept start's plan, or where a moments bound's one-square certificate falls short
-    of the best bound, the plan solved again with full certificates (see
-    :mod:`riskplan.solve.refine`) when that is certified and cheaper; and what that did."""
+    """The kept start's plan, or where a one-square certificate falls short of the best bound,
+    the plan solved with full certificates (:mod:`~.refine`) if certified and cheaper; and how."""
     if not best.certified or best.cert is None:
         return best.attempt, best.size, best.cert, None
     refined = refine(best.attempt, best.cert, transcription, verbose, max_iter, timings, say)
@@ -175,8 +174,8 @@ def _going_on(system: CompiledSystem, transcription: str, program: Program, verb
 
 def shared_starts(system: CompiledSystem, starts: int | None, seed: int,
                   verbose: bool = False) -> tuple[np.ndarray, list[Start]]:
-    """The main solve's guess after phase 1 and its starting points, for a baseline that
-    starts from the same places (phase 1's verdict on the goal is not used)."""
+    """The main solve's guess after phase 1 and its starting points, for a baseline (phase 1's
+    verdict on the goal is not used)."""
     guess, _, _ = _phase1(system, "single", initial_guess(system), verbose, {}, lambda _msg: None)
     return guess, starting_points(system, guess, starts, seed, verbose)
 
@@ -237,8 +236,8 @@ def _phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, verbo
 def _solve_from(system: CompiledSystem, transcription: str, program: Program, solvers: Solvers, start: Start,
                 verbose: bool, max_iter: int):
     """The main solve from one start, certified, and polished once about the plan with a
-    wider margin when IPOPT's point misses a bound by a hair (or the plan moved far from
-    the centre the NLP was built about)."""
+    wider margin (exact Hessians from its first iteration: aerial's polish 37 -> 7-10
+    iterations) when IPOPT's point misses a bound by a hair (or moved far from the centre)."""
     timings, built = {"nlp_build": 0.0, "solve": 0.0}, solvers.built
     assert start.controls is not None
     attempt = solvers.solve(program.start(system, start.controls))
@@ -257,13 +256,13 @@ def _solve_from(system: CompiledSystem, transcription: str, program: Program, so
         attempt, program, cert = again, program_again, cert_again
     if cert is not None and not cert.certified and solved:
         again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose, max_iter,
-                                                       timings, widen=cert.widen_to_cover(), variables=variables)
+                                                       timings, widen=cert.widen_to_cover(), variables=variables,
+                                                       near=True)
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
     elif cert is not None and cert.certified and attempt.solver_status in STALLED:
-        # IPOPT could not make a step at a certified plan (often optimal to a hair): once more
-        # with the NLP rebuilt about it (unicycle_two_posts: two of four starts stopped so at
-        # 24.079 and converged from there; the others' 46.855 had been kept)
+        # IPOPT could not make a step at a certified plan (often optimal to a hair): once more about
+        # it (unicycle_two_posts: two of four starts stopped so at 24.079, converged from there)
         again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
                                                        max_iter, timings, variables=variables)
         again.iterations += attempt.iterations
@@ -286,13 +285,14 @@ def _certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, floa
 
 
 def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
-                timings: dict[str, float], widen: float = 1.0, variables: str | None = None, risks: Any = None):
-    """Build and solve the full NLP from ``guess`` (in the transcription's ``variables``, if
-    given; at ``risks`` by constraint, if given); certify the result (None if not finite)."""
+                timings: dict[str, float], widen: float = 1.0, variables: str | None = None, risks: Any = None,
+                near: bool = False):
+    """Build and solve the full NLP from ``guess`` (``near`` a solution) in ``variables`` and at
+    ``risks`` by constraint, if given; certify the result (None if not finite)."""
     started = time.perf_counter()
     program = build(system, transcription, guess, widen=widen, variables=variables, risks=risks)
     timings["nlp_build"] += time.perf_counter() - started
-    attempt, build_seconds = solve_program(program, verbose, max_iter)
+    attempt, build_seconds = solve_program(program, verbose, max_iter, near)
     timings["nlp_build"] += build_seconds
     timings["solve"] += attempt.seconds
     return attempt, program, _certified(system, attempt, timings)
