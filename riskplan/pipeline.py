@@ -182,7 +182,10 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     if capped is None or all(s["certified"] for s in result.starts):
         return result, coarse, low
     say(f"a start failed at the full orders of the moments bound: one more from the plan at order {capped[1]}")
-    low = low_order_start(capped, lambda p: run(_compiled(p, options, use_cache)[0]), say)
+    # the lower orders solved as any problem is, so that from order 6 or 8 the plan at order 4
+    # has had its own order-2 start where one of its starts failed
+    low = low_order_start(capped, lambda p: _solved(p, _compiled(p, options, use_cache)[0], options, use_cache,
+                                                    progress)[0], say)
     if low.controls is not None:
         # one more start: a start's share of the iterations, not the whole of a single start's
         share = min(options.max_iter, START_ITERATIONS)

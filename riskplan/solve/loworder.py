@@ -10,9 +10,13 @@ start on the cheaper side ran out of its 300 iterations, and the plan kept cost 
 more than order 4's 19.156; at order 8 one start failed and the other took 604 iterations.
 
 So when a start fails at the full orders, the problem is solved again with every order
-capped at four (with the same starts: they are cheap there), and the full orders once more
+capped at four (with the same starts: they are cheap there, and as any problem is: where one
+of them fails, with one more from the two-moment plan), and the full orders once more
 from that plan, near it (moving_bimodal: 62 iterations at order 6, to 17.705; 46 at order
-8, to the 17.291 of the usual starts). The cheaper certified plan is kept. As a replacement
+8, to 17.291). Without the order-4 problem's own two-moment start, its plan there was (on one
+machine; IPOPT's path through a failed start differs between machines) the 22.650 of the one
+start it certified, and the order-6 plan from it cost 20.668: more than order 4's 19.156. The
+cheaper certified plan is kept. As a replacement
 for the usual starts it was worse elsewhere: underwater_feasible with the moments bound went
 from the order-4 plan to 19.319 where its usual start finds 19.248, so it is only one more
 start, and only where a usual one failed (no time is added where none fails).
