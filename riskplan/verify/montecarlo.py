@@ -149,7 +149,8 @@ def _chunk_runner(problem: Problem, controls: np.ndarray, workers: int, chunks: 
 
 def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0,
              progress: Callable[[int], None] | None = None, keep: int = 0,
-             workers: int | None = None, scheduler: Any = None) -> tuple[Counts, np.ndarray | None]:
+             workers: int | None = None, scheduler: Any = None,
+             meanwhile: Callable[[], None] | None = None) -> tuple[Counts, np.ndarray | None]:
     """Count collisions per obstacle and step, goal reach and trajectory collisions.
 
     Chunks run in parallel, each with its own random stream, so the counts do not depend on
@@ -158,7 +159,8 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     the GIL, so two threads gain only 1.2x on aerial's six balls, two processes 1.8x.
     ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples,
     shape (T+1, keep, n_states), for plots. ``scheduler`` (an open
-    :class:`riskplan.verify.distributed.Scheduler`) runs the same chunks on Dask instead."""
+    :class:`riskplan.verify.distributed.Scheduler`) runs the same chunks on Dask instead.
+    ``meanwhile`` runs here while the workers simulate (the judge's imports)."""
     T = problem.steps
     controls = np.asarray(controls, dtype=float).reshape(T, len(problem.controls))
     n_chunks = max(1, math.ceil(samples / CHUNK))
@@ -183,6 +185,8 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
         futures = [pool.submit(task, size, stream, want)
                    for size, stream, want in zip(sizes, streams, wants)]
         try:
+            if meanwhile is not None:
+                meanwhile()
             for future, size in zip(futures, sizes):
                 part = future.result()
                 for name in hits:
@@ -205,6 +209,12 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
                     time.perf_counter() - started, mean, std)
     kept = np.concatenate(kept_parts, axis=1) if kept_parts else (np.empty((T + 1, 0, n_states)) if keep else None)
     return counts, kept
+
+
+def load_intervals() -> None:
+    """Import what the intervals are computed with (scipy.special: 0.1-0.25 s), where there
+    is time to: while the Monte Carlo's workers run."""
+    import scipy.special  # noqa: F401
 
 
 def clopper_pearson(hits: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
