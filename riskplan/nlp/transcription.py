@@ -210,11 +210,17 @@ def _certificate_value(c: Any, ci: int, M: Any, scale: np.ndarray, certificates:
 
 def expected_cost(system: CompiledSystem, fns: StepFunctions, moments_at, U) -> Any:
     """The expected cost from the moments of each step: symbolic in the NLP, a number for
-    numeric moments and controls (``U`` has shape (n_controls, T))."""
+    numeric moments and controls (``U`` has shape (n_controls, T)). A stage cost of the
+    controls alone multiplies only E[1] = 1 (moment 0): it is given that constant, so that the
+    objective is not a function of the propagated moments (in single shooting its gradient
+    went back through every step: underwater_feasible with the moments bound, 7.5 ms of a
+    45 ms iteration)."""
     total: Any = 0
     if len(system.stage_cost["coefs"]):
+        controls_only = not np.any(system.stage_cost["cols"])
+        unit = ca.DM.eye(system.size)[:, 0]
         for k in range(system.steps):
-            total = total + fns.stage(moments_at(k), U[:, k], system.step_inputs(k))
+            total = total + fns.stage(unit if controls_only else moments_at(k), U[:, k], system.step_inputs(k))
     if np.any(system.terminal_cost):
         total = total + ca.dot(ca.sparsify(ca.DM(system.terminal_cost)), moments_at(system.steps))
     return total
