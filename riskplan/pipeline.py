@@ -160,7 +160,7 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     plan at order 4 (or 2) is one more start (see :mod:`riskplan.solve.loworder`)."""
     from riskplan.solve import solve
     from riskplan.solve.coarse import applies, coarse_start
-    from riskplan.solve.loworder import low_order_start, lowered
+    from riskplan.solve.loworder import BESIDE_CERTIFIED, low_order_start, lowered
     from riskplan.solve.planner import START_ITERATIONS
 
     def run(system: Any, guess: Any = None, transcription: str = options.transcription, label: str = "coarse plan",
@@ -187,8 +187,9 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     low = low_order_start(capped, lambda p: _solved(p, _compiled(p, options, use_cache)[0], options, use_cache,
                                                     progress)[0], say)
     if low.controls is not None:
-        # one more start: a start's share of the iterations, not the whole of a single start's
-        share = min(options.max_iter, START_ITERATIONS)
+        # one more start: a start's share of the iterations (less where a usual start is certified)
+        share = min(options.max_iter, START_ITERATIONS if not any(s["certified"] for s in result.starts)
+                    else BESIDE_CERTIFIED)
         result = low.combined(result, run(system, low.controls, label=low.label, max_iter=share))
     return result, coarse, low
 

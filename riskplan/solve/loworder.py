@@ -39,6 +39,13 @@ import numpy as np
 
 from riskplan.status import Status
 
+#: the iterations of the start from the lower orders' plan where a usual start is certified
+#: already: it is then a chance at a cheaper side, and from near a plan it converged within
+#: tens of iterations where it converged (moving_bimodal: 44-74); aerial at obstacle risk
+#: 0.05, three of four starts certified, ran its two-moment plan's start 300 iterations (8.7 s)
+#: without certifying it
+BESIDE_CERTIFIED = 150
+
 #: the orders the first solve is capped at (where every order is at most this already: two,
 #: whose rows are Cantelli's)
 FIRST_ORDER = 4
