@@ -294,7 +294,10 @@ def test_more_moments_never_cost_more_where_a_start_fails(monkeypatch):
     the cheaper side runs out of iterations. The best bound from six moments is never above
     the one from four, so the order-6 plan must cost no more than the order-4 plan: the
     order-4 plan, one more start, finds that side, with a start's share of the iterations
-    (not the whole limit of a single start). Monte Carlo confirms the plan."""
+    (not the whole limit of a single start; less, since a usual start is certified). Monte
+    Carlo confirms the plan."""
+    from riskplan.solve.loworder import BESIDE_CERTIFIED
+
     problem = load_problem(MOMENTS / "moving_bimodal.yaml")
     four = api.solve(problem, bound="moments", order=4)
     planner = importlib.import_module("riskplan.solve")
@@ -306,8 +309,9 @@ def test_more_moments_never_cost_more_where_a_start_fails(monkeypatch):
 
     monkeypatch.setattr(planner, "solve", recorded)
     six = api.solve(problem, bound="moments", order=6)
-    assert limits["order-4 plan"] == START_ITERATIONS
     assert four.solved and six.solved, (four.message, six.message)
+    usual = six.starts[:-1]
+    assert limits["order-4 plan"] == (BESIDE_CERTIFIED if any(s["certified"] for s in usual) else START_ITERATIONS)
     assert six.objective <= four.objective * (1 + 1e-6)
     assert [s["label"] for s in six.starts][-1] == "order-4 plan"
     assert six.document["low_order"]["objective"] == pytest.approx(four.objective, rel=1e-6)
