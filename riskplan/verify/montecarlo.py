@@ -157,10 +157,9 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     the number of workers. Where the process can fork safely (Linux, no other Python
     thread) the workers are forked processes, otherwise threads: the expression walk holds
     the GIL, so two threads gain only 1.2x on aerial's six balls, two processes 1.8x.
-    ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples,
-    shape (T+1, keep, n_states), for plots. ``scheduler`` (an open
-    :class:`riskplan.verify.distributed.Scheduler`) runs the same chunks on Dask instead.
-    ``meanwhile`` runs here while the workers simulate (the judge's imports)."""
+    ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples, shape
+    (T+1, keep, n_states), for plots. ``scheduler`` (an open :class:`~.distributed.Scheduler`)
+    runs the same chunks on Dask. ``meanwhile`` runs here while the workers simulate."""
     T = problem.steps
     controls = np.asarray(controls, dtype=float).reshape(T, len(problem.controls))
     n_chunks = max(1, math.ceil(samples / CHUNK))
