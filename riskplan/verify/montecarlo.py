@@ -148,9 +148,8 @@ def _chunk_runner(problem: Problem, controls: np.ndarray, workers: int, chunks: 
 
 
 def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0,
-             progress: Callable[[int], None] | None = None, keep: int = 0,
-             workers: int | None = None, scheduler: Any = None,
-             meanwhile: Callable[[], None] | None = None) -> tuple[Counts, np.ndarray | None]:
+             progress: Callable[[int], None] | None = None, keep: int = 0, workers: int | None = None,
+             scheduler: Any = None, meanwhile: Callable[[], None] | None = None) -> tuple[Counts, np.ndarray | None]:
     """Count collisions per obstacle and step, goal reach and trajectory collisions.
 
     Chunks run in parallel, each with its own random stream, so the counts do not depend on
