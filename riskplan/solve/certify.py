@@ -258,8 +258,8 @@ def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[
     # costs 13 ms to import)
     hashed = (np.arange(len(system.transition["coefs"]), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2**32)
     signs = np.where(hashed < 2**31, 1.0, -1.0)
-    effect = _coefficient_effect(system, controls, m, coefficient_accuracy(system) * signs)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"):  # moments that overflow are judged by the certification
+        effect = _coefficient_effect(system, controls, m, coefficient_accuracy(system) * signs)
         error = np.abs(m - exact).astype(float) + 3.0 * np.abs(effect)
         if not HAS_EXTENDED:
             error += 1e3 * UNIT * np.abs(m)
