@@ -217,7 +217,7 @@ def expected_cost(system: CompiledSystem, fns: StepFunctions, moments_at, U) -> 
     45 ms iteration)."""
     total: Any = 0
     if len(system.stage_cost["coefs"]):
-        controls_only = not np.any(system.stage_cost["cols"])
+        controls_only = not np.any(system.stage_cost["cols"]) and not any(system.basis[0])
         unit = ca.DM.eye(system.size)[:, 0]
         for k in range(system.steps):
             total = total + fns.stage(unit if controls_only else moments_at(k), U[:, k], system.step_inputs(k))
