@@ -173,7 +173,11 @@ class CompiledSystem:
         if len(self.atoms) == 0:
             return np.ones(len(self.features), dtype=dtype)
         atoms = np.array([dtype(evaluate(a, env, np.sin, np.cos)) for a in self.atoms], dtype=dtype)
-        exps = np.array(self.features, dtype=np.int64).reshape(len(self.features), len(self.atoms))
+        made = self.functions.get("feature_exponents")
+        if made is None or made[0] is not self.features:   # made once per feature list
+            made = self.functions["feature_exponents"] = (self.features, np.array(
+                self.features, dtype=np.int64).reshape(len(self.features), len(self.atoms)))
+        exps = made[1]
         return np.prod(np.where(exps > 0, atoms[None, :] ** exps, dtype(1)), axis=1)
 
     def transition_matrix(self, u: np.ndarray, k: int) -> np.ndarray:
