@@ -178,10 +178,12 @@ def test_starts_that_run_out_of_their_share_of_iterations(monkeypatch):
 
 
 @pytest.mark.slow
-def test_when_no_start_is_certified_within_its_share_more_than_one_goes_on():
-    """walker_drag (a moving obstacle at risk 0.001): neither start is certified within 300
-    iterations, and the one closest to certified then is not the one that converges; the
-    next goes on too and is certified."""
+def test_when_no_start_is_certified_within_its_share_more_than_one_goes_on(monkeypatch):
+    """walker_drag (a moving obstacle at risk 0.001) with a share of 60 iterations: neither
+    start is certified within it, and the one closest to certified then is not the one that
+    converges; the next goes on too and is certified. (With the usual share one of its
+    starts is certified in 77 iterations.)"""
+    monkeypatch.setattr(planner, "START_ITERATIONS", 60)
     problem = api.load_problem(HOMOTOPY / "walker_drag.yaml")
     solution = api.solve(problem, jobs=1, cache=False)
     assert solution.solved, solution.message

@@ -17,7 +17,6 @@ from scipy import stats
 from riskplan import api
 from riskplan.bounds import moments as mb
 from riskplan.compile import compile_problem
-from riskplan.solve.planner import START_ITERATIONS
 from riskplan.spec import load_problem
 from riskplan.verify.unimodality import sample_constraints
 
@@ -291,15 +290,16 @@ def test_a_tiny_risk_far_from_the_origin_is_certified_and_confirmed():
 @pytest.mark.slow
 def test_more_moments_never_cost_more_where_a_start_fails(monkeypatch):
     """A moving obstacle in a map frame, a U-shaped initial spread: at order 6 the start on
-    the cheaper side runs out of iterations. The best bound from six moments is never above
-    the one from four, so the order-6 plan must cost no more than the order-4 plan: the
-    order-4 plan, one more start, finds that side, with a start's share of the iterations
-    (not the whole limit of a single start; less, since a usual start is certified). Monte
-    Carlo confirms the plan."""
+    the cheaper side needs 160 iterations, so with a share of 100 it runs out. The best
+    bound from six moments is never above the one from four, so the order-6 plan must cost
+    no more than the order-4 plan: the order-4 plan, one more start, finds that side, with
+    a start's share of the iterations (not the whole limit of a single start; less, since
+    a usual start is certified). Monte Carlo confirms the plan."""
     from riskplan.solve.loworder import BESIDE_CERTIFIED
 
     problem = load_problem(MOMENTS / "moving_bimodal.yaml")
     four = api.solve(problem, bound="moments", order=4)
+    monkeypatch.setattr(importlib.import_module("riskplan.solve.planner"), "START_ITERATIONS", 100)
     planner = importlib.import_module("riskplan.solve")
     limits, solve = {}, planner.solve
 
@@ -311,7 +311,8 @@ def test_more_moments_never_cost_more_where_a_start_fails(monkeypatch):
     six = api.solve(problem, bound="moments", order=6)
     assert four.solved and six.solved, (four.message, six.message)
     usual = six.starts[:-1]
-    assert limits["order-4 plan"] == (BESIDE_CERTIFIED if any(s["certified"] for s in usual) else START_ITERATIONS)
+    assert not all(s["certified"] for s in usual)
+    assert limits["order-4 plan"] == (BESIDE_CERTIFIED if any(s["certified"] for s in usual) else 100)
     assert six.objective <= four.objective * (1 + 1e-6)
     assert [s["label"] for s in six.starts][-1] == "order-4 plan"
     assert six.document["low_order"]["objective"] == pytest.approx(four.objective, rel=1e-6)

@@ -243,7 +243,7 @@ def single_shooting_hessian(system: CompiledSystem, fns: StepFunctions, layout: 
     for k in range(T - 1, -1, -1):
         weights.insert(0, shift_transpose_at(system, k, lam))
         if k:
-            lam = grad_m[(k - 1) * n:k * n] + ca.mtimes(A[k].T, lam)
+            lam = grad_m[(k - 1) * n:k * n] + ca.mtimes(A[k].T, weights[0])   # (R_k A_k)' lam
     blocks = _step_blocks(fns, n, nu, system.input_matrix().shape[0]).map(T)
     H_uu, H_um = blocks(ca.horzcat(*layout.moments[:T]), U, ca.DM(system.input_matrix()), ca.horzcat(*weights))
     cross = ca.vertcat(ca.MX(nu, T * nu), *[ca.mtimes(H_um[:, k * n:(k + 1) * n], S[k - 1]) for k in range(1, T)])

@@ -195,16 +195,18 @@ def _single_shooting_jacobian(system: CompiledSystem, fns: StepFunctions, moment
 
 
 def forward_sensitivities(system: CompiledSystem, fns: StepFunctions, moments: list, U) -> tuple[list, list]:
-    """Along single shooting's ``moments``: A_k = d m(k+1)/d m(k) (with the shift), and
-    S(k+1) = d m(k+1)/d(u_0..u_{T-1}) = [A_k S(k), B_k, 0]."""
+    """Along single shooting's ``moments``: the step maps' A_k, with d m(k+1)/d m(k) =
+    R_k A_k (R_k the shift, see :func:`riskplan.nlp.steps.shift_at`), and
+    S(k+1) = d m(k+1)/d(u_0..u_{T-1}) = R_k [A_k S(k), B_k, 0]. The shift is applied to the
+    product, not to A_k: R_k A_k is a sparse-sparse product (underwater_feasible with the
+    moments bound: 10,626 non-zeros each, 0.7 ms per step, more than the rest)."""
     T, nu, n = system.steps, len(system.controls), system.size
     S = ca.MX(n, 0)
     maps, blocks = [], []
     for k in range(T):
         A, B = fns.sensitivity(moments[k], U[:, k], system.step_inputs(k))
-        A, B = shift_at(system, k, A), shift_at(system, k, B)
         maps.append(A)
-        S = ca.horzcat(ca.mtimes(A, S), B)
+        S = shift_at(system, k, ca.horzcat(ca.mtimes(A, S), B))
         blocks.append(ca.horzcat(S, ca.MX(n, (T - k - 1) * nu)))
     return maps, blocks
 

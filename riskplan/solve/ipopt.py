@@ -42,6 +42,10 @@ STATUS_MAP = {
 #: single shooting runs L-BFGS for at most this many iterations before IPOPT continues
 #: from the last iterate with exact Hessians (see :func:`solve_program`)
 LBFGS_ITERATIONS = 30
+#: ... and continues cold (see :class:`Solvers`) where the last iterate's constraint violation
+#: is above this (the rows are risks, normalized moments and defects: of order 1 at most
+#: when nearly feasible)
+FAR = 1.0
 
 
 @dataclass
@@ -54,6 +58,7 @@ class Attempt:
     x: np.ndarray | None = None
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
+    violation: float = 0.0   # the last iterate's constraint violation (IPOPT's inf_pr)
 
 
 @contextlib.contextmanager
@@ -221,7 +226,12 @@ class Solvers:
     creep when many constraints are active (aerial: 148 iterations to 1e-6). After
     ``LBFGS_ITERATIONS`` without convergence, IPOPT continues from the last iterate and its
     multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 6).
-    The iteration limit counts both runs."""
+    Where the last iterate is far from feasible (constraint violation above ``FAR``, as when
+    L-BFGS stopped in the restoration phase) that warm start (mu = 1e-6, the multipliers
+    kept) sends IPOPT into restoration again and again, so it continues with exact Hessians
+    from the iterate alone and IPOPT's usual barrier (aerial's fourth steered start with the
+    moments bound: from a violation of 2.4e3, 270 iterations without converging before; now
+    certified). The iteration limit counts both runs."""
 
     def __init__(self, program: Program, verbose: bool = False, max_iter: int = 1000,
                  progress: Callable[[int, float, float], None] | None = None, near: bool = False,
@@ -234,6 +244,7 @@ class Solvers:
         self.first_limit = min(max_iter, LBFGS_ITERATIONS) if continues and not self.exact_first else max_iter
         self._first: Any = None
         self._exact: Any = None
+        self._cold: Any = None
         self.built = 0.0   # seconds spent building solvers
 
     def prepare(self, exact: bool = False) -> None:
@@ -254,9 +265,16 @@ class Solvers:
         attempt = run_solver(self._first, self.program, x0)
         if attempt.solver_status != "Maximum_Iterations_Exceeded" or self.first_limit >= self.max_iter:
             return attempt
-        self.prepare(exact=True)
         assert attempt.x is not None
-        polished = run_solver(self._exact, self.program, attempt.x, attempt.lam_x, attempt.lam_g)
+        if attempt.violation > FAR:
+            if self._cold is None:
+                self._cold, seconds = make_solver(self.program, self.verbose, self.max_iter - self.first_limit,
+                                                  hessian="exact", progress=self.progress)
+                self.built += seconds
+            polished = run_solver(self._cold, self.program, attempt.x)
+        else:
+            self.prepare(exact=True)
+            polished = run_solver(self._exact, self.program, attempt.x, attempt.lam_x, attempt.lam_g)
         polished.iterations += attempt.iterations
         polished.seconds += attempt.seconds
         return polished
@@ -295,4 +313,5 @@ def run_solver(solver: Any, program: Program, x0: np.ndarray, lam_x0: np.ndarray
         x=x,
         lam_x=np.asarray(sol["lam_x"], dtype=float).ravel(),
         lam_g=np.asarray(sol["lam_g"], dtype=float).ravel(),
+        violation=float((stats.get("iterations") or {}).get("inf_pr", [0.0])[-1]),
     )
