@@ -177,19 +177,55 @@ def test_starts_that_run_out_of_their_share_of_iterations(monkeypatch):
     assert short.objective == pytest.approx(full.objective, rel=1e-6)  # the same plan
 
 
+def test_when_no_start_is_certified_within_its_share_more_than_one_goes_on():
+    """The unfinished starts go on closest to certified first; where the first is still not
+    certified the next goes on too, and no more than CONTINUED do."""
+    from types import SimpleNamespace
+
+    from riskplan.solve.ipopt import Attempt
+
+    def outcome(index: int, worst: float) -> multistart.Outcome:
+        cert = SimpleNamespace(certified=False, constraints=[SimpleNamespace(upper=[worst], risk=0.1)])
+        attempt = Attempt(np.full((2, 1), float(index)), 1.0, "Maximum_Iterations_Exceeded", 30, 0.1)
+        return multistart.Outcome(index, f"start {index}", attempt.controls, attempt, (1, 1), cert)
+
+    outcomes = [outcome(0, 0.5), outcome(1, 0.2), outcome(2, 0.3), outcome(3, 0.4)]
+    went_on: list[int] = []
+
+    def go_on(controls: np.ndarray):
+        went_on.append(int(controls[0, 0]))
+        certified = len(went_on) == 2   # the second to go on converges
+        return (Attempt(controls, 1.0, "Solve_Succeeded" if certified else "Maximum_Iterations_Exceeded", 50, 0.1),
+                SimpleNamespace(certified=certified, constraints=[]))
+
+    multistart.continue_unfinished(outcomes, go_on, "none certified", lambda _msg: None)
+    assert went_on == [1, 2][: multistart.CONTINUED]   # closest to certified (0.2, then 0.3) first
+    assert outcomes[2].certified == (multistart.CONTINUED >= 2)
+    assert outcomes[2].attempt.iterations == 80        # both runs counted
+
+    def never_converges(controls: np.ndarray):
+        went_on.append(int(controls[0, 0]))
+        return Attempt(controls, 1.0, "Maximum_Iterations_Exceeded", 50, 0.1), None
+
+    went_on.clear()
+    multistart.continue_unfinished(outcomes[:1] + [outcome(1, 0.2), outcome(2, 0.3), outcome(3, 0.4)],
+                                   never_converges, "none certified", lambda _msg: None)
+    assert len(went_on) == multistart.CONTINUED        # none converges: no more than CONTINUED go on
+
+
 @pytest.mark.slow
-def test_when_no_start_is_certified_within_its_share_more_than_one_goes_on(monkeypatch):
+def test_an_unfinished_start_that_goes_on_is_kept_when_certified(monkeypatch):
     """walker_drag (a moving obstacle at risk 0.001) with a share of 60 iterations: neither
-    start is certified within it, and the one closest to certified then is not the one that
-    converges; the next goes on too and is certified. (With the usual share one of its
-    starts is certified in 77 iterations.)"""
+    start is certified within it; a start that went on is certified and kept, and Monte
+    Carlo confirms it. (With the usual share both are certified within it.)"""
     monkeypatch.setattr(planner, "START_ITERATIONS", 60)
     problem = api.load_problem(HOMOTOPY / "walker_drag.yaml")
     solution = api.solve(problem, jobs=1, cache=False)
     assert solution.solved, solution.message
     went_on = [s for s in solution.starts if s["iterations"] > planner.START_ITERATIONS]
-    assert len(went_on) == multistart.CONTINUED
+    assert 1 <= len(went_on) <= multistart.CONTINUED
     assert solution.starts[solution.start] in went_on
+    assert_confirmed(problem, solution.controls, samples=20_000)
 
 
 @pytest.mark.slow

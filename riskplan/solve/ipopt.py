@@ -43,9 +43,10 @@ STATUS_MAP = {
 #: from the last iterate with exact Hessians (see :func:`solve_program`)
 LBFGS_ITERATIONS = 30
 #: ... and continues cold (see :class:`Solvers`) where the last iterate's constraint violation
-#: is above this (the rows are risks, normalized moments and defects: of order 1 at most
-#: when nearly feasible)
+#: is above ``FAR`` (the rows are risks, normalized moments and defects: of order 1 at most
+#: when nearly feasible) or its dual infeasibility above ``FAR_DUAL``
 FAR = 1.0
+FAR_DUAL = 100.0
 
 
 @dataclass
@@ -59,6 +60,7 @@ class Attempt:
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
     violation: float = 0.0   # the last iterate's constraint violation (IPOPT's inf_pr)
+    stationarity: float = 0.0  # and its dual infeasibility (IPOPT's inf_du)
 
 
 @contextlib.contextmanager
@@ -226,12 +228,17 @@ class Solvers:
     creep when many constraints are active (aerial: 148 iterations to 1e-6). After
     ``LBFGS_ITERATIONS`` without convergence, IPOPT continues from the last iterate and its
     multipliers with exact Hessians, which finish in a few Newton steps (aerial: 30 + 6).
-    Where the last iterate is far from feasible (constraint violation above ``FAR``, as when
-    L-BFGS stopped in the restoration phase) that warm start (mu = 1e-6, the multipliers
-    kept) sends IPOPT into restoration again and again, so it continues with exact Hessians
-    from the iterate alone and IPOPT's usual barrier (aerial's fourth steered start with the
-    moments bound: from a violation of 2.4e3, 270 iterations without converging before; now
-    certified). The iteration limit counts both runs."""
+    Where the last iterate is far from a solution (constraint violation above ``FAR``, as
+    when L-BFGS stopped in the restoration phase, or dual infeasibility above ``FAR_DUAL``)
+    that warm start (mu = 1e-6, the multipliers kept) sends IPOPT into restoration again and
+    again, so it continues with exact Hessians from the iterate alone and IPOPT's usual
+    barrier. Measured with the moments bound: aerial's fourth steered start, from a violation
+    of 2.4e3, ran 270 iterations without converging and is now certified; at obstacle risk
+    0.01 its first, from a dual infeasibility of 9.7e3, the same; walker_drag's two starts
+    took 1994 iterations (one certified) and now 157 (both, the cheaper plan 28.3734).
+    With a threshold of 1e3 aerial's risk-0.05 solve took 15.5 s against 10.8 s here, with
+    10 about the same as here, with every continuation cold 14.5 s. The iteration limit
+    counts both runs."""
 
     def __init__(self, program: Program, verbose: bool = False, max_iter: int = 1000,
                  progress: Callable[[int, float, float], None] | None = None, near: bool = False,
@@ -266,7 +273,7 @@ class Solvers:
         if attempt.solver_status != "Maximum_Iterations_Exceeded" or self.first_limit >= self.max_iter:
             return attempt
         assert attempt.x is not None
-        if attempt.violation > FAR:
+        if attempt.violation > FAR or attempt.stationarity > FAR_DUAL:
             if self._cold is None:
                 self._cold, seconds = make_solver(self.program, self.verbose, self.max_iter - self.first_limit,
                                                   hessian="exact", progress=self.progress)
@@ -314,4 +321,5 @@ def run_solver(solver: Any, program: Program, x0: np.ndarray, lam_x0: np.ndarray
         lam_x=np.asarray(sol["lam_x"], dtype=float).ravel(),
         lam_g=np.asarray(sol["lam_g"], dtype=float).ravel(),
         violation=float((stats.get("iterations") or {}).get("inf_pr", [0.0])[-1]),
+        stationarity=float((stats.get("iterations") or {}).get("inf_du", [0.0])[-1]),
     )
