@@ -119,25 +119,40 @@ def _signed_hankel(mu: np.ndarray) -> np.ndarray:
 def one_square_coefficients(mu: np.ndarray) -> tuple[np.ndarray, float]:
     """The best c >= 0 (c_0 = 1) of the one-square certificate for normalized moments:
     min c' H c, solved exactly by trying every set of free coefficients (2^d small systems;
-    the problem is convex, so the best KKT point found is the optimum)."""
+    the problem is convex, so the best KKT point found is the optimum; ties go to the first
+    set in order of size, then lexicographic). The systems of one size are solved as one
+    stack (order 8: four calls instead of fifteen)."""
     H = _signed_hankel(mu)
     d = H.shape[0] - 1
     best_c, best = np.r_[1.0, np.zeros(d)], float(H[0, 0])
     for size in range(1, d + 1):
-        for free in itertools.combinations(range(1, d + 1), size):
-            idx = list(free)
-            try:
-                sol = np.linalg.solve(H[np.ix_(idx, idx)], -H[idx, 0])
-            except np.linalg.LinAlgError:
-                continue
-            if np.any(sol < 0):
-                continue
+        sets = np.array(list(itertools.combinations(range(1, d + 1), size)))
+        sets, solutions = _solved_sets(H, sets)
+        feasible = np.all(solutions >= 0, axis=1)
+        for idx, sol in zip(sets[feasible], solutions[feasible]):
             c = np.r_[1.0, np.zeros(d)]
             c[idx] = sol
             value = float(c @ H @ c)
             if value < best:
                 best_c, best = c, value
     return best_c, best
+
+
+def _solved_sets(H: np.ndarray, sets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """H[I, I] c_I = -H[I, 0] for each row I of ``sets`` (one size), as one stack; where a
+    block is singular, one by one, without those that are."""
+    blocks, rhs = H[sets[:, :, None], sets[:, None, :]], -H[sets, 0]
+    try:
+        return sets, np.linalg.solve(blocks, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        kept, solutions = [], []
+        for i in range(len(sets)):
+            try:
+                solutions.append(np.linalg.solve(blocks[i], rhs[i]))
+                kept.append(i)
+            except np.linalg.LinAlgError:
+                continue
+        return sets[kept], np.array(solutions).reshape(len(kept), sets.shape[1])
 
 
 def _one_square_g(c: np.ndarray, s: float) -> np.ndarray:
