@@ -200,7 +200,10 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any) -
             if system.shifts is None:
                 m[k + 1] = v
                 continue
-            values = s_coefs * np.prod(steps[k][None, :] ** s_exps, axis=1)
+            # each power once (s_exps has 10,626 rows of powers up to 20 on underwater_feasible:
+            # elementwise powl took 6.5 ms a step, half of the propagation); the same values
+            table = steps[k][:, None] ** np.arange(int(s_exps.max(initial=0)) + 1)
+            values = s_coefs * np.prod(table[np.arange(len(steps[k]))[None, :], s_exps], axis=1)
             m[k + 1][s_rows[s_starts]] = np.add.reduceat(values * v[s_cols], s_starts)
     return m
 
