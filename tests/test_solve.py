@@ -192,6 +192,44 @@ def test_lbfgs_continues_with_exact_hessians_within_the_iteration_limit():
     assert np.allclose(attempt.controls, reference.controls, atol=1e-4)
 
 
+@pytest.mark.parametrize("violation, stationarity, cold", [
+    (1e-3, 5.0, False),     # near a solution: warm, with the multipliers
+    (2.4e3, 3.3e3, True),   # L-BFGS stopped in restoration
+    (0.28, 9.7e3, True),    # feasible enough, far from stationary
+])
+def test_the_exact_continuation_starts_cold_far_from_a_solution(monkeypatch, violation, stationarity, cold):
+    """After L-BFGS's share, IPOPT continues with exact Hessians: from the last iterate and
+    its multipliers (a warm start at a small mu) where that iterate is near a solution, from
+    the iterate alone (a cold start) where its violation or dual infeasibility is large."""
+    from types import SimpleNamespace
+
+    from riskplan.solve import ipopt
+
+    made, runs = [], []
+
+    def fake_make_solver(program, verbose=False, max_iter=1000, hessian=None, warm=False, progress=None,
+                         near=False):
+        made.append({"hessian": hessian, "warm": warm, "max_iter": max_iter})
+        return len(made) - 1, 0.0
+
+    def fake_run_solver(solver, program, x0, lam_x0=None, lam_g0=None):
+        runs.append({"solver": solver, "multipliers": lam_x0 is not None})
+        status = "Maximum_Iterations_Exceeded" if len(runs) == 1 else "Solve_Succeeded"
+        return ipopt.Attempt(np.zeros((1, 1)), 1.0, status, 30 if len(runs) == 1 else 7, 0.1, x=np.zeros(1),
+                             lam_x=np.zeros(1), lam_g=np.zeros(1), violation=violation, stationarity=stationarity)
+
+    monkeypatch.setattr(ipopt, "make_solver", fake_make_solver)
+    monkeypatch.setattr(ipopt, "run_solver", fake_run_solver)
+    method = SimpleNamespace(continues_with_exact_hessian=lambda steps: True)
+    program = SimpleNamespace(method=method, steps=10)
+    attempt = ipopt.Solvers(program, max_iter=100).solve(np.zeros(1))  # type: ignore[arg-type]
+    continued = made[runs[1]["solver"]]
+    assert continued["hessian"] == "exact" and continued["warm"] == (not cold)
+    assert continued["max_iter"] == 100 - ipopt.LBFGS_ITERATIONS
+    assert runs[1]["multipliers"] == (not cold)
+    assert attempt.iterations == 37 and attempt.solver_status == "Solve_Succeeded"
+
+
 def test_multiple_shooting_on_a_long_horizon():
     """Underwater at T = 40 (dt = 0.025): IPOPT converges on multiple shooting by its own
     test (no iteration limit, no polish) to a plan as good as single shooting's (the two

@@ -236,9 +236,9 @@ class Solvers:
     of 2.4e3, ran 270 iterations without converging and is now certified; at obstacle risk
     0.01 its first, from a dual infeasibility of 9.7e3, the same; walker_drag's two starts
     took 1994 iterations (one certified) and now 157 (both, the cheaper plan 28.3734).
-    With a threshold of 1e3 aerial's risk-0.05 solve took 15.5 s against 10.8 s here, with
-    10 about the same as here, with every continuation cold 14.5 s. The iteration limit
-    counts both runs."""
+    Aerial's risk-0.05 solve took 10.8 s with these thresholds, 15.5 s with FAR_DUAL = 1e3,
+    9.5 s with 10, 14.5 s with every continuation cold. The iteration limit counts both
+    runs."""
 
     def __init__(self, program: Program, verbose: bool = False, max_iter: int = 1000,
                  progress: Callable[[int, float, float], None] | None = None, near: bool = False,
