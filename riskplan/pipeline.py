@@ -61,9 +61,12 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
 
         refuse_higher_orders(system)
     timings = {"parse": problem.parse_seconds, "compile": time.perf_counter() - compiling}
-    result, coarse, low = _solved(problem, system, options, use_cache, progress)
+    solved, more = _solved(problem, system, options, use_cache, progress), None
+    if solved[0].status in (Status.INFEASIBLE, Status.SOLVER_FAILED) and not two_moments_only:
+        problem, system, solved, more = _with_more_moments(problem, system, options, use_cache, progress, solved)
+    result, coarse, low = solved
     if result.status in (Status.INFEASIBLE, Status.SOLVER_FAILED):
-        result.message += higher_order_hint(problem, system)
+        result.message += more.note() if more is not None and more.moments else higher_order_hint(problem, system)
     if coarse is not None:
         timings["coarse"] = coarse.seconds
     if low is not None:
@@ -89,6 +92,8 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
         document["coarse"] = coarse.to_json()
     if low is not None:
         document["low_order"] = low.to_json()
+    if more is not None:
+        document["more_moments"] = more.to_json()
     return SolveRun(problem, result.system or system, result, document)
 
 
@@ -142,14 +147,29 @@ def _ordered(c: Any, order: int | str) -> Any:
     return dataclasses.replace(c, order=order) if c.bound == "moments" else c
 
 
-def _compiled(problem: Problem, options: SolveOptions, use_cache: bool):
+def _compiled(problem: Problem, options: SolveOptions, use_cache: bool, max_basis: int | None = None):
     from riskplan.compile.cache import compiled
 
-    system, cache_hit = compiled(problem, use_cache)
+    system, cache_hit = compiled(problem, use_cache, max_basis)
     if options.bound is not None:  # the bound is not part of the compiled moments (nor of the cache key)
         system = dataclasses.replace(system, constraints=[dataclasses.replace(c, bound=options.bound)
                                                           for c in system.constraints])
     return system, cache_hit
+
+
+def _with_more_moments(problem: Problem, system: Any, options: SolveOptions, use_cache: bool,
+                       progress: Callable[[str], None] | None, solved: tuple[Any, Any, Any]):
+    """Where order auto's two moments of q certified no plan, the problem with four (see
+    :func:`riskplan.solve.loworder.more_moments`): (problem, system, what _solved returns,
+    what happened), the problem with four where its plan is certified."""
+    from riskplan.solve.loworder import more_moments
+
+    tried = more_moments(problem, system, lambda p, budget: _compiled(p, options, use_cache, budget)[0],
+                         lambda p, s: _solved(p, s, options, use_cache, progress), progress or (lambda _msg: None))
+    if tried is None:
+        return problem, system, solved, None
+    more, raised = tried
+    return (*raised, more) if more.used else (problem, system, solved, more)
 
 
 def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: bool,
@@ -235,44 +255,17 @@ def _steps_from_bounds(problem: Problem, solution: dict[str, Any]) -> dict[str, 
     return steps
 
 
-def failed_path(path: Path) -> Path:
-    name = path.name
-    for suffix in (".solution.json", ".json"):
-        if name.endswith(suffix):
-            return path.with_name(name[: -len(suffix)] + ".failed.json")
-    return path.with_name(name + ".failed.json")
-
-
-def _is_solved_file(path: Path) -> bool:
-    import json
-
-    try:
-        return json.loads(path.read_text(encoding="utf-8")).get("status") == Status.SOLVED
-    except (OSError, ValueError, AttributeError):
-        return False
-
-
-def _is_solved_csv(path: Path) -> bool:
-    """A trajectory CSV without a status column is a solved plan's."""
-    try:
-        with path.open(encoding="utf-8") as handle:
-            header = handle.readline().strip().split(",")
-    except (OSError, UnicodeDecodeError):
-        return False
-    return header[:1] == ["k"] and "status" not in header
-
-
 def write_solve_outputs(run: SolveRun, output: str | None, csv_path: str | None) -> SolveRun:
     """Write the solution JSON (and CSV), never replacing a solved file with a failed one.
     ``output`` or ``csv_path`` '-' means stdout (the caller prints it; not both)."""
-    from riskplan.report.files import write_atomic, write_json
+    from riskplan.report.files import failed_path, is_solved_csv, is_solved_file, write_atomic, write_json
     from riskplan.report.trajectory import trajectory_csv
 
     interrupts.check()  # Ctrl-C during the solve, if CasADi absorbed it: write nothing
     solved = run.document["status"] == Status.SOLVED
     if output != "-":
         target = Path(output) if output else Path(f"{Path(run.problem.file).stem}.solution.json")
-        if not solved and target.exists() and _is_solved_file(target):
+        if not solved and target.exists() and is_solved_file(target):
             target = failed_path(target)
             run.notes.append(f"kept the solved result in place; wrote this run to {target}")
         write_json(target, run.document)
@@ -282,7 +275,7 @@ def write_solve_outputs(run: SolveRun, output: str | None, csv_path: str | None)
         run.csv = trajectory_csv(run.problem, run.system, run.result.controls, run.document["risk_bounds"], status)
         if csv_path != "-":
             target_csv = Path(csv_path)
-            if not solved and _is_solved_csv(target_csv):
+            if not solved and is_solved_csv(target_csv):
                 target_csv = target_csv.with_name(target_csv.stem + ".failed" + target_csv.suffix)
                 run.notes.append(f"kept the solved plan's CSV in place; wrote this run's to {target_csv}")
             write_atomic(target_csv, run.csv)

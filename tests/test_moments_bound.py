@@ -17,7 +17,9 @@ from scipy import stats
 from riskplan import api
 from riskplan.bounds import moments as mb
 from riskplan.compile import compile_problem
+from riskplan.solve.loworder import MoreMoments
 from riskplan.spec import load_problem
+from riskplan.status import Status
 from riskplan.verify.unimodality import sample_constraints
 
 MOMENTS = ASSETS / "moments"
@@ -336,23 +338,45 @@ def test_the_lower_plan_has_four_moments_or_two_where_none_is_above_four():
     assert lowered(cantelli, compile_problem(cantelli)) is None
 
 
-def test_where_auto_took_fewer_moments_a_failed_solve_says_which_order_to_ask_for(cli, tmp_path):
+def test_where_four_moments_are_over_their_budget_a_failed_solve_says_which_order_to_ask_for(monkeypatch):
     """scaled_thrust: noise scales the accelerations (no fixed spread), so the general budget
-    gives its post two moments of q and no plan is certified at risk 0.02; the message names
-    the next order. A file that asked for its order gets no such hint."""
-    result = cli("solve", MOMENTS / "scaled_thrust.yaml", "-o", tmp_path / "plan.json")
-    assert result.code == 3
-    message = " ".join(result.stderr.split())
+    gives its post two moments of q and no plan is certified at risk 0.02. With four over
+    their budget (here cut to 100 moments) the message names the order to ask for; a file
+    that asked for its bound gets no such hint and no second solve."""
+    from riskplan.solve import loworder
+
+    monkeypatch.setattr(loworder, "MORE_MOMENTS_BUDGET", 100)
+    solution = api.solve(load_problem(MOMENTS / "scaled_thrust.yaml"))
+    assert solution.status == "infeasible"
+    message = " ".join(solution.message.split())
     assert "order auto took 2 moments of q" in message and "--order 4" in message
-    result = cli("solve", MOMENTS / "scaled_thrust.yaml", "--bound", "cantelli", "-o", tmp_path / "c.json")
-    assert result.code == 3 and "--order" not in " ".join(result.stderr.split())
+    more = solution.document["more_moments"]
+    assert more["order"] == 4 and more["moments"] is None and more["status"] is None and not more["used"]
+    cantelli = api.solve(load_problem(MOMENTS / "scaled_thrust.yaml"), bound="cantelli")
+    assert cantelli.status == "infeasible" and "--order" not in cantelli.message
+    assert cantelli.document.get("more_moments") is None
+
+
+def test_a_failed_solve_with_four_moments_too_says_so():
+    more = MoreMoments(4, 283, Status.INFEASIBLE, 38.7, 6.5)
+    assert more.note() == ("; order auto took two moments of q (its moment budget), and with 4 (283 moments) "
+                           "the plan is infeasible too")
+    assert more.to_json() == {"order": 4, "moments": 283, "status": "infeasible", "objective": 38.7,
+                              "seconds": 6.5, "used": False}
 
 
 @pytest.mark.slow
-def test_the_order_the_hint_names_certifies_a_plan_monte_carlo_confirms():
-    problem = load_problem(MOMENTS / "scaled_thrust.yaml").with_bound("moments", 4)
+def test_where_two_moments_certify_no_plan_auto_solves_with_four_and_monte_carlo_confirms():
+    """scaled_thrust under order auto: two moments of q certify no plan at risk 0.02, so the
+    problem is solved once more with four (415 moments, within the 500 of that budget): the
+    same plan as the file with order 4 asks for, certified and confirmed."""
+    problem = load_problem(MOMENTS / "scaled_thrust.yaml")
     solution = api.solve(problem)
     assert solution.solved, solution.message
+    more = solution.document["more_moments"]
+    assert more["used"] and more["order"] == 4 and more["moments"] == 415 and more["status"] == "solved"
+    asked = api.solve(problem.with_bound("moments", 4))
+    assert solution.objective == pytest.approx(asked.objective, rel=1e-6)
     assert_confirmed(problem, solution.controls)
 
 

@@ -75,18 +75,20 @@ def store(key: str, system: CompiledSystem) -> None:
         pass  # a cache that cannot be written is only slower
 
 
-def compiled(problem, use_cache: bool = True) -> tuple[CompiledSystem, bool]:
-    """The compiled system of ``problem`` and whether it came from the cache."""
+def compiled(problem, use_cache: bool = True, max_basis: int | None = None) -> tuple[CompiledSystem, bool]:
+    """The compiled system of ``problem`` and whether it came from the cache; compiling with
+    ``max_basis`` (InputError where the closure needs more moments), a cached system larger
+    than that is not returned either."""
     # everything the compiled moments depend on, not only the file: ``--bound moments`` and a
     # problem changed in Python change them without changing the file
     key = cache_key(problem.fingerprint())
     if use_cache:
         system = load(key)
-        if system is not None:
+        if system is not None and (max_basis is None or system.size <= max_basis):
             return system, True
     from riskplan.compile.system import compile_problem
 
-    system = compile_problem(problem)
+    system = compile_problem(problem) if max_basis is None else compile_problem(problem, max_basis)
     if use_cache:
         store(key, system)
     return system, False

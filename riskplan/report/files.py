@@ -63,3 +63,32 @@ def _default(value: Any) -> Any:
 
 def write_json(path: str | Path, data: Any) -> None:
     write_atomic(path, dumps(data))
+
+
+def failed_path(path: Path) -> Path:
+    """Where a failed run's JSON goes when a solved one is in the way: <stem>.failed.json."""
+    name = path.name
+    for suffix in (".solution.json", ".json"):
+        if name.endswith(suffix):
+            return path.with_name(name[: -len(suffix)] + ".failed.json")
+    return path.with_name(name + ".failed.json")
+
+
+def is_solved_file(path: Path) -> bool:
+    """A solution JSON whose status is solved."""
+    from riskplan.status import Status
+
+    try:
+        return json.loads(path.read_text(encoding="utf-8")).get("status") == Status.SOLVED
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def is_solved_csv(path: Path) -> bool:
+    """A trajectory CSV without a status column is a solved plan's."""
+    try:
+        with path.open(encoding="utf-8") as handle:
+            header = handle.readline().strip().split(",")
+    except (OSError, UnicodeDecodeError):
+        return False
+    return header[:1] == ["k"] and "status" not in header

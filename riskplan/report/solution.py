@@ -74,6 +74,16 @@ class LowOrderPlan(BaseModel):
     used: bool = Field(description="whether the plan kept at the full orders came from its plan, one more start")
 
 
+class MoreMoments(BaseModel):
+    order: int = Field(description="the order tried: 4")
+    moments: int | None = Field(description="the moments its closure carries; null where it needs more than 500")
+    status: Literal["solved", "infeasible", "solver_failed"] | None = Field(
+        description="the status of the solve with that order; null where it was not solved (over 500 moments)")
+    objective: float | None
+    seconds: float = Field(description="compiling and solving it")
+    used: bool = Field(description="whether the plan kept is that solve's (the file's order auto took two)")
+
+
 class FullCertificate(BaseModel):
     constraints: list[str] = Field(description="the moments-bound constraints whose one-square certificate "
                                    "was near the risk while the best bound from the moments was lower")
@@ -121,6 +131,9 @@ class Solution(BaseModel):
     low_order: LowOrderPlan | None = Field(
         None, description="bound: moments above two moments where a start failed: the plan with every order capped "
         "at 4 (at 2 where none was above 4), from which the full orders were solved once more (one more start)")
+    more_moments: MoreMoments | None = Field(
+        None, description="order auto took two moments of q (its moment budget) and certified no plan: the "
+        "problem solved once more with four, where its closure carries at most 500 moments")
     certificates: dict[str, Any] | None = Field(
         None, description="per constraint with bound: moments, per step: the polynomial g (coefficients of "
         "q^0..q^order) with g >= 0 and g >= 1 on q <= 0, the moments E[q^j] and their error estimate; "

@@ -62,6 +62,8 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
         table.add_row("coarse start", coarse_summary(doc["coarse"]), "")
     if doc.get("low_order"):
         table.add_row(f"order-{doc['low_order']['order']} start", low_order_summary(doc["low_order"]), "")
+    if doc.get("more_moments"):
+        table.add_row("order auto, four moments", more_moments_summary(doc["more_moments"]), "")
     t = doc["timings_s"]
     table.add_row("time (s)", f"parse {t['parse']:.2f}, compile {t['compile']:.2f}, build {t['nlp_build']:.2f}, "
                   f"solve {t['solve']:.2f}, total {t['total']:.2f}", "")
@@ -81,6 +83,14 @@ def low_order_summary(low: dict[str, Any]) -> str:
     objective = f" at {low['objective']:.6g}" if low["objective"] is not None else ""
     line = f"{low['status']}{objective} from {len(low['starts'])} start(s) in {low['seconds']:.2f} s"
     return line + ("; its plan, one more start, gave the plan kept" if low["used"] else "")
+
+
+def more_moments_summary(more: dict[str, Any]) -> str:
+    if more["moments"] is None:
+        return f"not tried: its closure needs more than 500 moments ({more['seconds']:.2f} s to find out)"
+    objective = f" at {more['objective']:.6g}" if more["objective"] is not None else ""
+    line = f"{more['moments']} moments: {more['status']}{objective} in {more['seconds']:.2f} s"
+    return line + ("; its plan is the one kept" if more["used"] else "")
 
 
 def starts_summary(doc: dict[str, Any]) -> str:

@@ -111,6 +111,75 @@ def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
                          np.array(result.controls, dtype=float) if solved else None, list(result.starts or []))
 
 
+#: where order auto took two moments of q and no plan is certified, four are tried if the
+#: closure at four carries at most this many moments (twice the automatic budget)
+MORE_MOMENTS_BUDGET = 500
+
+
+@dataclass
+class MoreMoments:
+    """The solve once more with four moments of q where order auto's two certified no plan."""
+
+    order: int
+    moments: int | None          # the closure's size; None where it exceeds the budget
+    status: Status | None        # None where it was not solved (over the budget)
+    objective: float | None
+    seconds: float
+    used: bool = False           # the plan kept is this solve's
+
+    def note(self) -> str:
+        """What the failed message adds where four moments were tried and certified no plan."""
+        return (f"; order auto took two moments of q (its moment budget), and with {self.order} "
+                f"({self.moments} moments) the plan is {self.status} too")
+
+    def to_json(self) -> dict[str, Any]:
+        return {"order": self.order, "moments": self.moments, "status": None if self.status is None
+                else str(self.status), "objective": self.objective, "seconds": self.seconds, "used": self.used}
+
+
+def with_more_moments(problem: Any, system: Any) -> Any | None:
+    """``problem`` with every ``order: auto`` constraint at the order it took and at least 4,
+    where order auto took two moments of q for some (its moment budget); None elsewhere."""
+    asked = {c.name for c in problem.constraints if c.bound == "moments" and c.order == "auto"}
+    took = {c.name: c.order for c in system.constraints if c.name in asked}
+    if not took or min(took.values()) > 2:
+        return None
+
+    def raised(c: Any) -> Any:
+        return dataclasses.replace(c, order=max(took[c.name], 4)) if c.name in took else c
+
+    return dataclasses.replace(problem, obstacles=[raised(o) for o in problem.obstacles],
+                               goal=raised(problem.goal) if problem.goal is not None else None)
+
+
+def more_moments(problem: Any, system: Any, compile_at: Callable[[Any, int], Any],
+                 solve_at: Callable[[Any, Any], Any], say: Callable[[str], None]) -> tuple[MoreMoments, Any] | None:
+    """Where order auto took two moments of q and the plan is not certified: the problem with
+    four, compiled within ``MORE_MOMENTS_BUDGET`` moments (``compile_at(problem, budget)``,
+    InputError where it needs more) and solved as any problem is (``solve_at(problem,
+    system)`` -> what the pipeline's solve returns). A unicycle's heading takes 55 moments at
+    two and 283 at four, just over the automatic budget: a Dubins car through a gate of two
+    uncertain posts is then certified (47.66, 7 s) where two moments certify nothing. Returns
+    (what happened, the solve's result or None) or None where auto took more than two."""
+    from riskplan.errors import InputError
+
+    raised = with_more_moments(problem, system)
+    if raised is None:
+        return None
+    started = time.perf_counter()
+    say("order auto: two moments of q certify no plan; compiling the problem with four")
+    try:
+        higher = compile_at(raised, MORE_MOMENTS_BUDGET)
+    except InputError:
+        return MoreMoments(4, None, None, None, time.perf_counter() - started), None
+    solved = solve_at(raised, higher)
+    result = solved[0]
+    objective = float(result.objective) if result.objective is not None and np.isfinite(result.objective) else None
+    more = MoreMoments(4, higher.size, result.status, objective, time.perf_counter() - started,
+                       used=result.status is Status.SOLVED)
+    return more, (raised, higher, solved)
+
+
 def higher_order_hint(problem: Any, system: Any) -> str:
     """Where ``order: auto`` took fewer moments of q than the bound could use (the moment
     budget), what to ask for instead; "" elsewhere. A double integrator whose accelerations
