@@ -159,8 +159,9 @@ def more_moments(problem: Any, system: Any, compile_at: Callable[[Any, int], Any
     InputError where it needs more) and solved as any problem is (``solve_at(problem,
     system)`` -> what the pipeline's solve returns). A unicycle's heading takes 55 moments at
     two and 283 at four, just over the automatic budget: a Dubins car through a gate of two
-    uncertain posts is then certified (47.66, 7 s) where two moments certify nothing. Returns
-    (what happened, the solve's result or None) or None where auto took more than two."""
+    uncertain posts is then certified (47.66; 8.6 s for the second compile and solve) where
+    two moments certify nothing. Returns (what happened, the solve's result or None), or
+    None where auto took more than two."""
     from riskplan.errors import InputError
 
     raised = with_more_moments(problem, system)
