@@ -360,7 +360,7 @@ def test_where_four_moments_are_over_their_budget_a_failed_solve_says_which_orde
 def test_a_failed_solve_with_four_moments_too_says_so():
     more = MoreMoments(4, 283, Status.INFEASIBLE, 38.7, 6.5)
     assert more.note() == ("; order auto took two moments of q (its moment budget), and with 4 (283 moments) "
-                           "the plan is infeasible too")
+                           "no plan is certified either (infeasible)")
     assert more.to_json() == {"order": 4, "moments": 283, "status": "infeasible", "objective": 38.7,
                               "seconds": 6.5, "used": False}
 

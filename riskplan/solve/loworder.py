@@ -130,7 +130,7 @@ class MoreMoments:
     def note(self) -> str:
         """What the failed message adds where four moments were tried and certified no plan."""
         return (f"; order auto took two moments of q (its moment budget), and with {self.order} "
-                f"({self.moments} moments) the plan is {self.status} too")
+                f"({self.moments} moments) no plan is certified either ({self.status})")
 
     def to_json(self) -> dict[str, Any]:
         return {"order": self.order, "moments": self.moments, "status": None if self.status is None
