@@ -134,12 +134,12 @@ def with_options(problem: Problem, options: SolveOptions) -> Problem:
 
     if options.bound is not None:
         problem = problem.with_bound(options.bound)  # type: ignore[assignment]
-    if options.order is not None:
+    order = options.order
+    if order is not None:
         if not any(c.bound == "moments" for c in problem.constraints):
             raise InputError("--order sets the moments bound's order, and no constraint here uses it",
                              hint="add --bound moments (or write bound: moments in the file)")
-        problem = dataclasses.replace(problem, obstacles=[_ordered(o, options.order) for o in problem.obstacles],
-                                      goal=_ordered(problem.goal, options.order) if problem.goal else None)
+        problem = problem.with_constraints(lambda c: _ordered(c, order))
     return problem
 
 
@@ -239,8 +239,7 @@ def _as_planned(problem: Problem, solution: dict[str, Any]) -> Problem:
         used = entry.get("bound") if isinstance(entry, dict) else None
         return dataclasses.replace(c, bound=used) if used in BOUNDS and used != c.bound else c
 
-    return dataclasses.replace(problem, obstacles=[planned(o) for o in problem.obstacles],
-                               goal=planned(problem.goal) if problem.goal is not None else None)
+    return problem.with_constraints(planned)
 
 
 def _steps_from_bounds(problem: Problem, solution: dict[str, Any]) -> dict[str, int]:

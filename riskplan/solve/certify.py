@@ -189,6 +189,9 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any) -
         steps = r[:-1] - r[1:]
         s_coefs = shift["coefs"][s_order].astype(dtype)
         s_exps = shift["exps"][s_order]
+        # each power once (s_exps has 10,626 rows of powers up to 20 on underwater_feasible:
+        # elementwise powl took 6.5 ms a step, half of the propagation); the same values
+        powers, columns = np.arange(int(s_exps.max(initial=0)) + 1), np.arange(s_exps.shape[1])[None, :]
     m = np.zeros((system.steps + 1, n), dtype=dtype)
     m[0] = system.m0.astype(dtype)
     with np.errstate(all="ignore"):
@@ -200,10 +203,7 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any) -
             if system.shifts is None:
                 m[k + 1] = v
                 continue
-            # each power once (s_exps has 10,626 rows of powers up to 20 on underwater_feasible:
-            # elementwise powl took 6.5 ms a step, half of the propagation); the same values
-            table = steps[k][:, None] ** np.arange(int(s_exps.max(initial=0)) + 1)
-            values = s_coefs * np.prod(table[np.arange(len(steps[k]))[None, :], s_exps], axis=1)
+            values = s_coefs * np.prod((steps[k][:, None] ** powers)[columns, s_exps], axis=1)
             m[k + 1][s_rows[s_starts]] = np.add.reduceat(values * v[s_cols], s_starts)
     return m
 

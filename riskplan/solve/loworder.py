@@ -94,8 +94,7 @@ def lowered(problem: Any, system: Any) -> tuple[Any, int] | None:
     def capped(c: Any) -> Any:
         return dataclasses.replace(c, order=min(orders[c.name], cap)) if c.name in orders else c
 
-    return dataclasses.replace(problem, obstacles=[capped(o) for o in problem.obstacles],
-                               goal=capped(problem.goal) if problem.goal is not None else None), cap
+    return problem.with_constraints(capped), cap
 
 
 def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
@@ -148,8 +147,7 @@ def with_more_moments(problem: Any, system: Any) -> Any | None:
     def raised(c: Any) -> Any:
         return dataclasses.replace(c, order=max(took[c.name], 4)) if c.name in took else c
 
-    return dataclasses.replace(problem, obstacles=[raised(o) for o in problem.obstacles],
-                               goal=raised(problem.goal) if problem.goal is not None else None)
+    return problem.with_constraints(raised)
 
 
 def more_moments(problem: Any, system: Any, compile_at: Callable[[Any, int], Any],

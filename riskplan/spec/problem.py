@@ -7,9 +7,10 @@ path and what to do; all independent mistakes of a file are reported together.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 from pydantic import ValidationError
 
@@ -95,9 +96,14 @@ class Scene:
         def changed(c: Constraint) -> Constraint:
             return dataclasses.replace(c, bound=bound, order=order if order is not None else c.order)
 
-        return dataclasses.replace(
-            self, bound=bound, obstacles=[changed(o) for o in self.obstacles],
-            goal=changed(self.goal) if self.goal is not None else None)
+        return dataclasses.replace(self.with_constraints(changed), bound=bound)
+
+    def with_constraints(self, changed: Callable[[Constraint], Constraint]) -> Self:
+        """The same problem with ``changed`` applied to every obstacle and the goal."""
+        import dataclasses
+
+        return dataclasses.replace(self, obstacles=[changed(o) for o in self.obstacles],
+                                   goal=changed(self.goal) if self.goal is not None else None)
 
     @property
     def constraints(self) -> list[Constraint]:
