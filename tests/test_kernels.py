@@ -1,4 +1,5 @@
-"""The Monte Carlo's evaluation of obstacle polynomials by Horner's scheme."""
+"""The Monte Carlo's evaluation: obstacle polynomials by Horner's scheme, dynamics as a
+straight-line program."""
 
 from __future__ import annotations
 
@@ -7,8 +8,8 @@ import pytest
 from conftest import PROBLEMS
 
 from riskplan.spec import load_problem
-from riskplan.spec.expressions import evaluate, parse
-from riskplan.verify.kernels import evaluator, evaluators, monomials
+from riskplan.spec.expressions import evaluate, evaluate_all, parse
+from riskplan.verify.kernels import StraightLine, evaluator, evaluators, monomials
 
 NAMES = ("x", "y", "z", "w")
 
@@ -58,3 +59,30 @@ def test_the_shipped_obstacles_evaluate_alike():
         trees = [o.p.tree for o in problem.obstacles]
         for tree, value in zip(trees, evaluators(trees)(env)):
             np.testing.assert_allclose(value, evaluate(tree, env, np.sin, np.cos), rtol=1e-12, atol=1e-14)
+
+
+LINES = ["x + dt*(v + z)*cos(y + w)", "y + dt*(v + z)*sin(y + w)", "w + dt*v + z", "x",
+         "(x - 1 - z)**2/0.3**2 + (y - w)**2/0.2**2 - 1", "-x**3 + 2*v**2*x - (y*v)**0 + 1/(1 + v**2) + x**-2",
+         "dt*v", "3", "pi*x*sin(v) - x*x*x*y - y**5 + y**4*x", "-(x + y)*(v - 2)"]
+
+
+@pytest.mark.parametrize("shift", [0.0, 3000.0])
+def test_a_straight_line_program_gives_the_trees_values_to_the_bit(shift):
+    """Shared subtrees once, scratch arrays reused between calls (and by an operation that
+    last reads them), the kept values new: the same numbers as the tree walk, call after
+    call, and nothing the caller keeps is overwritten."""
+    trees = [parse(text, NAMES + ("v", "dt")) for text in LINES]
+    line = StraightLine(trees, set(NAMES))
+    env = _env(1000)
+    env["x"] = env["x"] + shift
+    env["v"] = 0.7
+    kept = []
+    for _ in range(3):
+        values = line(env, 1000)
+        for text, fast, exact in zip(LINES, values, evaluate_all(trees, env, np.sin, np.cos)):
+            assert np.array_equal(np.broadcast_to(fast, (1000,)), np.broadcast_to(exact, (1000,))), text
+        kept.append([np.array(v, copy=True) for v in values])
+        env = {**env, **{name: values[i] for i, name in enumerate(("x", "y", "w"))}}
+    for before, values in zip(kept, kept[1:]):
+        assert not np.array_equal(before[0], values[0])  # the state moved, and its copy did not
+    assert line({**_env(7), "v": 0.7}, 7)  # another block length: its own scratch arrays

@@ -44,7 +44,11 @@ class Normal(Distribution):
         return _shifted_mixed(p, lam, self.mean_, self.std_, base)
 
     def sample(self, rng, size):
-        return rng.normal(self.mean_, self.std_, size)
+        # rng.normal's arithmetic (mean + std z) in place: the same numbers
+        z = rng.standard_normal(size)
+        z *= self.std_
+        z += self.mean_
+        return z
 
     def cdf(self, x):
         from scipy.special import ndtr

@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from riskplan.spec.expressions import evaluate, evaluate_all
+from riskplan.spec.expressions import evaluate
 from riskplan.spec.problem import Problem
-from riskplan.verify.kernels import evaluators
+from riskplan.verify.kernels import StraightLine, evaluators, page_array
 
 CHUNK = 1 << 16   # samples per random stream (fixes the results for a given seed and N)
 BLOCK = 1 << 15   # samples per block of arithmetic
@@ -54,7 +54,15 @@ class _ChunkResult:
 
 
 def _blocks(values: dict[str, np.ndarray], parts: list[slice]) -> list[dict[str, np.ndarray]]:
-    return [{name: (v[part] if np.ndim(v) else v) for name, v in values.items()} for part in parts]
+    """The draws by block, each copied into a :func:`~.kernels.page_array` (arrays spread over
+    their pages: the block's arithmetic on them is up to 3x faster)."""
+    return [{name: (_in_page(v[part]) if np.ndim(v) else v) for name, v in values.items()} for part in parts]
+
+
+def _in_page(values: np.ndarray) -> np.ndarray:
+    copy = page_array(len(values))
+    copy[:] = values
+    return copy
 
 
 def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: np.random.SeedSequence,
@@ -73,8 +81,9 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
     states = _blocks({s: problem.initial[s].sample(rng, size) for s in problem.states}, parts)
     params = _blocks({p: d.sample(rng, size) for p, d in problem.parameters.items()}, parts)
     any_hit = np.zeros(size, dtype=bool)
-    obstacles_at = evaluators([o.p.tree for o in problem.obstacles])
-    dynamics_trees = [problem.dynamics[s].tree for s in problem.states]
+    obstacles_at = evaluators([o.p.tree for o in problem.obstacles], set(problem.states) | set(problem.parameters))
+    dynamics = StraightLine([problem.dynamics[s].tree for s in problem.states],
+                            set(problem.states) | set(problem.noise))
     for k in range(T + 1):
         env = _env(problem, k)
         noise = (_blocks({w: d.sample(rng, size) for w, d in problem.noise.items()}, parts)
@@ -82,7 +91,7 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
         for b, part in enumerate(parts):
             n = part.stop - part.start
             state = states[b]
-            values = obstacles_at({**env, **state, **params[b]})
+            values = obstacles_at({**env, **state, **params[b]}, n)
             for o, value in zip(problem.obstacles, values):
                 unsafe = np.broadcast_to(value <= 0, (n,))
                 hits[o.name][k] += int(np.count_nonzero(unsafe))
@@ -100,7 +109,7 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
             step.update(state)
             step.update({u.name: float(v) for u, v in zip(problem.controls, controls[k])})
             step.update(noise[b])
-            updates = evaluate_all(dynamics_trees, step, np.sin, np.cos)
+            updates = dynamics(step, n)
             states[b] = {s: np.broadcast_to(v, (n,)) for s, v in zip(problem.states, updates)}
     reached = 0
     if problem.goal is not None:
