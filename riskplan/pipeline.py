@@ -211,6 +211,7 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
         share = min(options.max_iter, START_ITERATIONS if not any(s["certified"] for s in result.starts)
                     else BESIDE_CERTIFIED)
         result = low.combined(result, run(system, low.controls, label=low.label, max_iter=share))
+        result = low.kept_as_is(system, result) or result
     return result, coarse, low
 
 

@@ -389,3 +389,43 @@ def test_a_tiny_risk_far_out_at_order_8_is_planned_and_confirmed():
     solution = api.solve(problem)
     assert solution.solved, solution.message
     assert_confirmed(problem, solution.controls)
+
+
+def test_where_no_start_converges_at_the_full_orders_the_lower_plan_is_kept_if_they_certify_it(monkeypatch):
+    """The best bound from four moments is never above two moments' (Cantelli), so the
+    two-moment plan is feasible at order 4; where IPOPT converges there from no start (here
+    cut to two iterations at order 4), that plan is kept if order 4 certifies it as it is,
+    and Monte Carlo confirms it. Where the full orders do not certify it, the solve still
+    fails."""
+    problem = load_problem(ASSETS / "homotopy" / "integrator_post.yaml")
+    planner = importlib.import_module("riskplan.solve")
+    solve = planner.solve
+
+    def cut(system, *args, **kwargs):
+        if max(c.order for c in system.constraints) > 2:
+            kwargs["max_iter"] = 2
+        return solve(system, *args, **kwargs)
+
+    monkeypatch.setattr(planner, "solve", cut)
+    kept = api.solve(problem, cache=False)
+    low = kept.document["low_order"]
+    assert kept.solved, kept.message
+    assert low["order"] == 2 and low["used"] and low["as_is"]
+    assert not any(s["certified"] for s in kept.starts)
+    assert kept.objective == pytest.approx(low["objective"], rel=1e-12)
+    assert {v["order"] for v in kept.document["bound_check"].values()} == {4}
+    assert "as it is" in kept.message
+    assert api.verify(problem, kept, samples=20_000, seed=5).passed
+
+    certification = importlib.import_module("riskplan.solve.certify")
+    certify = certification.certify
+    monkeypatch.setattr(certification, "certify", lambda system, controls: _uncertified(certify(system, controls)))
+    failed = api.solve(problem, cache=False)
+    assert not failed.solved and not failed.document["low_order"]["as_is"]
+
+
+def _uncertified(cert):
+    """A certification that certifies nothing: every bound's upper value at 1."""
+    for c in cert.constraints:
+        c.upper = np.ones_like(np.asarray(c.upper, dtype=float))
+    return cert

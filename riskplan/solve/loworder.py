@@ -60,6 +60,8 @@ class LowOrderStart:
     controls: np.ndarray | None   # the plan (T, n_controls); None if not solved
     starts: list[dict[str, Any]] = field(default_factory=list)
     used: bool = False            # the plan kept at the full orders came from this start
+    as_is: bool = False           # ... and is this plan itself, certified at the full orders
+    solver_status: str = ""       # IPOPT's, of the solve that found this plan
 
     @property
     def label(self) -> str:
@@ -76,10 +78,38 @@ class LowOrderStart:
         kept.start = index
         return kept
 
+    def kept_as_is(self, system: Any, failed: Any) -> Any | None:
+        """Where no start (this plan's included) certified a plan at the full orders: this plan,
+        if the full orders certify it, as the result; else None. A certified lower-order plan
+        is always feasible at the full orders (their best bound is never above the lower
+        ones'), but IPOPT can still leave it: a 60-step unicycle slalom at ``--order 4``
+        (283 moments) ran its usual start and its two-moment plan's 1000 and 300 iterations
+        without converging (262 s, exit 4) while that plan, 73.160, certifies with four
+        moments (post bounds 0.009996 against 0.01)."""
+        from riskplan.solve.certify import certify
+
+        if self.controls is None or failed.status is Status.SOLVED:
+            return None
+        started = time.perf_counter()
+        cert = certify(system, self.controls)
+        timings = dict(failed.timings, certify=failed.timings.get("certify", 0.0) + time.perf_counter() - started)
+        if not cert.certified:
+            failed.timings = timings
+            return None
+        self.used = self.as_is = True
+        return dataclasses.replace(
+            failed, status=Status.SOLVED, solver_status=self.solver_status, controls=self.controls,
+            objective=self.objective, risk_bounds=cert.risk_bounds(), violations=[], system=cert.system,
+            bound_check=cert.to_json(), certificates=cert.certificates_json(), timings=timings,
+            start=len(failed.starts) - 1, full_certificate=None,
+            message=(f"solved: every chance constraint is certified by the bound, at the plan of the order-"
+                     f"{self.order} problem (IPOPT converged at the full orders from no start, this plan's "
+                     f"included; it certifies there as it is)"))
+
     def to_json(self) -> dict[str, Any]:
         return {"order": self.order, "status": str(self.status),
                 "objective": float(self.objective) if np.isfinite(self.objective) else None,
-                "seconds": self.seconds, "starts": self.starts, "used": self.used}
+                "seconds": self.seconds, "starts": self.starts, "used": self.used, "as_is": self.as_is}
 
 
 def lowered(problem: Any, system: Any) -> tuple[Any, int] | None:
@@ -107,7 +137,8 @@ def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
     result = solve_low(problem)
     solved = result.status is Status.SOLVED
     return LowOrderStart(cap, result.status, result.objective, time.perf_counter() - started,
-                         np.array(result.controls, dtype=float) if solved else None, list(result.starts or []))
+                         np.array(result.controls, dtype=float) if solved else None, list(result.starts or []),
+                         solver_status=result.solver_status)
 
 
 #: where order auto took two moments of q and no plan is certified, four are tried if the
