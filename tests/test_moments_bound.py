@@ -414,7 +414,7 @@ def test_where_no_start_converges_at_the_full_orders_the_lower_plan_is_kept_if_t
     assert not any(s["certified"] for s in kept.starts)
     assert kept.objective == pytest.approx(low["objective"], rel=1e-12)
     assert {v["order"] for v in kept.document["bound_check"].values()} == {4}
-    assert "as it is" in kept.message
+    assert "as it is" in kept.message and "from no start" in kept.message
     assert api.verify(problem, kept, samples=20_000, seed=5).passed
 
     certification = importlib.import_module("riskplan.solve.certify")
@@ -429,3 +429,26 @@ def _uncertified(cert):
     for c in cert.constraints:
         c.upper = np.ones_like(np.asarray(c.upper, dtype=float))
     return cert
+
+
+def test_the_full_orders_never_keep_a_costlier_plan_than_the_lower_plan_they_certify(monkeypatch):
+    """Where the plan certified at the full orders costs more than the lower plan (here the
+    order-4 results' objectives are inflated, and one of them fails, so that the lower plan
+    is tried), the lower plan is kept, certified at the full orders as it is."""
+    problem = load_problem(ASSETS / "homotopy" / "integrator_post.yaml")
+    planner = importlib.import_module("riskplan.solve")
+    solve = planner.solve
+
+    def costlier(system, *args, **kwargs):
+        result = solve(system, *args, **kwargs)
+        if max(c.order for c in system.constraints) > 2:
+            result.objective *= 1.5
+            result.starts[0]["certified"] = False  # a start failed: the lower plan is one more
+        return result
+
+    monkeypatch.setattr(planner, "solve", costlier)
+    kept = api.solve(problem, cache=False)
+    low = kept.document["low_order"]
+    assert kept.solved and low["as_is"] and "costs less" in kept.message
+    assert kept.objective == pytest.approx(low["objective"], rel=1e-12)
+    assert {v["order"] for v in kept.document["bound_check"].values()} == {4}

@@ -72,8 +72,8 @@ class LowOrderPlan(BaseModel):
     seconds: float
     starts: list[StartOutcome] = Field(description="the starts of that solve")
     used: bool = Field(description="whether the plan kept at the full orders came from its plan, one more start")
-    as_is: bool = Field(False, description="whether the plan kept is its plan itself: IPOPT converged at the full "
-                        "orders from no start, and the full orders certify it")
+    as_is: bool = Field(False, description="whether the plan kept is its plan itself, which the full orders certify "
+                        "as it is: IPOPT converged there from no start, or only to costlier plans")
 
 
 class MoreMoments(BaseModel):

@@ -78,33 +78,36 @@ class LowOrderStart:
         kept.start = index
         return kept
 
-    def kept_as_is(self, system: Any, failed: Any) -> Any | None:
-        """Where no start (this plan's included) certified a plan at the full orders: this plan,
-        if the full orders certify it, as the result; else None. A certified lower-order plan
-        is always feasible at the full orders (their best bound is never above the lower
-        ones'), but IPOPT can still leave it: a 60-step unicycle slalom at ``--order 4``
-        (283 moments) ran its usual start and its two-moment plan's 1000 and 300 iterations
-        without converging (262 s, exit 4) while that plan, 73.160, certifies with four
-        moments (post bounds 0.009996 against 0.01)."""
+    def kept_as_is(self, system: Any, result: Any) -> Any | None:
+        """This plan as the result, where the full orders certify it as it is and no start
+        (this plan's included) certified a plan there, or only costlier ones; else None. A
+        certified lower-order plan is always feasible at the full orders (their best bound is
+        never above the lower ones'), but IPOPT can still leave it: a 60-step unicycle slalom
+        at ``--order 4`` (283 moments) ran its usual starts and its two-moment plan's 1000 and
+        300 iterations without converging (262 s, exit 4) while that plan, 73.160, certifies
+        with four moments (post bounds 0.009996 against 0.01). So the full orders never end
+        costlier than the lower ones, or failed where those certify a plan."""
         from riskplan.solve.certify import certify
 
-        if self.controls is None or failed.status is Status.SOLVED:
+        solved = result.status is Status.SOLVED
+        if self.controls is None or (solved and not result.objective > self.objective):
             return None
         started = time.perf_counter()
         cert = certify(system, self.controls)
-        timings = dict(failed.timings, certify=failed.timings.get("certify", 0.0) + time.perf_counter() - started)
+        timings = dict(result.timings, certify=result.timings.get("certify", 0.0) + time.perf_counter() - started)
         if not cert.certified:
-            failed.timings = timings
+            result.timings = timings
             return None
         self.used = self.as_is = True
+        why = (f"it costs less than the plan certified there, {result.objective:.6g}" if solved else
+               "IPOPT converged at the full orders from no start, this plan's included")
         return dataclasses.replace(
-            failed, status=Status.SOLVED, solver_status=self.solver_status, controls=self.controls,
+            result, status=Status.SOLVED, solver_status=self.solver_status, controls=self.controls,
             objective=self.objective, risk_bounds=cert.risk_bounds(), violations=[], system=cert.system,
             bound_check=cert.to_json(), certificates=cert.certificates_json(), timings=timings,
-            start=len(failed.starts) - 1, full_certificate=None,
+            start=len(result.starts) - 1, full_certificate=None,
             message=(f"solved: every chance constraint is certified by the bound, at the plan of the order-"
-                     f"{self.order} problem (IPOPT converged at the full orders from no start, this plan's "
-                     f"included; it certifies there as it is)"))
+                     f"{self.order} problem, which the full orders certify as it is ({why})"))
 
     def to_json(self) -> dict[str, Any]:
         return {"order": self.order, "status": str(self.status),
