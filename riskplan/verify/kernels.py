@@ -193,8 +193,10 @@ class StraightLine:
         self._scratch: dict[int, list[np.ndarray]] = {}
 
     def _ref(self, tree: Tree) -> Any:
-        """An operand: ("num", value), ("scalar", tree) (evaluated as written when run), or
-        ("op", i), the array the program's i-th operation computes."""
+        """An operand: ("num", value), ("scalar", tree) (evaluated as written when run),
+        ("folded", ufunc, a, b) (an operation on numbers, done when run), ("env", name) (an
+        array of the environment), or ("op", i), the array the program's i-th operation
+        computes."""
         if tree in self._refs:
             return self._refs[tree]
         kind = tree[0]
@@ -221,7 +223,8 @@ class StraightLine:
         return ref
 
     def _op(self, ufunc: Any, a: Any, b: Any = None) -> Any:
-        if a[0] in ("num", "scalar") and (b is None or b[0] in ("num", "scalar")):
+        numbers = ("num", "scalar", "folded")
+        if a[0] in numbers and (b is None or b[0] in numbers):
             return ("folded", ufunc, a, b)  # of numbers only: a number when run
         self._ops.append((ufunc, len(self._ops), a, b))
         return ("op", len(self._ops) - 1)
