@@ -10,6 +10,7 @@ import pytest
 from conftest import PROBLEMS, ROOT
 
 from riskplan.compile import compile_problem
+from riskplan.nlp.central import VARIABLES
 from riskplan.nlp.rotation import rotation_of
 from riskplan.nlp.shooting import TRANSCRIPTIONS
 from riskplan.nlp.transcription import build
@@ -32,7 +33,7 @@ def _controls(system, seed: int) -> np.ndarray:
 @pytest.mark.parametrize("path", [POST, PROBLEMS / "aerial.yaml", PROBLEMS / "underwater_feasible.yaml",
                                   LONG / "integrator_far.yaml", HOMOTOPY / "unicycle_ellipse.yaml",
                                   LONG / "unicycle_long.yaml"])
-def test_the_central_start_obeys_the_dynamics_and_gives_the_rows_of_multiple_shooting(path):
+def test_the_central_start_obeys_the_dynamics_and_gives_the_rows_of_multiple_shooting(path, monkeypatch):
     """At the start made from any controls the defects vanish, and every chance row equals
     multiple shooting's (about the start) at the same controls: E[q] and E[q^2] do not depend
     on the point the moments are taken about, nor on the frame an angle's sin and cos are
@@ -41,6 +42,8 @@ def test_the_central_start_obeys_the_dynamics_and_gives_the_rows_of_multiple_sho
     system = compile_problem(_two_moments(load_problem(path)) if path == POST else load_problem(path))
     assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
     guess = initial_guess(system)
+    # the same rows of the same E[q] and E[q^2] (central moments write them in another form)
+    monkeypatch.setattr(VARIABLES["central"], "row_form", TRANSCRIPTIONS["multiple"].row_form)
     central = build(system, "multiple", guess, variables="central")
     about_start = build(system, "multiple", guess, variables="moments")   # integrators: not in the means
     assert central.transcription == "multiple" and central.method.name == "central"
@@ -131,3 +134,56 @@ def test_multiple_shooting_finds_the_plan_of_a_turning_unicycle(name):
     assert single.status == multiple.status == "solved"
     assert multiple.objective == pytest.approx(single.objective, rel=1e-5)
     assert all(s["certified"] for s in multiple.starts)
+
+
+@pytest.mark.parametrize("bound", ["vp", "cantelli"])
+def test_the_smooth_row_is_never_looser_than_the_sqrt_row_and_rises_with_the_mean_everywhere(bound):
+    """Central moments write each chance constraint as the smooth row E[q] - kappa h(E[q^2]):
+    where E[q^2] >= 0 it is at most the sqrt row (so it certifies nothing the sqrt row would
+    not) and equal to it to 1e-8 where E[q^2] is of the guess's scale (1), to 1e-6 at 1% of it; where
+    E[q^2] < 0 (moments of no distribution, as multiple shooting's iterates may carry) it is
+    finite; and it rises with E[q] at slope 1 everywhere, where the quadratic pair's first
+    row is flat at E[q] = 0 (the stationary point of infeasibility IPOPT stopped at)."""
+    from riskplan import bounds
+    from riskplan.nlp.transcription import DELTA
+
+    a, b = ca.SX.sym("a"), ca.SX.sym("b")
+    kappa = bounds.kappa(0.05, bound)
+    rule = bounds.get(bound)
+    (smooth,) = rule.rows(a, b, kappa, "smooth", DELTA, 0.0)
+    quadratic = rule.rows(a, b, kappa, "quadratic", DELTA, 0.0)[0]
+    f = ca.Function("f", [a, b], [smooth, ca.gradient(smooth, a), ca.gradient(quadratic, a)])
+    for mean in np.linspace(-2.0, 2.0, 21):
+        for second in np.concatenate([np.linspace(-3.0, -1e-6, 7), np.geomspace(1e-6, 9.0, 12)]):
+            value, slope, _ = (float(v) for v in f(mean, second))
+            assert np.isfinite(value) and slope == pytest.approx(1.0)
+            if second >= 0:
+                sqrt_row = mean - kappa * np.sqrt(second + DELTA)
+                assert value <= sqrt_row + 1e-15
+                if second >= 0.01:   # the guess's scale is 1: within kappa eps^2 / (8 E[q^2]^1.5)
+                    assert value == pytest.approx(sqrt_row, abs=1e-6 if second < 1 else 1e-8)
+    assert float(f(0.0, 1.0)[2]) == 0.0
+
+
+def test_central_moments_find_both_plans_past_two_posts():
+    """unicycle_two_posts, multiple shooting in central moments at the file's risks: from
+    the steered start past both posts on one side IPOPT converges to single shooting's plan
+    (24.0790; with the quadratic pair it stopped at "Infeasible_Problem_Detected" or ran
+    out of 300 iterations from each of the four starts), and from the slalom's start to the
+    slalom's plan."""
+    from riskplan.solve.ipopt import solve_program
+    from riskplan.solve.planner import shared_starts
+    from riskplan.solve.starts import realized
+
+    system = compile_problem(load_problem(HOMOTOPY / "unicycle_two_posts.yaml"))
+    single = solve(system, "single")
+    guess, starts = shared_starts(system, None, 0)
+    costs = {}
+    for start in starts:
+        if start.label in ("post1 left, post2 left", "post1 left, post2 right"):
+            program = build(system, "multiple", realized(system, guess, start).controls, variables="central")
+            attempt, _ = solve_program(program, max_iter=150)
+            assert attempt.solver_status == "Solve_Succeeded", start.label
+            costs[start.label] = attempt.objective
+    assert costs["post1 left, post2 left"] == pytest.approx(single.objective, rel=1e-6)
+    assert costs["post1 left, post2 right"] > single.objective * 1.5   # the slalom costs more

@@ -23,6 +23,13 @@ import numpy as np
 HANKEL_TOLERANCE = 1e-12
 
 
+#: how a chance constraint can be written as NLP rows (see :meth:`Bound.rows`)
+ROW_FORMS = ("sqrt", "quadratic", "smooth")
+#: the "smooth" row's eps, on E[q^2] scaled to about 1 along the guess: at E[q^2] = 1 it
+#: tightens the row by about eps^2 / 8
+SMOOTH_ROW_EPS = 1e-4
+
+
 class Bound:
     name = ""
     #: what "certified" means with this bound (the solution JSON's ``certification``)
@@ -64,16 +71,30 @@ class Bound:
         value = np.asarray(self.risk_of_rho(rho), dtype=float)
         return np.where(possible & (mean > 0), np.minimum(value, 1.0), 1.0)
 
-    def rows(self, mean: Any, second: Any, kappa: Any, quadratic: bool, delta: float,
+    def rows(self, mean: Any, second: Any, kappa: Any, form: str, delta: float,
              impossible_weight: float) -> list[Any]:
         """The NLP rows (>= 0) of "bound <= risk" on the scaled moments (CasADi
-        expressions). ``quadratic`` is the smooth pair E[q]^2 - kappa^2 E[q^2] >= 0,
-        E[q] >= 0 (for iterates whose moments need not be consistent); otherwise one row,
-        with a penalty on a negative variance so that no impossible moments pass."""
+        expressions), in one of the ``ROW_FORMS``:
+
+        - "sqrt": E[q] - kappa sqrt(E[q^2]) >= 0, with a penalty on a negative variance so
+          that no impossible moments pass (single shooting, whose moments are a
+          distribution's);
+        - "quadratic": the pair E[q]^2 - kappa^2 E[q^2] >= 0, E[q] >= 0;
+        - "smooth": E[q] - kappa h(E[q^2]) >= 0 with h(b) = sqrt((b + sqrt(b^2 + eps^2))/2),
+          smooth and positive where E[q^2] is not (iterates whose moments need not be
+          consistent) and h(b) >= sqrt(b), so the row is never looser than the sqrt row.
+          The quadratic pair's first row is flat in E[q] where E[q] = 0: there IPOPT's
+          restoration stalls ("Infeasible_Problem_Detected" from every start of
+          tests/assets/homotopy/unicycle_two_posts in central moments; with this row the
+          four starts converge in 21-54 iterations to single shooting's two plans)."""
         import casadi as ca
 
-        if quadratic:
+        if form == "quadratic":
             return [mean**2 - kappa**2 * (second + delta), mean]
+        if form == "smooth":
+            b = second + delta
+            return [mean - kappa * ca.sqrt(0.5 * (b + ca.sqrt(b * b + SMOOTH_ROW_EPS**2)))]
+        assert form == "sqrt", form
         impossible = impossible_weight * ca.fmax(mean**2 - second, 0) ** 2
         return [mean - kappa * ca.sqrt(ca.fmax(second, 0) + delta) - impossible]
 

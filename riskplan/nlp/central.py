@@ -73,7 +73,7 @@ class CentralShooting(Transcription):
     a frame its sin and cos are taken in (riskplan.nlp.rotation)."""
 
     name = "central"
-    quadratic_rows = True
+    row_form = "smooth"
 
     def _indices(self, system: CompiledSystem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(columns of the shifted states, then the angle states, in the augmented variables;

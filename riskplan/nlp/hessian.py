@@ -92,7 +92,7 @@ def _placement(T: int, nu: int, n: int, scale: np.ndarray) -> tuple[ca.Sparsity,
             np.array(factor)[order])
 
 
-def _row_curvatures(bound: str, n_parts: int) -> tuple[ca.Function, tuple[bool, bool, bool]]:
+def _row_curvatures(bound: str, n_parts: int, form: str) -> tuple[ca.Function, tuple[bool, bool, bool]]:
     """(mean, second, kappa) -> the second derivatives (d2/dmean2, d2/dmean dsecond,
     d2/dsecond2) of each of the bound's rows, one column per row part; and which of the
     three are not structurally zero for some part (the quadratic rows are curved in the
@@ -101,7 +101,7 @@ def _row_curvatures(bound: str, n_parts: int) -> tuple[ca.Function, tuple[bool, 
     from riskplan.nlp.transcription import DELTA, IMPOSSIBLE_MOMENTS
 
     a, b, kap = ca.SX.sym("a"), ca.SX.sym("b"), ca.SX.sym("kappa")
-    parts = bounds.get(bound).rows(a, b, kap, True, DELTA, IMPOSSIBLE_MOMENTS)
+    parts = bounds.get(bound).rows(a, b, kap, form, DELTA, IMPOSSIBLE_MOMENTS)
     assert len(parts) == n_parts
     columns, needed = [], [False, False, False]
     for part in parts:
@@ -123,9 +123,9 @@ def _rows_hessian(system: CompiledSystem, pieces: list[Any], lam: Any, scale: np
     size = T * nu + T * (n - 1)
     curvatures, entries = [], []
     offset, first = 0, 0
-    for c, row_scale, kap, mean, second, n_parts in pieces:
+    for c, row_scale, kap, mean, second, n_parts, form in pieces:
         R = len(c.steps)
-        curvatures_of, needed = _row_curvatures(c.bound, n_parts)
+        curvatures_of, needed = _row_curvatures(c.bound, n_parts, form)
         curv = curvatures_of.map(R)(mean.T, second.T, kap)                         # (3, R * parts)
         weights = ca.reshape(lam[offset:offset + R * n_parts], R, n_parts).T      # (parts, R)
         offset += R * n_parts

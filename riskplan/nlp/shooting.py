@@ -36,9 +36,9 @@ class Layout:
 
 class Transcription:
     name = ""
-    #: write each chance constraint as the smooth quadratic pair (iterates whose moments
-    #: need not be consistent) rather than the sqrt row
-    quadratic_rows = False
+    #: how each chance constraint is written (riskplan.bounds.base.Bound.rows): the sqrt row
+    #: where the moments are always a distribution's, else a form smooth where they are not
+    row_form = "sqrt"
     #: IPOPT's Hessian: "limited-memory" (L-BFGS) or "exact"
     hessian = "exact"
     #: the constraint Jacobian is the transcription's (``jacobian``), not CasADi's AD
@@ -126,7 +126,7 @@ class MultipleShooting(Transcription):
     magnitude along the guess), tied by the step function."""
 
     name = "multiple"
-    quadratic_rows = True
+    row_form = "quadratic"
 
     def system_for(self, system):
         return about_the_start(system)

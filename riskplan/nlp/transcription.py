@@ -135,22 +135,23 @@ class Objective:
 
 def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
                 selected: list[int] | None, risks: dict[int, float] | None,
-                shared: dict[int, Any] | None = None, quadratic: bool = False,
+                shared: dict[int, Any] | None = None, form: str = "sqrt",
                 tolerance: float = bounds.CONSTRAINT_TOLERANCE, widen: float = 1.0,
                 allocated: dict[int, Any] | None = None, certificates: dict[int, Any] | None = None,
                 pieces: list[Any] | None = None, full: dict[int, Any] | None = None,
                 equalities: list[Any] | None = None):
     """Rows of the chance constraints, each aiming at its risk less a margin
-    (:func:`~riskplan.bounds.target_risk`). ``quadratic`` writes each as the equivalent
-    smooth pair E[q]^2 - kappa^2 E[q^2] >= 0 and E[q] >= 0 (for multiple shooting, whose
-    iterates do not obey the dynamics, so E[q^2] may be negative there and the sqrt form has
-    a corner). Moments with E[q^2] < E[q]^2 are no distribution's: a smooth penalty on the
-    negative variance makes the rows reject them. A moments bound (order > 2) with its
+    (:func:`~riskplan.bounds.target_risk`), in the row ``form`` (one of
+    :data:`~riskplan.bounds.base.ROW_FORMS`): the sqrt row, or for multiple shooting, whose
+    iterates do not obey the dynamics (E[q^2] may be negative there and the sqrt row has a
+    corner), the quadratic pair E[q]^2 - kappa^2 E[q^2] >= 0, E[q] >= 0, or the smooth row.
+    Moments with E[q^2] < E[q]^2 are no distribution's: in the sqrt row a smooth penalty on
+    the negative variance makes the rows reject them. A moments bound (order > 2) with its
     ``certificates`` variables is the one-square row (see :func:`_one_square_value`); with
     ``full`` variables, the full certificate's row, whose coefficient matching goes to
     ``equalities``.
     ``pieces`` (a list) receives, per constraint, what its rows are made of, in their order:
-    (constraint, row scales, kappa, mean, second, number of parts)."""
+    (constraint, row scales, kappa, mean, second, number of parts, row form)."""
     rows: list[RiskRow] = []
     exprs = []
     for ci, c in enumerate(system.constraints):
@@ -183,9 +184,9 @@ def _risk_terms(system: CompiledSystem, moments_at, guess_moments: np.ndarray,
         block = [RiskRow(ci, k, r, fixed, float(scale[r])) for r, k in enumerate(c.steps)]
         # multiple shooting's iterates off the dynamics carry inconsistent moments until the
         # defects vanish; there the moments are single shooting's, and the certification checks them
-        parts = bounds.get(c.bound).rows(mean, second, kap, quadratic, DELTA, IMPOSSIBLE_MOMENTS)
+        parts = bounds.get(c.bound).rows(mean, second, kap, form, DELTA, IMPOSSIBLE_MOMENTS)
         if pieces is not None:
-            pieces.append((c, scale, kap, mean, second, len(parts)))
+            pieces.append((c, scale, kap, mean, second, len(parts), form))
         exprs += parts
         rows += block * len(parts)
     return rows, exprs
@@ -273,14 +274,14 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
     allocated, mission_rows, certificates = extra.allocated, extra.mission_rows, extra.certificates
 
     def risk_rows_of(at):  # the rows of g after the equalities, as functions of the moments
-        return _risk_terms(system, at, guess_moments, constraints, risks, shared, quadratic=method.quadratic_rows,
+        return _risk_terms(system, at, guess_moments, constraints, risks, shared, form=method.row_form,
                            tolerance=tolerance, widen=widen, allocated=allocated, certificates=certificates,
                            full=extra.full, equalities=[])[1] + mission_rows
 
     pieces: list[Any] = []   # what the chance rows are made of (multiple shooting's Hessian)
     matched: list[Any] = []  # the full certificates' coefficient matching (= 0)
     rows, risk_exprs = _risk_terms(system, moments_at, guess_moments, constraints, risks, shared,
-                                   quadratic=method.quadratic_rows, tolerance=tolerance, widen=widen,
+                                   form=method.row_form, tolerance=tolerance, widen=widen,
                                    allocated=allocated, certificates=certificates, pieces=pieces,
                                    full=extra.full, equalities=matched)
     risk_exprs, rows = risk_exprs + mission_rows, rows + [RiskRow(-1, 0, 0, float("nan"), 1.0)] * len(mission_rows)
@@ -322,8 +323,8 @@ def _method(system: CompiledSystem, transcription: str, variables: str | None) -
 def _hessian(system: CompiledSystem, fns: StepFunctions, layout: Any, U: Any, f: Any, pieces: list[Any], n_dyn: int,
              g: Any) -> Any:
     """Multiple shooting's Hessian of the Lagrangian with the dynamics' blocks by hand (see
-    riskplan.nlp.hessian; it takes each chance row as the quadratic pair, elementwise in E[q]
-    and E[q^2])."""
+    riskplan.nlp.hessian; it takes each chance row in its form, elementwise in E[q] and
+    E[q^2])."""
     from riskplan.nlp.hessian import multiple_shooting_hessian
 
     return multiple_shooting_hessian(system, fns, layout, U, f, pieces, n_dyn, int(g.numel()))
