@@ -19,11 +19,12 @@ demo: $(BIN)/.installed
 	$(BIN)/riskplan verify problems/underwater_feasible.yaml $(OUT)/underwater_feasible.solution.json \
 		--samples $(SAMPLES) -o $(OUT)/underwater_feasible.report.json
 
+# the tests in one process per core (pytest-xdist)
 test: $(BIN)/.installed
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 test-fast: $(BIN)/.installed
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -n auto -m "not slow"
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check riskplan tests

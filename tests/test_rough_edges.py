@@ -176,7 +176,8 @@ def test_check_warns_of_a_flipped_obstacle_and_a_guess_outside_its_bounds(cli, t
     result = cli("check", path)
     assert result.code == 0
     assert "obstacle 'ellipse' holds the initial mean" in result.stderr and "flip its sign" in result.stderr
-    assert "controls.v.guess" in result.stderr and "outside its bounds [0, 2]" in result.stderr
+    message = " ".join(result.stderr.split())  # the console wraps long lines
+    assert "controls.v.guess" in message and "outside its bounds [0, 2]" in message
     clean = tmp_path / "clean.yaml"
     clean.write_text(text)
     assert "warning" not in cli("check", clean).stderr

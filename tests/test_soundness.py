@@ -422,4 +422,4 @@ def test_unreachable_noise_accuracy_is_an_input_error(cli, tmp_path, monkeypatch
     path.write_text(text)
     result = cli("check", path, "--quiet")
     moments._lognormal_mixed.cache_clear()
-    assert result.code == 2 and "cannot be computed" in result.stderr
+    assert result.code == 2 and "cannot be computed" in " ".join(result.stderr.split())
