@@ -136,6 +136,33 @@ def test_multiple_shooting_finds_the_plan_of_a_turning_unicycle(name):
     assert all(s["certified"] for s in multiple.starts)
 
 
+@pytest.mark.parametrize("path, first", [(HOMOTOPY / "unicycle_offset_post.yaml", "central"),
+                                         (PROBLEMS / "underwater_feasible.yaml", "about the start")])
+def test_a_start_tries_central_moments_first_where_a_state_is_an_angle(path, first, monkeypatch):
+    """About the start an angle's sin and cos move far from their start as it turns: there a
+    start goes to central moments first, elsewhere to the moments about the start."""
+    import importlib
+
+    fromstart = importlib.import_module("riskplan.solve.fromstart")
+    tried: list[str] = []
+    main_solve, as_built = fromstart.main_solve, fromstart.Solvers.solve
+
+    def recorded_main_solve(*args, **kwargs):
+        tried.append(kwargs.get("variables") or "about the start")
+        return main_solve(*args, **kwargs)
+
+    def recorded_solve(self, x0):
+        tried.append("about the start")
+        return as_built(self, x0)
+
+    monkeypatch.setattr(fromstart, "main_solve", recorded_main_solve)
+    monkeypatch.setattr(fromstart.Solvers, "solve", recorded_solve)
+    system = compile_problem(load_problem(path))
+    assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
+    result = solve(system, "multiple", starts=1, jobs=1)
+    assert result.status == "solved" and tried[0] == first
+
+
 @pytest.mark.parametrize("bound", ["vp", "cantelli"])
 def test_the_smooth_row_is_never_looser_than_the_sqrt_row_and_rises_with_the_mean_everywhere(bound):
     """Central moments write each chance constraint as the smooth row E[q] - kappa h(E[q^2]):

@@ -52,6 +52,10 @@ class Transcription:
         to converge from it; None if there are none."""
         return None
 
+    def fallback_first(self, system: CompiledSystem) -> bool:
+        """Whether a start tries the fallback variables before these."""
+        return False
+
     def layout(self, system: CompiledSystem, fns: StepFunctions, guess: np.ndarray, guess_moments: np.ndarray,
                Uflat: Any, U: Any) -> Layout:
         raise NotImplementedError
@@ -142,6 +146,16 @@ class MultipleShooting(Transcription):
         where the basis is closed under it: unicycle_offset_post then converges from both
         starts (it failed in 1000 iterations without)."""
         return "central" if system.shifted and (not system.angle_states or rotation_of(system)) else None
+
+    def fallback_first(self, system):
+        """Central moments first where a state is an angle: there about the start its sin and
+        cos move far from their start as it turns, and the start's share was spent in vain.
+        Measured (``--transcription multiple``, whole processes, two jobs): unicycle_ellipse
+        26.1 -> 6.2 s (162 -> 12 iterations), unicycle_two_posts 34.9 -> 21.7 s,
+        methods/far_post 34.6 -> 19.9 s, unicycle_offset_post 7.6 -> 3.6 s, the same plans.
+        Not where no state is an angle: underwater_feasible converges about the start in 27
+        iterations (1.7 s) and spent 500 in central moments first (308 s)."""
+        return bool(system.angle_states) and self.fallback(system) is not None
 
     def layout(self, system, fns, guess, guess_moments, Uflat, U):
         T, n = system.steps, system.size

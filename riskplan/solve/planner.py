@@ -20,9 +20,9 @@ from riskplan.errors import InputError, Location
 from riskplan.nlp.memory import available_memory, memory_estimate
 from riskplan.nlp.transcription import Program, auto_transcription, build
 from riskplan.numbers import digits
-from riskplan.solve.certify import Certification, certify
-from riskplan.solve.continuation import continued
-from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
+from riskplan.solve.certify import Certification
+from riskplan.solve.fromstart import solve_from
+from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers
 from riskplan.solve.multistart import choose, continue_unfinished, run_starts
 from riskplan.solve.refine import refine
 from riskplan.solve.search import (
@@ -108,7 +108,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     timings["nlp_build"] += time.perf_counter() - started
 
     def solve_one(start: Start):
-        return _solve_from(system, transcription, program, solvers, start, verbose, max_iter)
+        return solve_from(system, transcription, program, solvers, start, verbose, max_iter)
 
     outcomes = run_starts(points, jobs, lambda s: realized(system, guess, s, verbose), solve_one, say)
     if per_start < max_iter and not any(o.certified for o in outcomes):
@@ -167,7 +167,7 @@ def _going_on(system: CompiledSystem, transcription: str, program: Program, verb
     solvers = Solvers(program, verbose, _first_share(system, program, rest), near=near)
 
     def go_on(controls: np.ndarray) -> tuple[Attempt, Any]:
-        attempt, _, cert, _ = _solve_from(system, transcription, program, solvers, Start("", controls), verbose, rest)
+        attempt, _, cert, _ = solve_from(system, transcription, program, solvers, Start("", controls), verbose, rest)
         return attempt, cert
     return go_on
 
@@ -231,71 +231,6 @@ def _phase1(system: CompiledSystem, transcription: str, guess: np.ndarray, verbo
                 ),
             )
     return guess, phase1, None
-
-
-def _solve_from(system: CompiledSystem, transcription: str, program: Program, solvers: Solvers, start: Start,
-                verbose: bool, max_iter: int):
-    """The main solve from one start, certified, and polished once about the plan with a
-    wider margin (exact Hessians from its first iteration: aerial's polish 37 -> 7-10
-    iterations) when IPOPT's point misses a bound by a hair (or moved far from the centre)."""
-    timings, built = {"nlp_build": 0.0, "solve": 0.0}, solvers.built
-    assert start.controls is not None
-    attempt = solvers.solve(program.start(system, start.controls))
-    timings["nlp_build"] += solvers.built - built
-    timings["solve"] += attempt.seconds
-    cert = _certified(system, attempt, timings)
-    solved = STATUS_MAP.get(attempt.solver_status) is Status.SOLVED
-    variables = None if solved else program.method.fallback(system)
-    if variables is not None:  # once more from the same start in the other variables, with the same share
-        again, program_again, cert_again = continued(system, start.controls, solvers.max_iter, lambda s, g, n, r: (
-            _main_solve(s, transcription, g, verbose, n, timings, variables=variables, risks=r)))
-        again.iterations += attempt.iterations
-        solved = STATUS_MAP.get(again.solver_status) is Status.SOLVED
-        if not solved:
-            return attempt, program.size, cert, timings
-        attempt, program, cert = again, program_again, cert_again
-    if cert is not None and not cert.certified and solved:
-        again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose, max_iter,
-                                                       timings, widen=cert.widen_to_cover(), variables=variables,
-                                                       near=True)
-        if cert_again is not None and cert_again.certified:
-            return again, program_again.size, cert_again, timings
-    elif cert is not None and cert.certified and attempt.solver_status in STALLED:
-        # IPOPT could not make a step at a certified plan (often optimal to a hair): once more about
-        # it (unicycle_two_posts: two of four starts stopped so at 24.079, converged from there)
-        again, program_again, cert_again = _main_solve(cert.system, transcription, attempt.controls, verbose,
-                                                       max_iter, timings, variables=variables)
-        again.iterations += attempt.iterations
-        if cert_again is not None and STATUS_MAP.get(again.solver_status) is Status.SOLVED:
-            return again, program_again.size, cert_again, timings
-    return attempt, program.size, cert, timings
-
-
-#: IPOPT statuses after which a start is solved once more from where it stopped
-STALLED = ("Error_In_Step_Computation", "Restoration_Failed", "Search_Direction_Becomes_Too_Small")
-
-
-def _certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, float]) -> Certification | None:
-    if not np.all(np.isfinite(attempt.controls)):
-        return None
-    started = time.perf_counter()
-    cert = certify(system, attempt.controls)
-    timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - started
-    return cert
-
-
-def _main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
-                timings: dict[str, float], widen: float = 1.0, variables: str | None = None, risks: Any = None,
-                near: bool = False):
-    """Build and solve the full NLP from ``guess`` (``near`` a solution) in ``variables`` and at
-    ``risks`` by constraint, if given; certify the result (None if not finite)."""
-    started = time.perf_counter()
-    program = build(system, transcription, guess, widen=widen, variables=variables, risks=risks)
-    timings["nlp_build"] += time.perf_counter() - started
-    attempt, build_seconds = solve_program(program, verbose, max_iter, near)
-    timings["nlp_build"] += build_seconds
-    timings["solve"] += attempt.seconds
-    return attempt, program, _certified(system, attempt, timings)
 
 
 def _judged(system, transcription, attempt, size, cert, guess, verbose, timings, phase1, say) -> SolveResult:

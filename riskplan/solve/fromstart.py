@@ -1,0 +1,108 @@
+"""One start's main solve: in the program as built and, where a transcription has them, in
+its fallback variables (first where it says so), certified, and polished once about the
+plan where the certificate misses by a hair or IPOPT stalled at a certified plan."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from riskplan.compile.model import CompiledSystem
+from riskplan.nlp.transcription import Program, build
+from riskplan.solve.certify import Certification, certify
+from riskplan.solve.continuation import continued
+from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
+from riskplan.solve.starts import Start
+from riskplan.status import Status
+
+
+def solve_from(system: CompiledSystem, transcription: str, program: Program, solvers: Solvers, start: Start,
+               verbose: bool, max_iter: int):
+    """The main solve from one start, certified, and polished once about the plan with a
+    wider margin (exact Hessians from its first iteration: aerial's polish 37 -> 7-10
+    iterations) when IPOPT's point misses a bound by a hair (or moved far from the centre)."""
+    timings: dict[str, float] = {"nlp_build": 0.0, "solve": 0.0}
+    controls = start.controls
+    assert controls is not None
+    fallback = program.method.fallback(system)
+
+    def as_built() -> tuple[Attempt, Program, Certification | None]:
+        built = solvers.built
+        attempt = solvers.solve(program.start(system, controls))
+        timings["nlp_build"] += solvers.built - built
+        timings["solve"] += attempt.seconds
+        return attempt, program, certified(system, attempt, timings)
+
+    def in_fallback() -> tuple[Attempt, Program, Certification | None]:
+        return continued(system, controls, solvers.max_iter, lambda s, g, n, r: (
+            main_solve(s, transcription, g, verbose, n, timings, variables=fallback, risks=r)))
+
+    # each with the start's share; without a fallback, the program as built alone
+    tries: list[tuple[Callable[[], Any], str | None]] = [(as_built, None)] if fallback is None else (
+        [(in_fallback, fallback), (as_built, None)] if program.method.fallback_first(system)
+        else [(as_built, None), (in_fallback, fallback)])
+    (attempt, program, cert), variables, solved = _first_converged(tries)
+    if not solved and fallback is not None:
+        return attempt, program.size, cert, timings
+    if cert is not None and not cert.certified and solved:
+        again, program_again, cert_again = main_solve(cert.system, transcription, attempt.controls, verbose, max_iter,
+                                                      timings, widen=cert.widen_to_cover(), variables=variables,
+                                                      near=True)
+        if cert_again is not None and cert_again.certified:
+            return again, program_again.size, cert_again, timings
+    elif cert is not None and cert.certified and attempt.solver_status in STALLED:
+        # IPOPT could not make a step at a certified plan (often optimal to a hair): once more about
+        # it (unicycle_two_posts: two of four starts stopped so at 24.079, converged from there)
+        again, program_again, cert_again = main_solve(cert.system, transcription, attempt.controls, verbose,
+                                                      max_iter, timings, variables=variables)
+        again.iterations += attempt.iterations
+        if cert_again is not None and STATUS_MAP.get(again.solver_status) is Status.SOLVED:
+            return again, program_again.size, cert_again, timings
+    return attempt, program.size, cert, timings
+
+
+def _first_converged(tries: list[tuple[Callable[[], Any], str | None]]) -> tuple[Any, str | None, bool]:
+    """Run ``tries`` (a solve returning (attempt, program, certification), and its variables)
+    until one converges: (its outcome, its variables, True), else (the first's outcome,
+    its variables, False), the attempt's iterations counting every try's."""
+    spent, first = 0, None
+    for run, variables in tries:
+        outcome = run()
+        outcome[0].iterations += spent
+        spent = outcome[0].iterations
+        if STATUS_MAP.get(outcome[0].solver_status) is Status.SOLVED:
+            return outcome, variables, True
+        first = first or (outcome, variables)
+    assert first is not None
+    first[0][0].iterations = spent
+    return first[0], first[1], False
+
+
+#: IPOPT statuses after which a start is solved once more from where it stopped
+STALLED = ("Error_In_Step_Computation", "Restoration_Failed", "Search_Direction_Becomes_Too_Small")
+
+
+def certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, float]) -> Certification | None:
+    if not np.all(np.isfinite(attempt.controls)):
+        return None
+    started = time.perf_counter()
+    cert = certify(system, attempt.controls)
+    timings["certify"] = timings.get("certify", 0.0) + time.perf_counter() - started
+    return cert
+
+
+def main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
+                timings: dict[str, float], widen: float = 1.0, variables: str | None = None, risks: Any = None,
+                near: bool = False):
+    """Build and solve the full NLP from ``guess`` (``near`` a solution) in ``variables`` and at
+    ``risks`` by constraint, if given; certify the result (None if not finite)."""
+    started = time.perf_counter()
+    program = build(system, transcription, guess, widen=widen, variables=variables, risks=risks)
+    timings["nlp_build"] += time.perf_counter() - started
+    attempt, build_seconds = solve_program(program, verbose, max_iter, near)
+    timings["nlp_build"] += build_seconds
+    timings["solve"] += attempt.seconds
+    return attempt, program, certified(system, attempt, timings)
