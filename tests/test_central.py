@@ -7,7 +7,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from conftest import PROBLEMS, ROOT
+from conftest import PROBLEMS, ROOT, assert_confirmed
 
 from riskplan.compile import compile_problem
 from riskplan.nlp.central import VARIABLES
@@ -134,6 +134,20 @@ def test_multiple_shooting_finds_the_plan_of_a_turning_unicycle(name):
     assert single.status == multiple.status == "solved"
     assert multiple.objective == pytest.approx(single.objective, rel=1e-5)
     assert all(s["certified"] for s in multiple.starts)
+
+
+@pytest.mark.slow
+def test_multiple_shooting_plans_a_unicycle_far_from_the_origin_as_single_shooting_does():
+    """5 km east and 3 km south of the origin, a post right on the straight path, Laplace
+    speed noise, per-step risk 0.005: both sides' starts converge in central moments (the
+    heading's first) to single shooting's plan, and Monte Carlo does not refute it."""
+    problem = load_problem(HOMOTOPY / "unicycle_far_post.yaml")
+    system = compile_problem(problem)
+    single, multiple = solve(system, "single"), solve(system, "multiple")
+    assert single.status == multiple.status == "solved"
+    assert multiple.objective == pytest.approx(single.objective, rel=1e-4)
+    assert all(s["certified"] for s in multiple.starts)
+    assert_confirmed(problem, multiple.controls)
 
 
 @pytest.mark.parametrize("path, first", [(HOMOTOPY / "unicycle_offset_post.yaml", "central"),

@@ -154,7 +154,8 @@ class MultipleShooting(Transcription):
         26.1 -> 6.2 s (162 -> 12 iterations), unicycle_two_posts 34.9 -> 21.7 s,
         methods/far_post 34.6 -> 19.9 s, unicycle_offset_post 7.6 -> 3.6 s, the same plans.
         Not where no state is an angle: underwater_feasible converges about the start in 27
-        iterations (1.7 s) and spent 500 in central moments first (308 s)."""
+        iterations (1.7 s) and spent 500 in central moments first (308 s). The planner gives
+        the fallback two thirds of a start's iterations when it goes first."""
         return bool(system.angle_states) and self.fallback(system) is not None
 
     def layout(self, system, fns, guess, guess_moments, Uflat, U):

@@ -20,8 +20,9 @@ from riskplan.status import Status
 
 
 def solve_from(system: CompiledSystem, transcription: str, program: Program, solvers: Solvers, start: Start,
-               verbose: bool, max_iter: int):
-    """The main solve from one start, certified, and polished once about the plan with a
+               verbose: bool, max_iter: int, fallback_share: int):
+    """The main solve from one start (``solvers``' iterations as built, ``fallback_share`` in
+    the fallback variables), certified, and polished once about the plan with a
     wider margin (exact Hessians from its first iteration: aerial's polish 37 -> 7-10
     iterations) when IPOPT's point misses a bound by a hair (or moved far from the centre)."""
     timings: dict[str, float] = {"nlp_build": 0.0, "solve": 0.0}
@@ -37,7 +38,7 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
         return attempt, program, certified(system, attempt, timings)
 
     def in_fallback() -> tuple[Attempt, Program, Certification | None]:
-        return continued(system, controls, solvers.max_iter, lambda s, g, n, r: (
+        return continued(system, controls, fallback_share, lambda s, g, n, r: (
             main_solve(s, transcription, g, verbose, n, timings, variables=fallback, risks=r)))
 
     # each with the start's share; without a fallback, the program as built alone
@@ -51,6 +52,7 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
         again, program_again, cert_again = main_solve(cert.system, transcription, attempt.controls, verbose, max_iter,
                                                       timings, widen=cert.widen_to_cover(), variables=variables,
                                                       near=True)
+        again.iterations += attempt.iterations
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
     elif cert is not None and cert.certified and attempt.solver_status in STALLED:

@@ -102,13 +102,14 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
 
     # IPOPT's iterations on the status line when one start runs here (workers do not print)
     per_start = max_iter if len(points) == 1 else min(max_iter, START_ITERATIONS)
-    solvers = Solvers(program, verbose, _first_share(system, program, per_start),
+    shares = _shares(system, program, per_start)
+    solvers = Solvers(program, verbose, shares[0],
                       iterating if progress is not None and len(points) == 1 else None, near=near)
     solvers.prepare(exact=len(points) > 1)  # built once, before the workers fork
     timings["nlp_build"] += time.perf_counter() - started
 
     def solve_one(start: Start):
-        return solve_from(system, transcription, program, solvers, start, verbose, max_iter)
+        return solve_from(system, transcription, program, solvers, start, verbose, max_iter, shares[1])
 
     outcomes = run_starts(points, jobs, lambda s: realized(system, guess, s, verbose), solve_one, say)
     if per_start < max_iter and not any(o.certified for o in outcomes):
@@ -152,9 +153,16 @@ def _refined(best: Any, transcription: str, verbose: bool, max_iter: int, timing
 START_ITERATIONS = 300
 
 
-def _first_share(system: CompiledSystem, program: Program, iterations: int) -> int:
-    """A start's first attempt's iterations: half, where it falls back to other variables."""
-    return max(iterations // 2, 1) if program.method.fallback(system) else iterations
+def _shares(system: CompiledSystem, program: Program, iterations: int) -> tuple[int, int]:
+    """A start's iterations in the program as built and in its fallback variables: all in
+    the first where there are none; else half each, or where the fallback goes first (a
+    state is an angle, where the moments about the start failed on every file measured)
+    two thirds in it."""
+    if program.method.fallback(system) is None:
+        return iterations, 0
+    if program.method.fallback_first(system):
+        return max(iterations // 3, 1), max(iterations - iterations // 3, 1)
+    return max(iterations // 2, 1), max(iterations // 2, 1)
 
 
 def _going_on(system: CompiledSystem, transcription: str, program: Program, verbose: bool, rest: int, near: bool):
@@ -164,10 +172,12 @@ def _going_on(system: CompiledSystem, transcription: str, program: Program, verb
     share, and from the one that went on in 23 central iterations; underwater_feasible's
     starts cut at two iterations each went on in central moments alone for 996 without
     converging). Returns (attempt, certification)."""
-    solvers = Solvers(program, verbose, _first_share(system, program, rest), near=near)
+    shares = _shares(system, program, rest)
+    solvers = Solvers(program, verbose, shares[0], near=near)
 
     def go_on(controls: np.ndarray) -> tuple[Attempt, Any]:
-        attempt, _, cert, _ = solve_from(system, transcription, program, solvers, Start("", controls), verbose, rest)
+        attempt, _, cert, _ = solve_from(system, transcription, program, solvers, Start("", controls), verbose, rest,
+                                         shares[1])
         return attempt, cert
     return go_on
 
