@@ -119,14 +119,15 @@ def test_multiple_shooting_finds_the_plan_round_a_post_far_from_the_origin():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["unicycle_offset_post", "unicycle_ellipse"])
+@pytest.mark.parametrize("name", ["unicycle_offset_post", "unicycle_ellipse", "unicycle_gap"])
 def test_multiple_shooting_finds_the_plan_of_a_turning_unicycle(name):
     """About the start multiple shooting fails from both starts of each (1000 iterations
     without the heading's frame). unicycle_offset_post: in central moments, with the
     heading's sin and cos in a frame at its mean, both starts converge. unicycle_ellipse
-    (an ellipse centred on the straight path): there too IPOPT wanders off from both, and
-    through looser risks first (riskplan.solve.continuation) both reach the plan single
-    shooting finds."""
+    (an ellipse centred on the straight path): with the quadratic rows IPOPT wandered off
+    from both and reached the plan through looser risks first (riskplan.solve.continuation);
+    with the smooth rows both converge directly. unicycle_gap: through a gap 300 m from the origin, its start heading
+    off the line."""
     system = compile_problem(load_problem(HOMOTOPY / f"{name}.yaml"))
     assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
     single = solve(system, "single")
