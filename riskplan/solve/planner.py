@@ -167,8 +167,8 @@ def _shares(system: CompiledSystem, program: Program, iterations: int) -> tuple[
 
 def _going_on(system: CompiledSystem, transcription: str, program: Program, verbose: bool, rest: int, near: bool):
     """How an unfinished start goes on from its last controls: as it went, with ``rest``
-    iterations (in multiple shooting half of them about the start, then half in the
-    variables it falls back to: unicycle_two_posts converged there from no start within its
+    iterations (in multiple shooting shared with the variables it falls back to as in
+    ``_shares``: unicycle_two_posts converged there from no start within its
     share, and from the one that went on in 23 central iterations; underwater_feasible's
     starts cut at two iterations each went on in central moments alone for 996 without
     converging). Returns (attempt, certification)."""
