@@ -126,8 +126,8 @@ def test_multiple_shooting_finds_the_plan_of_a_turning_unicycle(name):
     heading's sin and cos in a frame at its mean, both starts converge. unicycle_ellipse
     (an ellipse centred on the straight path): with the quadratic rows IPOPT wandered off
     from both and reached the plan through looser risks first (riskplan.solve.continuation);
-    with the smooth rows both converge directly. unicycle_gap: through a gap 300 m from the origin, its start heading
-    off the line."""
+    with the smooth rows both converge directly. unicycle_gap: through a gap 300 m from the
+    origin, its start heading off the line."""
     system = compile_problem(load_problem(HOMOTOPY / f"{name}.yaml"))
     assert TRANSCRIPTIONS["multiple"].fallback(system) == "central"
     single = solve(system, "single")

@@ -41,10 +41,11 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
         return continued(system, controls, fallback_share, lambda s, g, n, r: (
             main_solve(s, transcription, g, verbose, n, timings, variables=fallback, risks=r)))
 
-    # each with the start's share; without a fallback, the program as built alone
-    tries: list[tuple[Callable[[], Any], str | None]] = [(as_built, None)] if fallback is None else (
-        [(in_fallback, fallback), (as_built, None)] if program.method.fallback_first(system)
-        else [(as_built, None), (in_fallback, fallback)])
+    # the program as built with the solvers' iterations, the fallback (if any) with its share
+    tries: list[tuple[Callable[[], Any], str | None]] = [(as_built, None)]
+    if fallback is not None:
+        other = (in_fallback, fallback)
+        tries = [other, *tries] if program.method.fallback_first(system) else [*tries, other]
     (attempt, program, cert), variables, solved = _first_converged(tries)
     if not solved and fallback is not None:
         return attempt, program.size, cert, timings
@@ -97,8 +98,8 @@ def certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, float
 
 
 def main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
-                timings: dict[str, float], widen: float = 1.0, variables: str | None = None, risks: Any = None,
-                near: bool = False):
+               timings: dict[str, float], widen: float = 1.0, variables: str | None = None, risks: Any = None,
+               near: bool = False):
     """Build and solve the full NLP from ``guess`` (``near`` a solution) in ``variables`` and at
     ``risks`` by constraint, if given; certify the result (None if not finite)."""
     started = time.perf_counter()
