@@ -94,6 +94,8 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
         document["low_order"] = low.to_json()
     if more is not None:
         document["more_moments"] = more.to_json()
+    if getattr(result, "handover", None) is not None:
+        document["handover"] = result.handover.to_json()
     return SolveRun(problem, result.system or system, result, document)
 
 
@@ -180,13 +182,22 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     plan at order 4 (or 2) is one more start (see :mod:`riskplan.solve.loworder`)."""
     from riskplan.solve import solve
     from riskplan.solve.coarse import applies, coarse_start
+    from riskplan.solve.handover import handed_over
     from riskplan.solve.loworder import BESIDE_CERTIFIED, low_order_start, lowered
     from riskplan.solve.planner import START_ITERATIONS
 
     def run(system: Any, guess: Any = None, transcription: str = options.transcription, label: str = "coarse plan",
-            max_iter: int = options.max_iter):
+            max_iter: int = options.max_iter, going_on: bool = True):
         return solve(system, transcription, verbose=options.verbose, progress=progress, max_iter=max_iter,
-                     starts=options.starts, seed=options.seed, jobs=options.jobs, guess=guess, label=label)
+                     starts=options.starts, seed=options.seed, jobs=options.jobs, guess=guess, label=label,
+                     going_on=going_on)
+
+    def usual(system: Any):
+        """From the usual starts; in multiple shooting handed single shooting's plan where it
+        certifies none (:mod:`riskplan.solve.handover`)."""
+        if options.transcription != "multiple":
+            return run(system), None
+        return handed_over(run(system, going_on=False), lambda **kw: run(system, **kw), options.max_iter, say)
 
     say = progress or (lambda _msg: None)
     coarse, low = None, None
@@ -198,8 +209,11 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
             return result, coarse, low
         coarse.used = False
         say("the plan from the coarse horizon's start is not certified: solving from the usual starts")
-    result, capped = run(system), lowered(problem, system)
-    if capped is None or all(s["certified"] for s in result.starts):
+    (result, handover), capped = usual(system), lowered(problem, system)
+    result.handover = handover
+    # after a handover, the starts that decide are single shooting's (from the same places)
+    if capped is None or (handover.every_start if handover is not None else
+                          all(s["certified"] for s in result.starts)):
         return result, coarse, low
     say(f"a start failed at the full orders of the moments bound: one more from the plan at order {capped[1]}")
     # the lower orders solved as any problem is, so that from order 6 or 8 the plan at order 4
@@ -212,6 +226,7 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
                     else BESIDE_CERTIFIED)
         result = low.combined(result, run(system, low.controls, label=low.label, max_iter=share))
         result = low.kept_as_is(system, result) or result
+        result.handover = handover
     return result, coarse, low
 
 

@@ -86,6 +86,15 @@ class MoreMoments(BaseModel):
     used: bool = Field(description="whether the plan kept is that solve's (the file's order auto took two)")
 
 
+class HandoverPlan(BaseModel):
+    status: Literal["solved", "infeasible", "solver_failed"] = Field(
+        description="single shooting's, from the same starts (its verdict where it certifies no plan)")
+    objective: float | None = Field(description="single shooting's plan's cost")
+    seconds: float = Field(description="single shooting's solve and multiple shooting's from its plan")
+    every_start: bool = Field(description="whether every start of single shooting was certified")
+    used: bool = Field(description="whether the plan kept is multiple shooting's from single shooting's plan")
+
+
 class FullCertificate(BaseModel):
     constraints: list[str] = Field(description="the moments-bound constraints whose one-square certificate "
                                    "was near the risk while the best bound from the moments was lower")
@@ -136,6 +145,9 @@ class Solution(BaseModel):
     more_moments: MoreMoments | None = Field(
         None, description="order auto took two moments of q (its moment budget) and certified no plan: the "
         "problem solved once more with four, where its closure carries at most 500 moments")
+    handover: HandoverPlan | None = Field(
+        None, description="--transcription multiple where it certified no start: single shooting from the same "
+        "starts, and multiple shooting once more from its plan")
     certificates: dict[str, Any] | None = Field(
         None, description="per constraint with bound: moments, per step: the polynomial g (coefficients of "
         "q^0..q^order) with g >= 0 and g >= 1 on q <= 0, the moments E[q^j] and their error estimate; "

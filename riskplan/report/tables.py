@@ -64,6 +64,8 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
         table.add_row(f"order-{doc['low_order']['order']} start", low_order_summary(doc["low_order"]), "")
     if doc.get("more_moments"):
         table.add_row("order auto, four moments", more_moments_summary(doc["more_moments"]), "")
+    if doc.get("handover"):
+        table.add_row("single shooting's plan", handover_summary(doc["handover"]), "")
     t = doc["timings_s"]
     table.add_row("time (s)", f"parse {t['parse']:.2f}, compile {t['compile']:.2f}, build {t['nlp_build']:.2f}, "
                   f"solve {t['solve']:.2f}, total {t['total']:.2f}", "")
@@ -85,6 +87,16 @@ def low_order_summary(low: dict[str, Any]) -> str:
     if low.get("as_is"):
         return line + "; its plan is the one kept, certified at the full orders as it is"
     return line + ("; its plan, one more start, gave the plan kept" if low["used"] else "")
+
+
+def handover_summary(handover: dict[str, Any]) -> str:
+    objective = f" at {handover['objective']:.6g}" if handover["objective"] is not None else ""
+    line = f"multiple shooting certified no start; single shooting {handover['status']}{objective}"
+    if handover["status"] != "solved":
+        return line + ": its verdict is the solve's"
+    return line + ("; multiple shooting from its plan gave the plan kept" if handover["used"] else
+                   "; multiple shooting did not certify it: the plan kept is single shooting's") + (
+        f" ({handover['seconds']:.2f} s)")
 
 
 def more_moments_summary(more: dict[str, Any]) -> str:

@@ -58,17 +58,21 @@ class SolveResult:
     starts: list[dict[str, Any]] = field(default_factory=list)  # every start's outcome
     start: int = 0                                  # the index of the start kept
     full_certificate: dict[str, Any] | None = None  # the solve with full certificates (see riskplan.solve.refine)
+    handover: Any = None                            # multiple shooting from single shooting's plan (see .handover)
 
 
 def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False, max_iter: int = 1000,
           progress: Callable[[str], None] | None = None, starts: int | None = None, seed: int = 0,
-          jobs: int | None = None, guess: np.ndarray | None = None, label: str = "coarse plan") -> SolveResult:
+          jobs: int | None = None, guess: np.ndarray | None = None, label: str = "coarse plan",
+          going_on: bool = True) -> SolveResult:
     """Plan: phase 1 on the goal, then the full problem from ``starts`` starting points (None:
     one per way round the obstacles the twin crosses, :mod:`~.starts`), in up to ``jobs``
     processes. A ``guess`` (a coarse horizon's or a lower order's plan: :mod:`~.coarse`,
     :mod:`~.loworder`) is the one start instead, named ``label``; ``auto`` then takes multiple
-    shooting on a long horizon. Never raises for an infeasible or failed solve: the result's
-    status says what happened."""
+    shooting on a long horizon. Without ``going_on`` every start has at most
+    ``START_ITERATIONS`` and none goes on with the rest (where something else follows: see
+    :mod:`~.handover`). Never raises for an infeasible or failed solve: the result's status
+    says what happened."""
     say = progress or (lambda _msg: None)
     near = guess is not None
     if transcription == "auto":
@@ -101,7 +105,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
             f"constraint violation {violation:.2e}")
 
     # IPOPT's iterations on the status line when one start runs here (workers do not print)
-    per_start = max_iter if len(points) == 1 else min(max_iter, START_ITERATIONS)
+    per_start = max_iter if len(points) == 1 and going_on else min(max_iter, START_ITERATIONS)
     shares = _shares(system, program, per_start)
     solvers = Solvers(program, verbose, shares[0],
                       iterating if progress is not None and len(points) == 1 else None, near=near)
@@ -112,7 +116,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         return solve_from(system, transcription, program, solvers, start, verbose, max_iter, shares[1])
 
     outcomes = run_starts(points, jobs, lambda s: realized(system, guess, s, verbose), solve_one, say)
-    if per_start < max_iter and not any(o.certified for o in outcomes):
+    if per_start < max_iter and going_on and not any(o.certified for o in outcomes):
         go_on = _going_on(system, transcription, program, verbose, max_iter - per_start, near)
         continue_unfinished(outcomes, go_on, f"no start certified within {per_start} iterations", say)
     _add_timings(timings, outcomes)
