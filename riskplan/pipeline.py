@@ -167,7 +167,9 @@ def _with_more_moments(problem: Problem, system: Any, options: SolveOptions, use
     from riskplan.solve.loworder import more_moments
 
     tried = more_moments(problem, system, lambda p, budget: _compiled(p, options, use_cache, budget)[0],
-                         lambda p, s: _solved(p, s, options, use_cache, progress), progress or (lambda _msg: None))
+                         lambda p, s: _solved(p, s, options, use_cache, progress,
+                                              handed_over=solved[0].handover is not None),
+                         progress or (lambda _msg: None))
     if tried is None:
         return problem, system, solved, None
     more, raised = tried
@@ -175,14 +177,16 @@ def _with_more_moments(problem: Problem, system: Any, options: SolveOptions, use
 
 
 def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: bool,
-            progress: Callable[[str], None] | None):
+            progress: Callable[[str], None] | None, handed_over: bool = False):
     """The planner's result, on a long horizon from a coarse plan (see
     :mod:`riskplan.solve.coarse`; from the ordinary starts when there is none or the solve from
     it is not certified); with moments bounds above two moments of which a start failed, the
-    plan at order 4 (or 2) is one more start (see :mod:`riskplan.solve.loworder`)."""
+    plan at order 4 (or 2) is one more start (see :mod:`riskplan.solve.loworder`). In
+    multiple shooting, ``handed_over`` (the problem with fewer moments of q was) goes to
+    single shooting's starts at once (see :mod:`riskplan.solve.handover`)."""
     from riskplan.solve import solve
     from riskplan.solve.coarse import applies, coarse_start
-    from riskplan.solve.handover import handed_over
+    from riskplan.solve.handover import hand_over
     from riskplan.solve.loworder import BESIDE_CERTIFIED, low_order_start, lowered
     from riskplan.solve.planner import START_ITERATIONS
 
@@ -197,7 +201,8 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
         certifies none (:mod:`riskplan.solve.handover`)."""
         if options.transcription != "multiple":
             return run(system), None
-        return handed_over(run(system, going_on=False), lambda **kw: run(system, **kw), options.max_iter, say)
+        first = None if handed_over else run(system, going_on=False)
+        return hand_over(first, lambda **kw: run(system, **kw), options.max_iter, say)
 
     say = progress or (lambda _msg: None)
     coarse, low = None, None
@@ -219,7 +224,7 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     # the lower orders solved as any problem is, so that from order 6 or 8 the plan at order 4
     # has had its own order-2 start where one of its starts failed
     low = low_order_start(capped, lambda p: _solved(p, _compiled(p, options, use_cache)[0], options, use_cache,
-                                                    progress)[0], say)
+                                                    progress, handed_over=handover is not None)[0], say)
     if low.controls is not None:
         # one more start: a start's share of the iterations (less where a usual start is certified)
         share = min(options.max_iter, START_ITERATIONS if not any(s["certified"] for s in result.starts)

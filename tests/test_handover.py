@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from riskplan import api
 from riskplan.cli import app
-from riskplan.solve.handover import LABEL, handed_over
+from riskplan.solve.handover import LABEL, hand_over
 from riskplan.spec import load_problem
 from riskplan.status import Status
 
@@ -40,7 +40,7 @@ def _runner(single, again):
 def test_a_certified_multiple_shooting_result_is_kept_without_a_handover():
     first = _result(Status.SOLVED, 5.0, ["post left"], [True])
     run, calls = _runner(None, None)
-    assert handed_over(first, run, 1000, lambda _m: None) == (first, None)
+    assert hand_over(first, run, 1000, lambda _m: None) == (first, None)
     assert calls == []
 
 
@@ -49,7 +49,7 @@ def test_multiple_shooting_from_single_shootings_plan_is_kept_where_certified():
     single = _result(Status.SOLVED, 7.0, ["post left", "post right"], [True, True], kept=1)
     again = _result(Status.SOLVED, 6.5, [LABEL], [True])
     run, calls = _runner(single, again)
-    kept, handover = handed_over(first, run, 1000, lambda _m: None)
+    kept, handover = hand_over(first, run, 1000, lambda _m: None)
     assert kept is again and handover is not None and handover.used and handover.every_start
     assert [c["transcription"] for c in calls] == ["single", "multiple"]
     assert np.array_equal(calls[1]["guess"], single.controls) and calls[1]["label"] == LABEL
@@ -66,7 +66,7 @@ def test_single_shootings_plan_is_kept_where_multiple_shooting_does_not_certify_
     single = _result(Status.SOLVED, 7.0, ["a", "b"], [False, True], kept=1)
     again = _result(Status.SOLVER_FAILED, 3.0, [LABEL], [False])
     run, _ = _runner(single, again)
-    kept, handover = handed_over(first, run, 1000, lambda _m: None)
+    kept, handover = hand_over(first, run, 1000, lambda _m: None)
     assert kept is single and not handover.used and not handover.every_start
     assert kept.starts[kept.start]["label"] == "single shooting: b" and kept.start == 3
     assert "single shooting's plan" in kept.message
@@ -77,7 +77,7 @@ def test_single_shootings_verdict_is_the_solves_where_it_certifies_no_plan(statu
     first = _result(Status.SOLVER_FAILED, 9.0, ["a"], [False])
     single = _result(status, float("nan"), ["a"], [False])
     run, calls = _runner(single, None)
-    kept, handover = handed_over(first, run, 1000, lambda _m: None)
+    kept, handover = hand_over(first, run, 1000, lambda _m: None)
     assert kept is single and kept.status is status and [c["transcription"] for c in calls] == ["single"]
     assert handover.to_json()["objective"] is None and "single shooting's verdict" in kept.message
     assert [s["label"] for s in kept.starts] == ["a", "single shooting: a"] and kept.start == 1

@@ -52,12 +52,14 @@ class Handover:
                 else None, "seconds": self.seconds, "every_start": self.every_start, "used": self.used}
 
 
-def handed_over(first: Any, run: Callable[..., Any], max_iter: int,
-                say: Callable[[str], None]) -> tuple[Any, Handover | None]:
+def hand_over(first: Any | None, run: Callable[..., Any], max_iter: int,
+              say: Callable[[str], None]) -> tuple[Any, Handover | None]:
     """``first`` (multiple shooting's result from the usual starts) where it is certified; else
-    the plan through single shooting as above, and what happened. ``run(guess=None,
+    the plan through single shooting as above, and what happened. ``first`` None: multiple
+    shooting's starts are not tried (they were, and failed, with fewer moments of q: the
+    gap above then spent 15 minutes in multiple shooting with four). ``run(guess=None,
     transcription=..., label=..., max_iter=...)`` solves the problem (the planner's result)."""
-    if first.status is Status.SOLVED:
+    if first is not None and first.status is Status.SOLVED:
         return first, None
     say("multiple shooting certified no start: single shooting from the same starts")
     started = time.perf_counter()
@@ -81,11 +83,11 @@ def handed_over(first: Any, run: Callable[..., Any], max_iter: int,
     return kept, handover
 
 
-def _listed(kept: Any, first: Any, single: Any, again: Any | None) -> None:
+def _listed(kept: Any, first: Any | None, single: Any, again: Any | None) -> None:
     """Every start of the three solves in ``kept``'s list (multiple shooting's, single
     shooting's, multiple shooting's from its plan), the index of the one kept, and the time
     of all three."""
-    solves = [first, single] + ([again] if again is not None else [])
+    solves = [s for s in (first, single, again) if s is not None]
     listed: list[dict[str, Any]] = []
     index = 0
     for solve in solves:
