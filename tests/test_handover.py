@@ -107,6 +107,7 @@ def test_the_handover_runs_where_multiple_shooting_certifies_no_start(monkeypatc
     assert solution.objective == pytest.approx(reference.objective, rel=1e-4)
 
 
+@pytest.mark.slow
 def test_multiple_shooting_plans_the_unicycle_single_shooting_plans(tmp_path):
     """tests/assets/unicycle.yaml (unbounded controls, a plan that turns 3.4 rad in a step):
     multiple shooting converges from no start (it exited 4 after 236 s), single shooting
