@@ -197,12 +197,12 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
                      going_on=going_on)
 
     def usual(system: Any):
-        """From the usual starts; in multiple shooting handed single shooting's plan where it
-        certifies none (:mod:`riskplan.solve.handover`)."""
+        """From the usual starts; in multiple shooting, where it certifies none, single
+        shooting's (:mod:`riskplan.solve.handover`)."""
         if options.transcription != "multiple":
             return run(system), None
         first = None if handed_over else run(system, going_on=False)
-        return hand_over(first, lambda **kw: run(system, **kw), options.max_iter, say)
+        return hand_over(first, lambda **kw: run(system, **kw), say)
 
     say = progress or (lambda _msg: None)
     coarse, low = None, None

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from riskplan import api
 from riskplan.cli import app
-from riskplan.solve.handover import LABEL, hand_over
+from riskplan.solve.handover import PREFIX, hand_over
 from riskplan.spec import load_problem
 from riskplan.status import Status
 
@@ -28,47 +28,34 @@ def _result(status: Status, objective: float, labels: list[str], certified: list
                            start=kept, timings={"solve": seconds, "nlp_build": 0.5}, message="m")
 
 
-def _runner(single, again):
+def _runner(single):
     calls = []
 
     def run(**kw):
         calls.append(kw)
-        return single if kw["transcription"] == "single" else again
+        return single
     return run, calls
 
 
 def test_a_certified_multiple_shooting_result_is_kept_without_a_handover():
     first = _result(Status.SOLVED, 5.0, ["post left"], [True])
-    run, calls = _runner(None, None)
-    assert hand_over(first, run, 1000, lambda _m: None) == (first, None)
+    run, calls = _runner(None)
+    assert hand_over(first, run, lambda _m: None) == (first, None)
     assert calls == []
 
 
-def test_multiple_shooting_from_single_shootings_plan_is_kept_where_certified():
+def test_single_shootings_plan_is_kept_where_multiple_shooting_certifies_no_start():
     first = _result(Status.SOLVER_FAILED, 9.0, ["post left", "post right"], [False, False], seconds=2.0)
-    single = _result(Status.SOLVED, 7.0, ["post left", "post right"], [True, True], kept=1)
-    again = _result(Status.SOLVED, 6.5, [LABEL], [True])
-    run, calls = _runner(single, again)
-    kept, handover = hand_over(first, run, 1000, lambda _m: None)
-    assert kept is again and handover is not None and handover.used and handover.every_start
-    assert [c["transcription"] for c in calls] == ["single", "multiple"]
-    assert np.array_equal(calls[1]["guess"], single.controls) and calls[1]["label"] == LABEL
-    assert calls[1]["max_iter"] <= 1000
-    assert [s["label"] for s in kept.starts] == ["post left", "post right", "single shooting: post left",
-                                                 "single shooting: post right", LABEL]
-    assert [s["index"] for s in kept.starts] == [0, 1, 2, 3, 4] and kept.start == 4
-    assert kept.timings == {"solve": 4.0, "nlp_build": 1.5}
+    single = _result(Status.SOLVED, 7.0, ["post left", "post right"], [False, True], kept=1)
+    run, calls = _runner(single)
+    kept, handover = hand_over(first, run, lambda _m: None)
+    assert kept is single and handover is not None and not handover.every_start
+    assert calls == [{"transcription": "single"}]
+    assert [s["label"] for s in kept.starts] == ["post left", "post right", PREFIX + "post left",
+                                                 PREFIX + "post right"]
+    assert [s["index"] for s in kept.starts] == [0, 1, 2, 3] and kept.start == 3
+    assert kept.timings == {"solve": 3.0, "nlp_build": 1.0}
     assert handover.to_json()["status"] == "solved" and handover.to_json()["objective"] == 7.0
-
-
-def test_single_shootings_plan_is_kept_where_multiple_shooting_does_not_certify_it():
-    first = _result(Status.SOLVER_FAILED, 9.0, ["a", "b"], [False, False])
-    single = _result(Status.SOLVED, 7.0, ["a", "b"], [False, True], kept=1)
-    again = _result(Status.SOLVER_FAILED, 3.0, [LABEL], [False])
-    run, _ = _runner(single, again)
-    kept, handover = hand_over(first, run, 1000, lambda _m: None)
-    assert kept is single and not handover.used and not handover.every_start
-    assert kept.starts[kept.start]["label"] == "single shooting: b" and kept.start == 3
     assert "single shooting's plan" in kept.message
 
 
@@ -76,22 +63,30 @@ def test_single_shootings_plan_is_kept_where_multiple_shooting_does_not_certify_
 def test_single_shootings_verdict_is_the_solves_where_it_certifies_no_plan(status):
     first = _result(Status.SOLVER_FAILED, 9.0, ["a"], [False])
     single = _result(status, float("nan"), ["a"], [False])
-    run, calls = _runner(single, None)
-    kept, handover = hand_over(first, run, 1000, lambda _m: None)
-    assert kept is single and kept.status is status and [c["transcription"] for c in calls] == ["single"]
+    run, _ = _runner(single)
+    kept, handover = hand_over(first, run, lambda _m: None)
+    assert kept is single and kept.status is status
     assert handover.to_json()["objective"] is None and "single shooting's verdict" in kept.message
-    assert [s["label"] for s in kept.starts] == ["a", "single shooting: a"] and kept.start == 1
+    assert [s["label"] for s in kept.starts] == ["a", PREFIX + "a"] and kept.start == 1
+
+
+def test_without_multiple_shootings_starts_single_shooting_decides_at_once():
+    single = _result(Status.SOLVED, 7.0, ["a"], [True])
+    run, calls = _runner(single)
+    kept, handover = hand_over(None, run, lambda _m: None)
+    assert kept is single and handover.every_start and len(calls) == 1
+    assert [s["label"] for s in kept.starts] == ["a"] and kept.start == 0
 
 
 def test_the_handover_runs_where_multiple_shooting_certifies_no_start(monkeypatch):
     """underwater_feasible, multiple shooting made to fail from its usual starts: the plan is
-    multiple shooting's from single shooting's, at single shooting's cost, and the JSON says so."""
+    single shooting's, and the JSON and the message say so."""
     solve_module = importlib.import_module("riskplan.solve")
     real = solve_module.solve
 
     def failing(system, transcription, **kw):
         result = real(system, transcription, **kw)
-        if transcription == "multiple" and kw.get("guess") is None:
+        if transcription == "multiple":
             result.status, result.starts = Status.SOLVER_FAILED, [dict(s, certified=False) for s in result.starts]
         return result
 
@@ -100,21 +95,24 @@ def test_the_handover_runs_where_multiple_shooting_certifies_no_start(monkeypatc
     reference = api.solve(problem, transcription="single")
     solution = api.solve(problem, transcription="multiple")
     doc = solution.run.document
-    assert solution.status == Status.SOLVED and doc["nlp"]["transcription"] == "multiple"
-    assert doc["handover"]["used"] and doc["handover"]["status"] == "solved"
-    assert doc["starts"][doc["start"]]["label"] == LABEL
-    assert any(s["label"].startswith("single shooting: ") for s in doc["starts"])
-    assert solution.objective == pytest.approx(reference.objective, rel=1e-4)
+    assert solution.status == Status.SOLVED and doc["nlp"]["transcription"] == "single"
+    assert doc["handover"]["status"] == "solved" and doc["handover"]["every_start"]
+    assert doc["starts"][doc["start"]]["label"].startswith(PREFIX)
+    assert not doc["starts"][0]["label"].startswith(PREFIX) and not doc["starts"][0]["certified"]
+    assert solution.objective == pytest.approx(reference.objective, rel=1e-9)
+    assert "single shooting's plan" in solution.message
 
 
 @pytest.mark.slow
 def test_multiple_shooting_plans_the_unicycle_single_shooting_plans(tmp_path):
     """tests/assets/unicycle.yaml (unbounded controls, a plan that turns 3.4 rad in a step):
-    multiple shooting converges from no start (it exited 4 after 236 s), single shooting
-    plans it: certified, exit 0, not refuted by Monte Carlo, the handover in the JSON."""
+    multiple shooting converges from no start (it exited 4 after 236 s with 1000 iterations),
+    single shooting plans it (105-112 iterations from each start): certified, exit 0, not
+    refuted by Monte Carlo, the handover in the JSON."""
     path = ROOT / "tests" / "assets" / "unicycle.yaml"
     out = tmp_path / "s.json"
-    result = CliRunner().invoke(app, ["solve", str(path), "--transcription", "multiple", "-o", str(out), "-q"])
+    result = CliRunner().invoke(app, ["solve", str(path), "--transcription", "multiple", "--max-iter", "150", "-o",
+                                      str(out), "-q"])
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())
     single = api.solve(load_problem(path), transcription="single")

@@ -88,11 +88,10 @@ class MoreMoments(BaseModel):
 
 class HandoverPlan(BaseModel):
     status: Literal["solved", "infeasible", "solver_failed"] = Field(
-        description="single shooting's, from the same starts (its verdict where it certifies no plan)")
+        description="single shooting's, from the same starts: its plan is the one kept, or its verdict the solve's")
     objective: float | None = Field(description="single shooting's plan's cost")
-    seconds: float = Field(description="single shooting's solve and multiple shooting's from its plan")
+    seconds: float = Field(description="single shooting's solve")
     every_start: bool = Field(description="whether every start of single shooting was certified")
-    used: bool = Field(description="whether the plan kept is multiple shooting's from single shooting's plan")
 
 
 class FullCertificate(BaseModel):
@@ -147,7 +146,7 @@ class Solution(BaseModel):
         "problem solved once more with four, where its closure carries at most 500 moments")
     handover: HandoverPlan | None = Field(
         None, description="--transcription multiple where it certified no start: single shooting from the same "
-        "starts, and multiple shooting once more from its plan")
+        "starts decided")
     certificates: dict[str, Any] | None = Field(
         None, description="per constraint with bound: moments, per step: the polynomial g (coefficients of "
         "q^0..q^order) with g >= 0 and g >= 1 on q <= 0, the moments E[q^j] and their error estimate; "

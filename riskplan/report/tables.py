@@ -65,7 +65,7 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
     if doc.get("more_moments"):
         table.add_row("order auto, four moments", more_moments_summary(doc["more_moments"]), "")
     if doc.get("handover"):
-        table.add_row("single shooting's plan", handover_summary(doc["handover"]), "")
+        table.add_row("handed over", handover_summary(doc["handover"]), "")
     t = doc["timings_s"]
     table.add_row("time (s)", f"parse {t['parse']:.2f}, compile {t['compile']:.2f}, build {t['nlp_build']:.2f}, "
                   f"solve {t['solve']:.2f}, total {t['total']:.2f}", "")
@@ -92,11 +92,8 @@ def low_order_summary(low: dict[str, Any]) -> str:
 def handover_summary(handover: dict[str, Any]) -> str:
     objective = f" at {handover['objective']:.6g}" if handover["objective"] is not None else ""
     line = f"multiple shooting certified no start; single shooting {handover['status']}{objective}"
-    if handover["status"] != "solved":
-        return line + ": its verdict is the solve's"
-    return line + ("; multiple shooting from its plan gave the plan kept" if handover["used"] else
-                   "; multiple shooting did not certify it: the plan kept is single shooting's") + (
-        f" ({handover['seconds']:.2f} s)")
+    what = "its plan is the one kept" if handover["status"] == "solved" else "its verdict is the solve's"
+    return f"{line} in {handover['seconds']:.2f} s: {what}"
 
 
 def more_moments_summary(more: dict[str, Any]) -> str:
