@@ -131,10 +131,10 @@ def check(
     """Validate and compile without solving; print the sizes of the moment system and the
     NLP (with --verbose, every moment carried), and warn about likely mistakes."""
     settings = _settings(ctx, quiet, verbose, debug)
-    from riskplan import pipeline
+    from riskplan import inspection
     from riskplan.report.tables import check_table
 
-    info = pipeline.check_file(problem, basis=settings.verbose)
+    info = inspection.check_file(problem, basis=settings.verbose)
     warnings = info.pop("warnings")
     basis = info.pop("basis", None)
     if not settings.quiet:
@@ -161,10 +161,10 @@ def plot(
 ) -> None:
     """Draw a plan: expected path, obstacles, goal, Monte Carlo samples (snapshots over time)."""
     settings = _settings(ctx, quiet, verbose, debug)
-    from riskplan import pipeline
+    from riskplan import inspection
 
     output = output or f"{problem.stem}.png"
-    pipeline.plot_file(problem, solution, output, samples, seed)
+    inspection.plot_file(problem, solution, output, samples, seed)
     settings.say(f"wrote {output}")
 
 

@@ -115,4 +115,5 @@ def test_several_errors_in_one_file_are_all_named(cli, tmp_path):
         "obstacles:\n  - {name: a, p: x - 1}\n")
     result = cli("check", path)
     assert result.code == 2
-    assert f"{path}:6: initial.x.std" in result.stderr and f"{path}:7: risk" in result.stderr
+    stderr = " ".join(result.stderr.split())   # the console wraps long lines
+    assert f"{path}:6: initial.x.std" in stderr and f"{path}:7: risk" in stderr

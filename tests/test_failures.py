@@ -67,12 +67,12 @@ def test_min_risk_on_the_faithful_underwater_problem(cli, tmp_path):
 
 
 def test_internal_error_is_exit_5_with_one_line(cli, monkeypatch, tmp_path):
-    import riskplan.pipeline
+    import riskplan.inspection
 
     def broken(*args, **kwargs):
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(riskplan.pipeline, "check_file", broken)
+    monkeypatch.setattr(riskplan.inspection, "check_file", broken)
     result = cli("check", PROBLEMS / "underwater_feasible.yaml")
     assert result.code == 5
     assert "internal error: ZeroDivisionError: boom (rerun with --debug)" in " ".join(result.stderr.split())

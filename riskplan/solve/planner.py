@@ -58,7 +58,7 @@ class SolveResult:
     starts: list[dict[str, Any]] = field(default_factory=list)  # every start's outcome
     start: int = 0                                  # the index of the start kept
     full_certificate: dict[str, Any] | None = None  # the solve with full certificates (see riskplan.solve.refine)
-    handover: Any = None                            # multiple shooting from single shooting's plan (see .handover)
+    handover: Any = None                            # single shooting decided for multiple (see .handover)
 
 
 def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False, max_iter: int = 1000,
@@ -69,10 +69,9 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     one per way round the obstacles the twin crosses, :mod:`~.starts`), in up to ``jobs``
     processes. A ``guess`` (a coarse horizon's or a lower order's plan: :mod:`~.coarse`,
     :mod:`~.loworder`) is the one start instead, named ``label``; ``auto`` then takes multiple
-    shooting on a long horizon. Without ``going_on`` every start has at most
-    ``START_ITERATIONS`` and none goes on with the rest (where something else follows: see
-    :mod:`~.handover`). Never raises for an infeasible or failed solve: the result's status
-    says what happened."""
+    shooting on a long horizon. Without ``going_on`` a start has at most ``START_ITERATIONS``
+    and none goes on (:mod:`~.handover` follows). Never raises for an infeasible or failed
+    solve: the result's status says what happened."""
     say = progress or (lambda _msg: None)
     near = guess is not None
     if transcription == "auto":
