@@ -15,10 +15,18 @@ from riskplan.status import Status
 
 
 class PipeConsole(Console):
-    """rich's console, but a closed pipe is left to :func:`main` (rich exits 1 itself)."""
+    """rich's console, but a closed pipe is left to :func:`main` (rich exits 1 itself), and
+    a message to a pipe or a file is one line as written: wrapped at the console's 80
+    columns, a path in an error broke mid-name ("two.yam l:6") for grep and for the
+    scripts reading it."""
 
     def on_broken_pipe(self) -> None:
         raise BrokenPipeError
+
+    def print(self, *objects: Any, **kwargs: Any) -> None:
+        if not self.is_terminal and all(isinstance(o, str) for o in objects):
+            kwargs.setdefault("soft_wrap", True)
+        super().print(*objects, **kwargs)
 
 
 err = PipeConsole(stderr=True, highlight=False)

@@ -117,3 +117,18 @@ def test_several_errors_in_one_file_are_all_named(cli, tmp_path):
     assert result.code == 2
     stderr = " ".join(result.stderr.split())   # the console wraps long lines
     assert f"{path}:6: initial.x.std" in stderr and f"{path}:7: risk" in stderr
+
+
+def test_an_error_to_a_pipe_is_one_line_however_narrow_the_console(tmp_path):
+    """Piped stderr is read by scripts and grep: a message longer than the console's width
+    is one line, its path unbroken (rich wrapped it at 80 columns, mid-name)."""
+    import subprocess
+    import sys
+
+    path = tmp_path / ("deep_" * 12) / "problem_with_a_long_name.yaml"
+    env = dict(os.environ, COLUMNS="40")
+    done = subprocess.run([sys.executable, "-m", "riskplan", "check", str(path)], capture_output=True, text=True,
+                          env=env, cwd=tmp_path, timeout=120)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and lines[0].startswith("error: ")
