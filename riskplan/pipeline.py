@@ -229,7 +229,10 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
         # one more start: a start's share of the iterations (less where a usual start is certified)
         share = min(options.max_iter, START_ITERATIONS if not any(s["certified"] for s in result.starts)
                     else BESIDE_CERTIFIED)
-        result = low.combined(result, run(system, low.controls, label=low.label, max_iter=share))
+        # after a handover in single shooting too (multiple shooting from a plan took 783 s on
+        # scaled_thrust's 8,362 variables for single shooting's 9 s)
+        within = "single" if handover is not None else options.transcription
+        result = low.combined(result, run(system, low.controls, label=low.label, max_iter=share, transcription=within))
         result = low.kept_as_is(system, result) or result
         result.handover = handover
     return result, coarse, low

@@ -120,3 +120,40 @@ def test_multiple_shooting_plans_the_unicycle_single_shooting_plans(tmp_path):
     assert doc["objective"] == pytest.approx(single.objective, rel=1e-4)
     controls = np.array([doc["controls"][c] for c in doc["controls"]]).T
     assert_confirmed(load_problem(path), controls)
+
+
+def test_after_a_handover_the_solves_with_other_orders_are_single_shootings(monkeypatch):
+    """At order 6, multiple shooting from the usual starts failing and a single-shooting start
+    failing too: the order-4 problem goes to single shooting at once, and its plan, one more
+    start at order 6, is solved in single shooting (in multiple shooting, from a plan, one
+    took 783 s where single shooting's whole solve took 9 s). The planner is a stand-in that
+    records how it was called."""
+    from riskplan import pipeline
+    from riskplan.options import SolveOptions
+    from riskplan.solve.search import initial_guess
+
+    calls = []
+    solve_module = importlib.import_module("riskplan.solve")
+
+    def planner(system, transcription, guess=None, label="", going_on=True, **kw):
+        order = max(c.order for c in system.constraints)
+        calls.append((order, transcription, guess is not None, going_on))
+        certified = transcription == "single" and (order == 4 or guess is not None)
+        status = Status.SOLVED if transcription == "single" else Status.SOLVER_FAILED
+        result = _result(status, 10.0 if guess is None else 9.0, [label or "post left", "post right"],
+                         [certified, certified or guess is not None])
+        result.controls = initial_guess(system)
+        result.solver_status, result.handover = "Solve_Succeeded", None
+        return result
+
+    monkeypatch.setattr(solve_module, "solve", planner)
+    problem = load_problem(ROOT / "tests" / "assets" / "moments" / "moving_bimodal.yaml")
+    options = SolveOptions(transcription="multiple", order=6)
+    problem = pipeline.with_options(problem, options)
+    system, _ = pipeline._compiled(problem, options, use_cache=True)
+    result, _, low = pipeline._solved(problem, system, options, True, None)
+    assert calls[0] == (6, "multiple", False, False)      # multiple shooting's usual starts, none going on
+    assert calls[1] == (6, "single", False, True)         # the handover
+    assert calls[2] == (4, "single", False, True)         # the order-4 problem: single shooting at once
+    assert calls[3] == (6, "single", True, True)          # its plan, one more start at order 6
+    assert len(calls) == 4 and low is not None and low.used and result.handover is not None
