@@ -80,12 +80,9 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     timings = {"nlp_build": 0.0, "solve": 0.0}
     # the compiled system is centred on its deterministic twin
     guess = initial_guess(system) if guess is None else clip_to_bounds(system, guess)
-    overflow = _overflow_step(system, guess)
-    if overflow is not None:
-        return _failed_result(
-            system, transcription, guess, timings, "moments_not_finite",
-            f"solver failed: the moment system overflows (NaN or Inf) at step {overflow} along the "
-            "initial guess; the dynamics grow too fast for this horizon (shorten it, or scale the states)")
+    overflowed = _overflowed(system, transcription, guess, timings)
+    if overflowed is not None:
+        return overflowed
     if near:
         points, phase1 = [Start(label, guess)], {}
     else:
@@ -308,6 +305,18 @@ def certified_violations(cert: Certification) -> list[Violation]:
                              cert.mission_bound, cert.system.mission_risk,
                              "the sum of the per-step bounds (Boole's inequality)"))
     return out
+
+
+def _overflowed(system: CompiledSystem, transcription: str, guess: np.ndarray,
+                timings: dict[str, float]) -> SolveResult | None:
+    """The failed result where the moments overflow along ``guess``, else None."""
+    overflow = _overflow_step(system, guess)
+    if overflow is None:
+        return None
+    return _failed_result(
+        system, transcription, guess, timings, "moments_not_finite",
+        f"solver failed: the moment system overflows (NaN or Inf) at step {overflow} along the "
+        "initial guess; the dynamics grow too fast for this horizon (shorten it, or scale the states)")
 
 
 def _overflow_step(system: CompiledSystem, controls: np.ndarray) -> int | None:
