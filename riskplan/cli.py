@@ -33,7 +33,8 @@ def solve(
                       "Default: <problem stem>.solution.json here.")] = None,
     csv: Annotated[str | None, typer.Option("--csv", help="Also write the trajectory CSV; '-' for stdout "
                    "(not together with -o -).")] = None,
-    transcription: Annotated[str, typer.Option(help="auto | single | multiple")] = "auto",
+    transcription: Annotated[str, typer.Option(help="auto | single | multiple (where multiple certifies no "
+                                               "start, single shooting decides)")] = "auto",
     min_risk: Annotated[bool, typer.Option("--min-risk", help="Find the smallest certifiable risk levels "
                         "instead of failing.")] = False,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Recompile, ignoring the compile cache.")] = False,
