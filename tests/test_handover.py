@@ -157,3 +157,42 @@ def test_after_a_handover_the_solves_with_other_orders_are_single_shootings(monk
     assert calls[2] == (4, "single", False, True)         # the order-4 problem: single shooting at once
     assert calls[3] == (6, "single", True, True)          # its plan, one more start at order 6
     assert len(calls) == 4 and low is not None and low.used and result.handover is not None
+
+
+WALL = """\
+name: wall-1d
+horizon: {steps: 8, dt: 0.25}
+states: [x]
+controls:
+  u: {low: -2, high: 2}
+noise:
+  w: {dist: uniform, low: -0.1, high: 0.1}
+dynamics:
+  x: x + dt*(u + w)
+initial:
+  x: {dist: normal, mean: 0, std: 0.02}
+parameters:
+  c: {dist: uniform, low: -0.02, high: 0.02}
+risk: 0.05
+bound: cantelli
+obstacles:
+  - name: wall
+    p: (x - 1 - c)**2 - 0.2**2
+goal: {p: (x - 2)**2 - 0.2**2, risk: 0.1}
+cost: {stage: u**2}
+"""
+
+
+def test_multiple_shooting_says_no_plan_is_found_through_single_shooting(cli, tmp_path):
+    """A point on a line whose goal lies past a wall: no plan exists. Multiple shooting's
+    start is not certified; single shooting's verdict is the solve's: exit 3, the wall named,
+    every start listed, the handover in the JSON."""
+    path, out = tmp_path / "wall.yaml", tmp_path / "s.json"
+    path.write_text(WALL)
+    result = cli("solve", path, "--transcription", "multiple", "-o", out, "-q")
+    assert result.code == 3, result.stderr
+    doc = json.loads(out.read_text())
+    assert doc["status"] == "infeasible" and doc["handover"]["status"] == "infeasible"
+    assert "wall at step(s)" in doc["message"] and "single shooting's verdict" in doc["message"]
+    labels = [s["label"] for s in doc["starts"]]
+    assert not labels[0].startswith(PREFIX) and labels[-1].startswith(PREFIX)
