@@ -54,14 +54,14 @@ def hand_over(first: Any | None, run: Callable[..., Any], say: Callable[[str], N
     four). ``run(transcription=...)`` solves the problem (the planner's result)."""
     if first is not None and first.status is Status.SOLVED:
         return first, None
-    say("multiple shooting certified no start: single shooting from the same starts")
+    why = "multiple shooting certified no start" + (" with fewer moments of q" if first is None else "")
+    say(f"{why}: single shooting from the usual starts")
     started = time.perf_counter()
     single = run(transcription="single")
     handover = Handover(single.status, float(single.objective), time.perf_counter() - started,
                         all(s["certified"] for s in single.starts or []))
-    single.message += (" (single shooting's plan: multiple shooting certified no start)"
-                       if single.status is Status.SOLVED else
-                       " (single shooting's verdict: multiple shooting certified no plan from the same starts)")
+    single.message += (f" (single shooting's plan: {why})" if single.status is Status.SOLVED else
+                       f" (single shooting's verdict: {why})")
     if first is not None:
         _listed(single, first)
     return single, handover
