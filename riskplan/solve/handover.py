@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from riskplan.solve.planner import add_timings
 from riskplan.status import Status
 
 #: the prefix of single shooting's starts in the list of every start
@@ -74,7 +75,6 @@ def _listed(single: Any, first: Any) -> None:
     single.starts = ahead + [dict(s, index=len(ahead) + i, label=PREFIX + str(s["label"]))
                              for i, s in enumerate(single.starts or [])]
     single.start = len(ahead) + (single.start or 0)
-    timings = dict(first.timings)
-    for key, value in single.timings.items():
-        timings[key] = timings.get(key, 0.0) + value
+    timings: dict[str, float] = {}
+    add_timings(timings, [first, single])
     single.timings = timings

@@ -115,7 +115,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     if per_start < max_iter and going_on and not any(o.certified for o in outcomes):
         go_on = _going_on(system, transcription, program, verbose, max_iter - per_start, near)
         continue_unfinished(outcomes, go_on, f"no start certified within {per_start} iterations", say)
-    _add_timings(timings, outcomes)
+    add_timings(timings, outcomes)
     best = choose(outcomes)
     attempt, size, cert, refinement = _refined(best, transcription, verbose, max_iter, timings, say)
     result = _judged(system, transcription, attempt, size, cert, best.start, verbose, timings, phase1, say)
@@ -190,7 +190,8 @@ def shared_starts(system: CompiledSystem, starts: int | None, seed: int,
     return guess, starting_points(system, guess, starts, seed, verbose)
 
 
-def _add_timings(timings: dict[str, float], outcomes: list[Any]) -> None:
+def add_timings(timings: dict[str, float], outcomes: list[Any]) -> None:
+    """Each of ``outcomes``' timings added into ``timings``, stage by stage."""
     for o in outcomes:
         for key, value in o.timings.items():
             timings[key] = timings.get(key, 0.0) + value
