@@ -17,9 +17,11 @@ This module has no sympy: a compiled system loads from the cache without it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
+
+from riskplan.compile.groups import SharedPolynomials, shared_of
 
 Monomial = tuple[int, ...]
 
@@ -51,19 +53,6 @@ class ConstraintRows:
     order: int = 2       # the moments of q the bound uses: E[q^j], j <= order
     powers: np.ndarray | None = None      # order > 2: (len(steps), order + 1, n), E[q^j] = powers[r, j] . m
     powers_mag: np.ndarray | None = None
-
-
-class EntryPairs(NamedTuple):
-    """The transition's entries sorted by (row, col): ``order`` into the entries, their
-    coefficients and features in that order, where each pair's run ``starts``, and the
-    pairs' ``rows`` and ``cols``."""
-
-    order: np.ndarray
-    coefs: np.ndarray
-    feats: np.ndarray
-    starts: np.ndarray
-    rows: np.ndarray
-    cols: np.ndarray
 
 
 @dataclass
@@ -106,6 +95,8 @@ class CompiledSystem:
     fixed_spread: bool = False
     #: built CasADi functions, shared by every re-centred copy (they do not depend on r)
     functions: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+    #: the transition grouped by shared polynomials, made when compiled (see :meth:`shared`)
+    groups: SharedPolynomials | None = field(default=None, repr=False, compare=False)
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -185,33 +176,20 @@ class CompiledSystem:
         A = self.compiled_step(u, k)
         return np.column_stack([self.shift(k, A[:, j]) for j in range(self.size)])
 
-    def entry_pairs(self) -> EntryPairs:
-        """The transition's entries by (row, col) pair: A(u) has far fewer non-zeros than
-        entries (underwater_feasible with the moments bound: 10,626 pairs of 560,488
-        entries, one per feature). Made once per transition."""
-        tr = self.transition
-        made = self.functions.get("entry_pairs")
-        if made is None or made[0] is not tr["coefs"]:
-            key = tr["rows"].astype(np.int64) * self.size + tr["cols"]
-            order = np.argsort(key, kind="stable")
-            key = key[order]
-            starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-            rows, cols = np.divmod(key[starts], self.size)
-            made = self.functions["entry_pairs"] = (
-                tr["coefs"], EntryPairs(order, tr["coefs"][order], tr["feats"][order], starts, rows, cols))
-        return made[1]
+    def shared(self) -> SharedPolynomials:
+        """The transition grouped by shared polynomials (riskplan.compile.groups)."""
+        return shared_of(self)
 
-    def step_entries(self, u: np.ndarray, k: int) -> np.ndarray:
-        """A(u_k, p_k)'s non-zeros, one per pair of :meth:`entry_pairs`."""
-        pairs = self.entry_pairs()
-        return np.add.reduceat(pairs.coefs * self.feature_values(u, k)[pairs.feats], pairs.starts)
+    def step_entries(self, u: np.ndarray, k: int, dtype: Any = float) -> np.ndarray:
+        """A(u_k, p_k)'s non-zeros, in the order of :meth:`shared`'s entries."""
+        return self.shared().entries(self.feature_values(u, k, dtype))
 
     def compiled_step(self, u: np.ndarray, k: int) -> np.ndarray:
         """A(u_k, p_k): moments of d_k + g about r_k (before re-centring), dense."""
-        pairs = self.entry_pairs()
+        groups = self.shared()
         n = self.size
         A = np.zeros(n * n)
-        A[pairs.rows * n + pairs.cols] = self.step_entries(u, k)
+        A[groups.entry_rows * n + groups.entry_cols] = self.step_entries(u, k)
         return A.reshape(n, n)
 
     def shift(self, k: int, moments: np.ndarray) -> np.ndarray:
@@ -227,7 +205,7 @@ class CompiledSystem:
         may change). Returns {control index: period}."""
         from riskplan.spec.expressions import evaluate, symbols
 
-        used = set(self.transition["feats"].tolist())  # (np.unique would import numpy.ma)
+        used = set(self.shared().poly_feats.tolist())  # (np.unique would import numpy.ma)
         periods: dict[int, float] = {}
         for i, c in enumerate(self.controls):
             name, slope, periodic = c["name"], None, True
@@ -248,9 +226,9 @@ class CompiledSystem:
         controls = np.asarray(controls, dtype=float).reshape(self.steps, -1)
         m = np.empty((self.steps + 1, self.size))
         m[0] = self.m0
-        pairs = self.entry_pairs()
+        groups = self.shared()
         for k in range(self.steps):
-            moved = np.bincount(pairs.rows, weights=self.step_entries(controls[k], k) * m[k][pairs.cols],
+            moved = np.bincount(groups.entry_rows, weights=self.step_entries(controls[k], k) * m[k][groups.entry_cols],
                                 minlength=self.size)
             m[k + 1] = self.shift(k, moved)
         return m

@@ -14,6 +14,7 @@ import numpy as np
 from riskplan.compile.augment import Augmenter, augment_dynamics, build_updates, centre, reference_inputs
 from riskplan.compile.centre import recentred, shift_pattern
 from riskplan.compile.closure import Closure, downward_closure, grevlex
+from riskplan.compile.groups import shared_polynomials
 from riskplan.compile.model import (
     FIXED_SPREAD_BUDGET,
     MOMENT_BUDGET,
@@ -179,6 +180,8 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
     feature_list: list[Monomial] = [()] * len(features)
     for mono, i in features.items():
         feature_list[i] = mono
+    accuracy = max([1e-14] + [LOGNORMAL_TOLERANCE for d in problem.noise.values() if isinstance(d, LogNormal)])
+    groups = shared_polynomials(transition, len(basis), accuracy)
     done = time.perf_counter()
     template = CompiledSystem(
         name=problem.name,
@@ -207,10 +210,10 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         initial=dict(problem.initial),
         terminal_tree=problem.cost_terminal.tree if problem.cost_terminal else None,
         shift_pattern=shift_pattern(basis, [aug.aug_names.index(x) for x in aug.shifted]),
-        moment_accuracy=max([1e-14] + [LOGNORMAL_TOLERANCE for d in problem.noise.values()
-                                       if isinstance(d, LogNormal)]),
+        moment_accuracy=accuracy,
         mission_risk=problem.mission_risk,
         fixed_spread=fixed_spread(aug, parsed.updates),
+        groups=groups,
     )
     return recentred(template, template.guess_controls())
 

@@ -1,10 +1,10 @@
 """The shared CasADi step of both transcriptions: m(k+1) = S_k A(u_k, p_k) m(k), built from
-the compiled sparse data as ``M @ kron(F(u, p), m)``, and the sparse helpers around it."""
+the compiled sparse data (the transition's shared polynomials, riskplan.compile.groups),
+and the sparse helpers around it."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -30,59 +30,6 @@ def sparse_dm(rows: np.ndarray, cols: np.ndarray, values: np.ndarray, shape: tup
     return ca.DM(ccs_sparsity(r, c, shape), data)
 
 
-@dataclass
-class SharedPolynomials:
-    """A(u)[i, j] = entry_scale * P_g(u) with g = entry_group: entries whose polynomials in the
-    features agree up to a factor share one P_g (for additive dynamics, P_g are the moments of
-    the increment, and there are far fewer of them than entries)."""
-
-    count: int
-    poly_rows: np.ndarray
-    poly_feats: np.ndarray
-    poly_coefs: np.ndarray
-    entry_rows: np.ndarray
-    entry_cols: np.ndarray
-    entry_group: np.ndarray
-    entry_scale: np.ndarray
-
-
-def shared_polynomials(transition: dict[str, np.ndarray], n: int) -> SharedPolynomials:
-    rows, cols = transition["rows"], transition["cols"]
-    feats, coefs = transition["feats"], transition["coefs"]
-    order = np.lexsort((feats, cols, rows))
-    rows, cols, feats, coefs = rows[order], cols[order], feats[order], coefs[order]
-    pair = rows * n + cols
-    starts = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
-    ends = np.r_[starts[1:], len(pair)]
-    # each entry's polynomial divided by its coefficient of largest magnitude (the first
-    # such), so that entries equal up to a factor get the same key
-    segment = np.repeat(np.arange(len(starts)), ends - starts)
-    size = np.abs(coefs)
-    largest = np.flatnonzero(size == np.maximum.reduceat(size, starts)[segment])
-    _, first = np.unique(segment[largest], return_index=True)
-    lead = coefs[largest[first]]
-    normed = coefs / lead[segment]
-    key_coefs = np.round(normed, 12) + 0.0  # + 0.0: -0.0 and 0.0 are one key
-    index: dict[tuple[bytes, bytes], int] = {}
-    groups = np.empty(len(starts), dtype=np.int64)
-    firsts = []
-    for e, (a, b) in enumerate(zip(starts.tolist(), ends.tolist())):
-        key = (feats[a:b].tobytes(), key_coefs[a:b].tobytes())
-        g = index.get(key)
-        if g is None:
-            g = index[key] = len(index)
-            firsts.append(e)
-        groups[e] = g
-    leaders = np.array(firsts, dtype=np.int64)
-    take = np.concatenate([np.arange(starts[e], ends[e]) for e in leaders]) if len(leaders) else np.zeros(0, int)
-    e_rows, e_cols = rows[starts].astype(np.int64), cols[starts].astype(np.int64)
-    ccs = np.lexsort((e_rows, e_cols))  # column-major, as CasADi stores sparse matrices
-    return SharedPolynomials(
-        len(index), np.repeat(np.arange(len(leaders)), (ends - starts)[leaders]), feats[take], normed[take],
-        e_rows[ccs], e_cols[ccs], groups[ccs], lead[ccs].astype(float),
-    )
-
-
 class StepFunctions:
     """The CasADi functions of one compiled system, built once and shared."""
 
@@ -101,7 +48,7 @@ class StepFunctions:
         feats = monomials(atoms, system.features, ca.SX(1))
         F = ca.vertcat(*feats) if feats else ca.SX(1, 1)
         nf = len(feats)
-        groups = shared_polynomials(system.transition, n)
+        groups = system.shared()
         G = groups.count
         # m_next = sum_g P_g(u, t) * (S_g @ m) with P = C @ F(u, t): the only nonlinear part
         # is the small function F of the controls (the features); the rest are two numeric

@@ -176,9 +176,9 @@ HAS_EXTENDED = float(np.finfo(EXTENDED).eps) < 1e-17
 def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any) -> np.ndarray:
     """m(k), k = 0..T, in ``dtype`` arithmetic from the feature values of every step."""
     n = system.size
-    pairs = system.entry_pairs()
-    coefs = pairs.coefs.astype(dtype)
-    rows, cols = pairs.rows, pairs.cols
+    groups = system.shared()
+    by_row = np.argsort(groups.entry_rows, kind="stable")
+    rows, cols = groups.entry_rows[by_row], groups.entry_cols[by_row]
     starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
     shift = system.shift_pattern
     if system.shifts is not None and system.reference is not None:
@@ -198,8 +198,7 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any) -
         for k in range(system.steps):
             F = features[k]
             v = np.zeros(n, dtype=dtype)
-            entries = np.add.reduceat(coefs * F[pairs.feats], pairs.starts)
-            v[rows[starts]] = np.add.reduceat(entries * m[k][cols], starts)
+            v[rows[starts]] = np.add.reduceat(groups.entries(F)[by_row] * m[k][cols], starts)
             if system.shifts is None:
                 m[k + 1] = v
                 continue
@@ -208,40 +207,21 @@ def _propagate(system: CompiledSystem, features: list[np.ndarray], dtype: Any) -
     return m
 
 
-#: a transition coefficient computed through cancellation is known to this many units of
-#: rounding times the sum of the magnitudes of what was added up to it
-COEFFICIENT_ROUNDING = 16 * UNIT
-
-
-def coefficient_accuracy(system: CompiledSystem) -> np.ndarray:
-    """Each transition coefficient's relative accuracy: the noise moments' stated accuracy,
-    or the rounding of the compiler's sums where they cancelled more (sin^2 = 1 - cos^2 at
-    high powers of an angle state: coefficients 1e9 times smaller than their parts)."""
-    tr = system.transition
-    coefs = np.abs(tr["coefs"])
-    mags = tr.get("mags")
-    if mags is None or len(mags) != len(coefs):
-        return np.full(len(coefs), system.moment_accuracy)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cancellation = np.where(coefs > 0, COEFFICIENT_ROUNDING * mags / coefs, 0.0)
-    return np.maximum(system.moment_accuracy, cancellation)
-
-
-def _coefficient_effect(system: CompiledSystem, controls: np.ndarray, m: np.ndarray,
-                        relative: np.ndarray) -> np.ndarray:
-    """The first-order change of m(k) when every transition coefficient c becomes
-    c (1 + relative): delta(k+1) = S_k (A_k delta(k) + dA_k m(k)), delta(0) = 0. Computed
-    directly rather than as the difference of two propagations, so that nothing cancels
-    and double precision is enough."""
-    pairs = system.entry_pairs()
-    changed = pairs.coefs * relative[pairs.order]
+def _coefficient_effect(system: CompiledSystem, controls: np.ndarray, m: np.ndarray, errors: np.ndarray) -> np.ndarray:
+    """The first-order change of m(k) when every term of the transition's shared polynomials
+    (riskplan.compile.groups) moves by its ``errors``: delta(k+1) = S_k (A_k delta(k) + dA_k
+    m(k)), delta(0) = 0. Computed directly rather than as the difference of two propagations,
+    so that nothing cancels and double precision is enough."""
+    groups = system.shared()
+    rows, cols = groups.entry_rows, groups.entry_cols
+    magnitude = np.abs(groups.entry_scale)
     delta = np.zeros_like(m)
     for k in range(system.steps):
-        F = system.feature_values(controls[k], k)[pairs.feats]
-        A = np.add.reduceat(pairs.coefs * F, pairs.starts)
-        dA = np.add.reduceat(changed * F, pairs.starts)
-        moved = A * delta[k][pairs.cols] + dA * m[k][pairs.cols]
-        delta[k + 1] = system.shift(k, np.bincount(pairs.rows, weights=moved, minlength=system.size))
+        F = system.feature_values(controls[k], k)
+        A = groups.entries(F)
+        dA = magnitude * groups.polynomials(F, errors)[groups.entry_group]
+        moved = A * delta[k][cols] + dA * m[k][cols]
+        delta[k + 1] = system.shift(k, np.bincount(rows, weights=moved, minlength=system.size))
     return delta
 
 
@@ -250,7 +230,8 @@ def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[
     difference to the same propagation in extended precision (rounding), plus three times
     the change that perturbing every transition coefficient by its stated accuracy makes
     (the noise moments' own error, or the compiler's where its sums cancelled: see
-    :func:`coefficient_accuracy`), to first order. Where no extended type exists, a
+    :func:`riskplan.compile.groups.coefficient_accuracy`; and the rounding of writing each
+    entry as a shared polynomial scaled), to first order. Where no extended type exists, a
     margin of 1000 units of rounding instead of the first part."""
     controls = np.asarray(controls, dtype=float).reshape(system.steps, -1)
     m = system.propagate(controls)
@@ -259,10 +240,11 @@ def propagate_with_error(system: CompiledSystem, controls: np.ndarray) -> tuple[
     exact = _propagate(system, features, wide)
     # a fixed pseudo-random sign per coefficient (Knuth's multiplicative hash; numpy.random
     # costs 13 ms to import)
-    hashed = (np.arange(len(system.transition["coefs"]), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2**32)
+    errors = system.shared().poly_errors
+    hashed = (np.arange(len(errors), dtype=np.uint64) * np.uint64(2654435761)) % np.uint64(2**32)
     signs = np.where(hashed < 2**31, 1.0, -1.0)
     with np.errstate(all="ignore"):  # moments that overflow are judged by the certification
-        effect = _coefficient_effect(system, controls, m, coefficient_accuracy(system) * signs)
+        effect = _coefficient_effect(system, controls, m, errors * signs)
         error = np.abs(m - exact).astype(float) + 3.0 * np.abs(effect)
         if not HAS_EXTENDED:
             error += 1e3 * UNIT * np.abs(m)
