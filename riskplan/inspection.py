@@ -26,7 +26,7 @@ def check_file(path: str | Path, basis: bool = False) -> dict[str, Any]:
         "moments_carried": system.size,
         "max_moment_order": int(max(sum(m) for m in system.basis)),
         "control_features": len(system.features),
-        "transition_entries": int(len(system.transition["coefs"])),
+        "transition_entries": system.transition_terms,
         "shared_polynomials": step_functions(system).n_shared,
         "chance_constraint_rows": int(sum(len(c.steps) for c in system.constraints)),
     }

@@ -97,3 +97,20 @@ def test_a_cached_system_has_its_groups_and_a_system_without_them_groups_on_firs
     u = np.array([1.1, 0.7])
     assert np.allclose(bare.propagate(np.tile(u, (bare.steps, 1))), system.propagate(np.tile(u, (system.steps, 1))),
                        rtol=0, atol=0)
+
+
+def test_a_pickled_system_keeps_its_groups_not_its_triplets_and_plans_the_same():
+    import pickle
+
+    from riskplan.solve.certify import certify
+
+    system = compile_problem(load_problem(PROBLEMS / "underwater_feasible.yaml"))
+    data = pickle.dumps(system)
+    loaded = pickle.loads(data)
+    assert "coefs" not in loaded.transition and loaded.transition_terms == len(system.transition["coefs"])
+    assert len(data) < 0.5 * len(pickle.dumps(system.transition))
+    controls = np.tile([1.1, 0.7], (system.steps, 1))
+    assert np.array_equal(loaded.propagate(controls), system.propagate(controls))
+    assert loaded.control_periods() == system.control_periods()
+    a, b = certify(system, controls), certify(loaded, controls)
+    assert [c.to_json() for c in a.constraints] == [c.to_json() for c in b.constraints]

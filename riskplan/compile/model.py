@@ -69,7 +69,7 @@ class CompiledSystem:
     atoms: list[Any]                        # expression trees over controls and t
     atom_names: list[str]
     features: list[Monomial]                # exponents over atoms; features[0] = ()^0 = 1
-    transition: dict[str, np.ndarray]       # rows, cols, feats, coefs
+    transition: dict[str, np.ndarray]       # rows, cols, feats, coefs (the compiler's; see __getstate__)
     m0: np.ndarray
     constraints: list[ConstraintRows]
     stage_cost: dict[str, np.ndarray]       # cols, feats, coefs
@@ -99,9 +99,21 @@ class CompiledSystem:
     groups: SharedPolynomials | None = field(default=None, repr=False, compare=False)
 
     def __getstate__(self) -> dict[str, Any]:
+        """Pickled (the compile cache) without the built functions, and without the
+        transition's triplets where it has its groups, from which everything after the
+        compiler works: underwater_feasible at order 8 has 25 million triplets, a 1 GB file
+        that took 1.9 s to load; its groups take a few MB."""
         state = dict(self.__dict__)
         state["functions"] = {}
+        if self.groups is not None:
+            state["transition"] = {"terms": np.array(self.transition_terms)}
         return state
+
+    @property
+    def transition_terms(self) -> int:
+        """How many (row, column, feature) terms the compiled transition has."""
+        tr = self.transition
+        return int(tr["terms"]) if "terms" in tr else len(tr["coefs"])
 
     @property
     def size(self) -> int:

@@ -183,17 +183,21 @@ def _first_moments(system: CompiledSystem) -> list[int]:
 def _built_mean_step(system: CompiledSystem, fns: Any) -> ca.Function:
     first = _first_moments(system)
     constant = system.basis_index[(0,) * len(system.aug_vars)]
-    tr = system.transition
-    rows = np.isin(tr["rows"], first)
-    assert np.all(np.isin(tr["cols"][rows], first + [constant])), "the dynamics are affine in the states"
+    groups = system.shared()
+    rows = np.isin(groups.entry_rows, first)
+    assert np.all(np.isin(groups.entry_cols[rows], first + [constant])), "the dynamics are affine in the states"
     u = ca.SX.sym("u", len(system.controls))
     p = ca.SX.sym("p", len(system.known_inputs))
     F = fns.features(u, p)
     out = [ca.SX(0)] * len(first)
     where = {row: i for i, row in enumerate(first)}
-    for row, col, feat, coef in zip(tr["rows"][rows], tr["cols"][rows], tr["feats"][rows], tr["coefs"][rows]):
-        if col == constant:
-            out[where[int(row)]] = out[where[int(row)]] + float(coef) * F[int(feat)]
+    ends = np.r_[groups.poly_starts[1:], len(groups.poly_coefs)]
+    for e in np.flatnonzero(rows & (groups.entry_cols == constant)).tolist():
+        g = int(groups.entry_group[e])
+        terms = range(int(groups.poly_starts[g]), int(ends[g]))
+        value = sum((float(groups.poly_coefs[t]) * F[int(groups.poly_feats[t])] for t in terms), ca.SX(0))
+        i = where[int(groups.entry_rows[e])]
+        out[i] = out[i] + float(groups.entry_scale[e]) * value
     return ca.Function("mean_step", [u, p], [ca.vertcat(*out)])
 
 
