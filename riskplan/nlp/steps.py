@@ -55,12 +55,17 @@ class StepFunctions:
         # sparse products, so derivatives are cheap to build and to evaluate
         self.features = ca.Function("features", [u, t], [F], ["u", "t"], ["F"])
         C = sparse_dm(groups.poly_rows, groups.poly_feats, groups.poly_coefs, (G, nf))
-        S_all = sparse_dm(groups.entry_group * n + groups.entry_rows, groups.entry_cols,
-                          groups.entry_scale, (G * n, n))
+        # Y(m)[i, g] = sum of entry_scale * m[col] over the entries of row i in polynomial g,
+        # as one sparse product onto Y's non-zeros (the same product onto all G * n rows,
+        # reshaped, cost 3x as much at 861 moments: the product clears a vector of its rows)
+        key = groups.entry_group * n + groups.entry_rows
+        nonzeros, which = np.unique(key, return_inverse=True)
+        into_y = sparse_dm(which.ravel(), groups.entry_cols, groups.entry_scale, (len(nonzeros), n))
+        y_group, y_row = np.divmod(nonzeros, n)   # sorted by (g, i): column-major in (n, G)
         mx_m = ca.MX.sym("m", n)
         mx_u = ca.MX.sym("u", nu)
         mx_t = ca.MX.sym("p", n_inputs)
-        Y = ca.reshape(ca.mtimes(S_all, mx_m), n, G)
+        Y = ca.MX(ccs_sparsity(y_row, y_group, (n, G)), ca.mtimes(into_y, mx_m))
         m_next = ca.mtimes(Y, ca.mtimes(C, self.features(mx_u, mx_t)))
         self.step = ca.Function("step", [mx_m, mx_u, mx_t], [m_next], ["m", "u", "t"], ["m_next"])
         # d m_next/d m = A(u, t), whose non-zeros are entry_scale * P[entry_group], and
