@@ -201,3 +201,20 @@ def test_lognormal_heading_noise_moments_match_monte_carlo(tmp_path):
     path.write_text(text)
     controls = np.column_stack([np.linspace(0.8, 1.3, 10), np.linspace(0.2, 1.4, 10)])
     _check_against_monte_carlo(path, controls)
+
+
+def test_multiword_keys_are_made_unique_the_same_by_one_integer_or_by_their_bytes():
+    from riskplan.compile import poly
+
+    space = poly.Space(tuple(f"v{i}" for i in range(27)))   # four words
+    rng = np.random.default_rng(8)
+    for used, top in ((5, 12), (27, 3), (27, 200)):   # the last needs more than 62 bits
+        exponents = np.zeros((3000, 27), dtype=np.int64)
+        columns = rng.choice(27, used, replace=False)
+        exponents[:, columns] = rng.integers(0, top + 1, (3000, used))
+        exponents = np.vstack([exponents, exponents[:500]])   # repeated keys
+        keys = space.pack(exponents)
+        unique, inverse = poly._unique_rows(keys)
+        assert (poly._one_word(keys) is None) == (top == 200)
+        assert np.array_equal(unique[inverse], keys)   # every key maps to its own
+        assert len(unique) == len({tuple(row) for row in keys.tolist()})

@@ -290,10 +290,37 @@ def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if keys.shape[1] == 1:
         unique, inverse = np.unique(keys[:, 0], return_inverse=True)
         return unique[:, None], inverse.ravel()
+    single = _one_word(keys)
+    if single is not None:
+        _, index, inverse = np.unique(single, return_index=True, return_inverse=True)
+        return keys[index], inverse.ravel()
     contiguous = np.ascontiguousarray(keys)
     view = contiguous.view(np.dtype((np.void, contiguous.dtype.itemsize * keys.shape[1]))).ravel()
     _, index, inverse = np.unique(view, return_index=True, return_inverse=True)
     return contiguous[index], inverse.ravel()
+
+
+def _one_word(keys: np.ndarray) -> np.ndarray | None:
+    """Multi-word keys as one integer each, the exponents of only the variables that occur,
+    each in as many bits as its largest power needs (None if they need more than 62): a
+    polynomial of 27 variables in 4 words usually has a few, and sorting one integer per key
+    is several times faster than sorting their bytes (aerial's order-6 rows: E[q^6] of a ball
+    with 24 parameters in the space)."""
+    single = np.zeros(len(keys), dtype=np.int64)
+    used = 0
+    for w in range(keys.shape[1]):
+        column = keys[:, w]
+        present = int(np.bitwise_or.reduce(column)) if len(column) else 0
+        for field in range(PER_WORD):
+            if not (present >> (BITS * field)) & MAX_DEGREE:
+                continue
+            values = (column >> (BITS * field)) & MAX_DEGREE
+            width = int(values.max()).bit_length()
+            used += width
+            if used > 62:
+                return None
+            single = (single << width) | values
+    return single
 
 
 def reduce_pythagorean(poly: Poly, pairs: Sequence[tuple[int, int]]) -> Poly:
