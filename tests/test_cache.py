@@ -20,3 +20,39 @@ def test_the_key_covers_the_compiler_source():
     digest = cache.compiler_hash()
     assert len(digest) == 64 and digest == cache.compiler_hash()
     assert cache.cache_key("abc") != cache.cache_key("abd")
+
+
+def test_the_cache_keeps_to_its_size_limit_dropping_the_least_recently_used(monkeypatch, tmp_path):
+    import os
+    import time
+
+    from conftest import ASSETS
+
+    monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(tmp_path))
+    problems = [load_problem(path) for path in (PROBLEMS / "underwater_feasible.yaml", PROBLEMS / "aerial.yaml",
+                                                ASSETS / "homotopy" / "integrator_post.yaml")]
+    keys = [cache.cache_key(p.fingerprint()) for p in problems]
+    for p in problems[:2]:
+        cache.compiled(p)
+    sizes = {key: (tmp_path / f"{key}.pkl").stat().st_size for key in keys[:2]}
+    past = time.time() - 100
+    os.utime(tmp_path / f"{keys[0]}.pkl", (past, past))
+    os.utime(tmp_path / f"{keys[1]}.pkl", (past + 1, past + 1))
+    assert cache.compiled(problems[0])[1] is True          # loaded: now the most recently used
+    elsewhere = tmp_path / "elsewhere"
+    monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(elsewhere))
+    cache.compiled(problems[2])
+    newest = (elsewhere / f"{keys[2]}.pkl").stat().st_size
+    monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(tmp_path))
+    # room for the newest entry and one more of these two, not both
+    room = newest + max(sizes.values()) + 0.5 * min(sizes.values())
+    monkeypatch.setenv("RISKPLAN_CACHE_MB", str(room / 2**20))
+    cache.compiled(problems[2])
+    left = {path.stem for path in tmp_path.glob("*.pkl")}
+    assert keys[2] in left and keys[0] in left and keys[1] not in left
+    # a limit below one entry keeps the entry just written, and only it
+    monkeypatch.setenv("RISKPLAN_CACHE_MB", "0")
+    cache.compiled(problems[1])
+    assert {path.stem for path in tmp_path.glob("*.pkl")} == {keys[1]}
+    monkeypatch.setenv("RISKPLAN_CACHE_MB", "lots")          # unreadable: the default limit
+    assert cache.limit_bytes() == cache.LIMIT_MB * 2**20

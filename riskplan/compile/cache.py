@@ -2,11 +2,14 @@
 version and a hash of the compiler's own source (so that an edited compiler never reads a
 stale entry), in the user's cache directory (``RISKPLAN_CACHE_DIR`` overrides it).
 
-Entries are written atomically; an unreadable entry is ignored and rebuilt.
+Entries are written atomically; an unreadable entry is ignored and rebuilt. The cache keeps
+at most ``LIMIT_MB`` megabytes (``RISKPLAN_CACHE_MB`` overrides it): where a new entry takes
+it over, the entries least recently used go.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import pickle
@@ -16,6 +19,8 @@ from riskplan import __version__
 from riskplan.compile.model import CompiledSystem
 
 FORMAT = 2
+#: the cache's size limit in megabytes (``RISKPLAN_CACHE_MB`` overrides it)
+LIMIT_MB = 2048
 #: the modules whose code decides what a compiled system holds
 COMPILER_SOURCES = ("compile", "distributions", "moments.py", "spec/expressions.py", "spec/problem.py")
 
@@ -53,6 +58,15 @@ def cache_key(sha256: str, options: str = "") -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:32]
 
 
+def limit_bytes() -> int:
+    """The size limit (an unreadable ``RISKPLAN_CACHE_MB`` counts as unset)."""
+    try:
+        megabytes = float(os.environ.get("RISKPLAN_CACHE_MB", LIMIT_MB))
+    except ValueError:
+        megabytes = LIMIT_MB
+    return int(max(megabytes, 0.0) * 2**20)
+
+
 def load(key: str) -> CompiledSystem | None:
     path = cache_dir() / f"{key}.pkl"
     try:
@@ -60,7 +74,29 @@ def load(key: str) -> CompiledSystem | None:
             system = pickle.load(handle)
     except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError):
         return None
-    return system if isinstance(system, CompiledSystem) else None
+    if not isinstance(system, CompiledSystem):
+        return None
+    with contextlib.suppress(OSError):
+        os.utime(path)   # used now: the last to go when the cache is pruned
+    return system
+
+
+def prune(folder: Path, keep: Path) -> None:
+    """Remove the entries least recently used (written or loaded) until ``folder`` is within
+    the size limit; never ``keep``, the entry just written."""
+    entries = []
+    for path in folder.glob("*.pkl"):
+        with contextlib.suppress(OSError):
+            stat = path.stat()
+            entries.append((stat.st_mtime, stat.st_size, path))
+    total, limit = sum(size for _, size, _ in entries), limit_bytes()
+    for _, size, path in sorted(entries):
+        if total <= limit:
+            break
+        if path != keep:
+            with contextlib.suppress(OSError):
+                path.unlink()
+                total -= size
 
 
 def store(key: str, system: CompiledSystem) -> None:
@@ -71,6 +107,7 @@ def store(key: str, system: CompiledSystem) -> None:
         with open(tmp, "wb") as handle:
             pickle.dump(system, handle, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, folder / f"{key}.pkl")
+        prune(folder, folder / f"{key}.pkl")
     except OSError:
         pass  # a cache that cannot be written is only slower
 
