@@ -82,6 +82,10 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
         unimodality = check_unimodality(problem, result.controls, binding_steps(result.bound_check))
         warnings = [r.warning() for r in unimodality if r.rejected]
         timings["unimodality"] = time.perf_counter() - checked
+    if result.status is Status.SOLVED:
+        from riskplan.solve.between import crossing_warnings
+
+        warnings += crossing_warnings(problem, result.system or system, result.controls)
     timings["total"] = time.perf_counter() - started
     document = solution_document(problem, system, result, timings)
     document["warnings"] = warnings
