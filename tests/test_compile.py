@@ -218,3 +218,15 @@ def test_multiword_keys_are_made_unique_the_same_by_one_integer_or_by_their_byte
         assert (poly._one_word(keys) is None) == (top == 200)
         assert np.array_equal(unique[inverse], keys)   # every key maps to its own
         assert len(unique) == len({tuple(row) for row in keys.tolist()})
+
+
+def test_exponent_rows_are_made_unique_as_numpy_makes_them():
+    from riskplan.compile.poly import unique_exponent_rows
+
+    rng = np.random.default_rng(9)
+    for shape, top in (((500, 4), 3), ((2000, 9), 40), ((300, 12), 200), ((50, 1), 7)):   # 12 x 8 bits: numpy's
+        rows = rng.integers(0, top + 1, shape)
+        rows = np.vstack([rows, rows[: shape[0] // 3]])
+        unique, inverse = unique_exponent_rows(rows)
+        expected, expected_inverse = np.unique(rows, axis=0, return_inverse=True)
+        assert np.array_equal(unique, expected) and np.array_equal(inverse, expected_inverse.ravel())

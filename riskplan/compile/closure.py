@@ -11,7 +11,7 @@ import numpy as np
 
 from riskplan.compile.augment import Augmenter, _noise_atom
 from riskplan.compile.model import Monomial
-from riskplan.compile.poly import Poly, reduce_pythagorean
+from riskplan.compile.poly import Poly, reduce_pythagorean, unique_exponent_rows
 from riskplan.distributions import trig_moment
 from riskplan.errors import InputError, Location
 
@@ -104,10 +104,10 @@ class Closure:
         exps = poly.exponents()
         coefs, mags = poly.coefs.copy(), poly.mags.copy()
         if self.noise_cols:
-            patterns, inverse = np.unique(exps[:, self.noise_cols], axis=0, return_inverse=True)
+            patterns, inverse = unique_exponent_rows(exps[:, self.noise_cols])
             values = np.array([self._noise_value(tuple(int(v) for v in row), row) for row in patterns])
-            coefs = coefs * values[inverse.ravel()]
-            mags = mags * np.abs(values[inverse.ravel()])
+            coefs = coefs * values[inverse]
+            mags = mags * np.abs(values[inverse])
         return exps[:, : self.n_aug + self.n_known], coefs, mags
 
     def _noise_value(self, key: Monomial, row: np.ndarray) -> float:
@@ -224,9 +224,9 @@ class Closure:
             raise self._no_closure() from None
         exps, values, mags = self.expect_noise(poly)
         known = exps[:, self.n_aug:]
-        unique, inverse = np.unique(known, axis=0, return_inverse=True)
-        values = np.bincount(inverse.ravel(), weights=values, minlength=len(unique))
-        mags = np.bincount(inverse.ravel(), weights=mags, minlength=len(unique))
+        unique, inverse = unique_exponent_rows(known)
+        values = np.bincount(inverse, weights=values, minlength=len(unique))
+        mags = np.bincount(inverse, weights=mags, minlength=len(unique))
         keep = np.abs(values) > 0
         features = np.array([self.features.setdefault(tuple(int(e) for e in row), len(self.features))
                              for row in unique[keep]], dtype=np.int64)
@@ -240,13 +240,13 @@ class Closure:
             raise self._no_closure() from None
         exps, values, mags = self.expect_noise(poly)
         # terms that differed only in their noise factors now coincide: add them up
-        combined, inverse = np.unique(exps, axis=0, return_inverse=True)
-        values = np.bincount(inverse.ravel(), weights=values, minlength=len(combined))
-        mags = np.bincount(inverse.ravel(), weights=mags, minlength=len(combined))
+        combined, inverse = unique_exponent_rows(exps)
+        values = np.bincount(inverse, weights=values, minlength=len(combined))
+        mags = np.bincount(inverse, weights=mags, minlength=len(combined))
         keep = np.abs(values) > 0
         combined, values, mags = combined[keep], values[keep], mags[keep]
-        states_u, states_inv = np.unique(combined[:, : self.n_aug], axis=0, return_inverse=True)
-        known_u, known_inv = np.unique(combined[:, self.n_aug:], axis=0, return_inverse=True)
+        states_u, states_inv = unique_exponent_rows(combined[:, : self.n_aug])
+        known_u, known_inv = unique_exponent_rows(combined[:, self.n_aug:])
         state_index = np.empty(len(states_u), dtype=np.int64)
         for r, row in enumerate(states_u):
             sm = tuple(int(e) for e in row)

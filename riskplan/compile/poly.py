@@ -323,6 +323,26 @@ def _one_word(keys: np.ndarray) -> np.ndarray | None:
     return single
 
 
+def unique_exponent_rows(exps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(exps, axis=0, return_inverse=True)`` for rows of non-negative exponents, in
+    the same (lexicographic) order: each row packed into one integer, the first column the
+    most significant, where they fit in 62 bits (sorting rows as structured records took
+    33 s of the 81 s compile of underwater_feasible at order 8)."""
+    exps = np.asarray(exps, dtype=np.int64)
+    if exps.ndim != 2 or not exps.size or exps.min() < 0:
+        unique, inverse = np.unique(exps, axis=0, return_inverse=True)
+        return unique, inverse.ravel()
+    widths = [int(top).bit_length() for top in exps.max(axis=0).tolist()]
+    if sum(widths) > 62:
+        unique, inverse = np.unique(exps, axis=0, return_inverse=True)
+        return unique, inverse.ravel()
+    packed = np.zeros(len(exps), dtype=np.int64)
+    for column, width in enumerate(widths):
+        packed = (packed << width) | exps[:, column]
+    _, index, inverse = np.unique(packed, return_index=True, return_inverse=True)
+    return exps[index], inverse.ravel()
+
+
 def reduce_pythagorean(poly: Poly, pairs: Sequence[tuple[int, int]]) -> Poly:
     """Rewrite s^2 as 1 - c^2 for every (c, s) pair, so that s appears to power 0 or 1."""
     space = poly.space
