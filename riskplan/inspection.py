@@ -11,7 +11,6 @@ from riskplan.pipeline import compile_file
 
 def check_file(path: str | Path, basis: bool = False) -> dict[str, Any]:
     """The compiled system's sizes, the NLP's, and warnings; with ``basis`` the moments carried."""
-    from riskplan.nlp.steps import step_functions
     from riskplan.nlp.transcription import auto_transcription, build
     from riskplan.solve import initial_guess
     from riskplan.spec.advice import problem_warnings
@@ -27,7 +26,7 @@ def check_file(path: str | Path, basis: bool = False) -> dict[str, Any]:
         "max_moment_order": int(max(sum(m) for m in system.basis)),
         "control_features": len(system.features),
         "transition_entries": system.transition_terms,
-        "shared_polynomials": step_functions(system).n_shared,
+        "shared_polynomials": system.shared().count,
         "chance_constraint_rows": int(sum(len(c.steps) for c in system.constraints)),
     }
     for transcription in ("single", "multiple"):

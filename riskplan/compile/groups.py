@@ -35,7 +35,6 @@ class SharedPolynomials:
     plus the coefficient's own accuracy, over the entries e of its polynomial."""
 
     count: int
-    poly_rows: np.ndarray
     poly_feats: np.ndarray
     poly_coefs: np.ndarray
     entry_rows: np.ndarray
@@ -44,6 +43,11 @@ class SharedPolynomials:
     entry_scale: np.ndarray
     poly_errors: np.ndarray
     poly_starts: np.ndarray
+
+    @property
+    def poly_rows(self) -> np.ndarray:
+        """Each term's polynomial."""
+        return np.repeat(np.arange(self.count), np.diff(np.r_[self.poly_starts, len(self.poly_coefs)]))
 
     def polynomials(self, features: np.ndarray, coefs: np.ndarray | None = None) -> np.ndarray:
         """P_g for the feature values ``features`` (in their dtype); ``coefs`` instead of
@@ -152,7 +156,7 @@ def shared_polynomials(transition: dict[str, np.ndarray], n: int, moment_accurac
     e_rows, e_cols = rows[starts].astype(np.int64), cols[starts].astype(np.int64)
     ccs = np.lexsort((e_rows, e_cols))  # column-major, as CasADi stores sparse matrices
     return SharedPolynomials(
-        len(leaders), np.repeat(np.arange(len(leaders)), lengths_of), feats[poly_terms], normed[poly_terms],
+        len(leaders), feats[poly_terms], normed[poly_terms],
         e_rows[ccs], e_cols[ccs], groups[ccs], lead[ccs].astype(float), poly_errors, poly_starts,
     )
 

@@ -11,7 +11,7 @@ moment basis.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -300,45 +300,47 @@ def _unique_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return contiguous[index], inverse.ravel()
 
 
-def _one_word(keys: np.ndarray) -> np.ndarray | None:
-    """Multi-word keys as one integer each, the exponents of only the variables that occur,
-    each in as many bits as its largest power needs (None if they need more than 62): a
-    polynomial of 27 variables in 4 words usually has a few, and sorting one integer per key
-    is several times faster than sorting their bytes (aerial's order-6 rows: E[q^6] of a ball
-    with 24 parameters in the space)."""
-    single = np.zeros(len(keys), dtype=np.int64)
-    used = 0
-    for w in range(keys.shape[1]):
-        column = keys[:, w]
-        present = int(np.bitwise_or.reduce(column)) if len(column) else 0
-        for field in range(PER_WORD):
-            if not (present >> (BITS * field)) & MAX_DEGREE:
-                continue
-            values = (column >> (BITS * field)) & MAX_DEGREE
-            width = int(values.max()).bit_length()
-            used += width
-            if used > 62:
-                return None
-            single = (single << width) | values
+def _packed(columns: Iterable[np.ndarray], rows: int) -> np.ndarray | None:
+    """Columns of ``rows`` non-negative integers as one integer per row, the first column the
+    most significant, each in as many bits as its largest value needs (None past 62 bits):
+    sorting the integers orders the rows lexicographically."""
+    single, used = np.zeros(rows, dtype=np.int64), 0
+    for values in columns:
+        width = int(values.max()).bit_length() if rows else 0
+        used += width
+        if used > 62:
+            return None
+        single = (single << width) | values
     return single
+
+
+def _one_word(keys: np.ndarray) -> np.ndarray | None:
+    """Multi-word keys as one integer each, the exponents of only the variables that occur
+    (see :func:`_packed`): a polynomial of 27 variables in 4 words usually has a few, and
+    sorting one integer per key is several times faster than sorting their bytes (aerial's
+    order-6 rows: E[q^6] of a ball with 24 parameters in the space)."""
+    def fields() -> Iterator[np.ndarray]:
+        for w in range(keys.shape[1]):
+            column = keys[:, w]
+            present = int(np.bitwise_or.reduce(column)) if len(column) else 0
+            for field in range(PER_WORD):
+                if (present >> (BITS * field)) & MAX_DEGREE:
+                    yield (column >> (BITS * field)) & MAX_DEGREE
+
+    return _packed(fields(), len(keys))
 
 
 def unique_exponent_rows(exps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``np.unique(exps, axis=0, return_inverse=True)`` for rows of non-negative exponents, in
-    the same (lexicographic) order: each row packed into one integer, the first column the
-    most significant, where they fit in 62 bits (sorting rows as structured records took
-    33 s of the 81 s compile of underwater_feasible at order 8)."""
+    the same (lexicographic) order, through :func:`_packed` where the rows fit in 62 bits
+    (sorting rows as structured records took 33 s of the 81 s compile of underwater_feasible
+    at order 8)."""
     exps = np.asarray(exps, dtype=np.int64)
-    if exps.ndim != 2 or not exps.size or exps.min() < 0:
+    packed = (_packed((exps[:, j] for j in range(exps.shape[1])), len(exps))
+              if exps.ndim == 2 and exps.size and exps.min() >= 0 else None)
+    if packed is None:
         unique, inverse = np.unique(exps, axis=0, return_inverse=True)
         return unique, inverse.ravel()
-    widths = [int(top).bit_length() for top in exps.max(axis=0).tolist()]
-    if sum(widths) > 62:
-        unique, inverse = np.unique(exps, axis=0, return_inverse=True)
-        return unique, inverse.ravel()
-    packed = np.zeros(len(exps), dtype=np.int64)
-    for column, width in enumerate(widths):
-        packed = (packed << width) | exps[:, column]
     _, index, inverse = np.unique(packed, return_index=True, return_inverse=True)
     return exps[index], inverse.ravel()
 

@@ -76,7 +76,6 @@ class StepFunctions:
                   ca.DM(groups.entry_scale) * P[groups.entry_group.tolist()])
         B = ca.mtimes(Y, ca.mtimes(C, dF(mx_u, mx_t)))
         self.sensitivity = ca.Function("sensitivity", [mx_m, mx_u, mx_t], [A, B])
-        self.n_shared = G
         #: the pieces of the step, m_next = Y(m) C F(u, t), for derivatives built by hand
         self.groups, self.poly = groups, C
         sc = system.stage_cost
