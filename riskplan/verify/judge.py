@@ -76,6 +76,16 @@ def _resolution_notes(problem: Problem, obstacles: dict[str, Any], goal: dict[st
     return notes
 
 
+def _engine_notes(problem: Problem, counts: Counts) -> list[str]:
+    """Why the Monte Carlo ran in numpy, where the compiled kernel was wanted."""
+    from riskplan.verify import native
+
+    why = native.unavailable(problem) if counts.engine == "numpy" else None
+    if why is None or why == native.OFF:
+        return []
+    return [f"the Monte Carlo ran in numpy ({why}); with a C compiler it runs about 1.5-2x faster"]
+
+
 def _obstacle(problem: Problem, o: Any, counts: Counts, bounds: list[float] | None, strict: bool,
               failures: list[str]) -> dict[str, Any]:
     """One obstacle's rows (every step; step 0 is reported, not constrained) and its worst step."""
@@ -166,7 +176,7 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
     obstacles = {o.name: _obstacle(problem, o, counts, moment_obstacles.get(o.name), strict, failures)
                  for o in problem.obstacles}
     goal = _goal(problem, counts, moment.get("goal"), strict, failures)
-    notes = _resolution_notes(problem, obstacles, goal, n)
+    notes = _resolution_notes(problem, obstacles, goal, n) + _engine_notes(problem, counts)
     tlo, thi = clopper_pearson(counts.trajectory_hits, n)
     trajectory: dict[str, Any] = {"hits": counts.trajectory_hits, "measured": counts.trajectory_hits / n,
                                   "ci": [tlo, thi]}
@@ -200,5 +210,6 @@ def judge(problem: Problem, counts: Counts, solution: dict[str, Any], seed: int,
         "passed": not failures,
         "failures": failures,
         "notes": notes,
+        "engine": counts.engine,
         "timings_s": {"simulate": counts.seconds},
     }

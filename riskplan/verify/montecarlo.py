@@ -1,7 +1,8 @@
 """Monte Carlo of the true stochastic system.
 
-The original dynamics (not the augmented moment system) are simulated with numpy,
-vectorized over samples, in chunks of a fixed size. Chunk c draws from its own stream,
+The original dynamics (not the augmented moment system) are simulated in chunks of a
+fixed size: by the compiled kernel of :mod:`riskplan.verify.native` where a C compiler is
+at hand, else with numpy, vectorized over samples (the same counts either way). Chunk c draws from its own stream,
 ``SeedSequence(seed).spawn(...)[c]``, so the counts depend only on (seed, N), not on how
 the work is split or on the machine. Each chunk draws the initial states, then the
 parameters (once per sample), then at every step a fresh draw of every noise.
@@ -19,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from riskplan.spec.expressions import evaluate
+from riskplan.spec.expressions import evaluate, evaluate_all
 from riskplan.spec.problem import Problem
+from riskplan.verify import native
 from riskplan.verify.kernels import StraightLine, evaluators, page_array
 
 CHUNK = 1 << 16   # samples per random stream (fixes the results for a given seed and N)
@@ -37,6 +39,7 @@ class Counts:
     seconds: float
     state_mean: np.ndarray                 # (T+1, n_states), sample means
     state_std: np.ndarray
+    engine: str = "numpy"                  # what simulated: "c" (compiled) or "numpy" (or both)
 
 
 def _env(problem: Problem, k: int) -> dict[str, Any]:
@@ -48,9 +51,10 @@ class _ChunkResult:
     hits: dict[str, np.ndarray]
     reached: int
     trajectory: int
-    total: np.ndarray
-    total_sq: np.ndarray
+    total: np.ndarray      # sums of the states' differences from the reference path
+    total_sq: np.ndarray   # and of their squares
     kept: np.ndarray | None
+    engine: str = "numpy"
 
 
 def _blocks(values: dict[str, np.ndarray], parts: list[slice]) -> list[dict[str, np.ndarray]]:
@@ -72,6 +76,13 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
     stay in the CPU cache (twice as fast as whole chunks for aerial's six balls)."""
     T = problem.steps
     rng = np.random.default_rng(stream)
+    ref = reference_path(problem, controls)
+    function = native.kernel(problem)
+    if function is not None:
+        counts, reached, trajectory, total, total_sq, kept = native.run_chunk(function, problem, controls, size,
+                                                                             rng, keep, ref)
+        hits = {o.name: counts[i] for i, o in enumerate(problem.obstacles)}
+        return _ChunkResult(hits, reached, trajectory, total, total_sq, kept, "c")
     n_states = len(problem.states)
     hits = {o.name: np.zeros(T + 1, dtype=np.int64) for o in problem.obstacles}
     total = np.zeros((T + 1, n_states))
@@ -99,8 +110,9 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
                     any_hit[part] |= unsafe
             for i, s in enumerate(problem.states):
                 column = np.broadcast_to(state[s], (n,))
-                total[k, i] += column.sum()
-                total_sq[k, i] += np.square(column).sum()
+                centred = column - ref[k, i]
+                total[k, i] += centred.sum()
+                total_sq[k, i] += np.square(centred).sum()
                 if kept is not None and part.start < keep:
                     kept[k, part.start:min(part.stop, keep), i] = column[: keep - part.start]
             if k == T:
@@ -119,6 +131,33 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
                                      (part.stop - part.start,))
             reached += int(np.count_nonzero(inside))
     return _ChunkResult(hits, reached, int(np.count_nonzero(any_hit)), total, total_sq, kept)
+
+
+def reference_path(problem: Problem, controls: np.ndarray) -> np.ndarray:
+    """The states' path with every random number at its mean, (T+1, n_states): the sums
+    of the states are taken about it, so that a map far from the origin (x near 3000, std
+    0.01) keeps the digits of its standard deviation (a sum of x^2 there has none left).
+    Where a mean is not finite, that path is 0."""
+    T = problem.steps
+    env = {name: _mean(d) for name, d in {**problem.parameters, **problem.noise}.items()}
+    state = {s: _mean(problem.initial[s]) for s in problem.states}
+    path = np.zeros((T + 1, len(problem.states)))
+    with np.errstate(all="ignore"):
+        for k in range(T + 1):
+            path[k] = [state[s] for s in problem.states]
+            if k < T:
+                step = {**env, **_env(problem, k), **state,
+                        **{u.name: float(v) for u, v in zip(problem.controls, controls[k])}}
+                state = dict(zip(problem.states, evaluate_all([problem.dynamics[s].tree for s in problem.states],
+                                                              step, np.sin, np.cos)))
+    return np.where(np.isfinite(path), path, 0.0)
+
+
+def _mean(distribution: Any) -> float:
+    try:
+        return float(distribution.mean)
+    except (ArithmeticError, ValueError, NotImplementedError):
+        return 0.0
 
 
 #: in a forked worker process only: the (problem, controls) it simulates, given to it at
@@ -184,8 +223,11 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     total = np.zeros((T + 1, n_states))
     total_sq = np.zeros((T + 1, n_states))
     kept_parts = []
+    engines = set()
     started = time.perf_counter()
     workers = workers or min(os.cpu_count() or 1, 4)
+    if scheduler is None:
+        native.kernel(problem)  # built (or found) once, before the workers start
     pool, task = (scheduler.mapper(problem, controls) if scheduler is not None
                   else _chunk_runner(problem, controls, workers, n_chunks))
     with pool:
@@ -202,6 +244,7 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
                 trajectory += part.trajectory
                 total += part.total
                 total_sq += part.total_sq
+                engines.add(part.engine)
                 if part.kept is not None and part.kept.shape[1]:
                     kept_parts.append(part.kept)
                 if progress is not None:
@@ -210,10 +253,11 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
             for future in futures:
                 future.cancel()
             raise
-    mean = total / samples
-    std = np.sqrt(np.maximum(total_sq / samples - mean**2, 0.0))
+    shift = total / samples
+    mean = reference_path(problem, controls) + shift
+    std = np.sqrt(np.maximum(total_sq / samples - shift**2, 0.0))
     counts = Counts(samples, hits, reached if problem.goal is not None else None, trajectory,
-                    time.perf_counter() - started, mean, std)
+                    time.perf_counter() - started, mean, std, "+".join(sorted(engines)) or "numpy")
     kept = np.concatenate(kept_parts, axis=1) if kept_parts else (np.empty((T + 1, 0, n_states)) if keep else None)
     return counts, kept
 

@@ -1,0 +1,338 @@
+"""The Monte Carlo's arithmetic as compiled C, where a C compiler is at hand.
+
+numpy evaluates the dynamics and obstacles one array operation at a time, each a pass over
+the block's memory; the same program written in C runs sample by sample with the state in
+registers: 3-5x fewer seconds per chunk. The C program is generated from the problem's
+expression trees with the operations of the numpy path in the same order (Horner's
+scheme for the same sums of monomials, sums and products left to right, powers by repeated
+squaring, sin and cos from the C library, which numpy calls too), compiled with ``-O2
+-ffp-contract=off`` (no fused multiply-adds: every operation rounds as numpy's does), and
+given the same random numbers, drawn by numpy in the same order; the counts are the
+numpy path's.
+
+The library is built once per program text, compiler and platform and kept in the cache
+directory (``native/``). Without a compiler (or with ``RISKPLAN_NATIVE=0``) the numpy path
+runs; :func:`kernel` returns None and :func:`unavailable` says why.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import hashlib
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from riskplan.spec.expressions import Tree
+from riskplan.verify.kernels import _horner_of
+
+#: seconds a compile may take before the numpy path is used instead
+COMPILE_TIMEOUT = 60
+FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno")
+ENTRY = "riskplan_simulate"
+
+_ARGS = [ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_double,
+         ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+         ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
+         ctypes.c_void_p]
+
+#: per process: the kernel (or None) of each program content, and why it is None
+_LOADED: dict[Any, Any] = {}
+_WHY: dict[Any, str] = {}
+
+
+class Unsupported(Exception):
+    """The problem uses something the C program does not write (then numpy runs)."""
+
+
+class _Program:
+    """Straight-line C for several trees: each distinct subtree once, into its own ``const
+    double``, in the numpy path's order of operations."""
+
+    def __init__(self, names: dict[str, str], prefix: str):
+        self.names = names
+        self.prefix = prefix
+        self.lines: list[str] = []
+        self._done: dict[Any, str] = {}
+
+    def _new(self, text: str) -> str:
+        name = f"{self.prefix}{len(self.lines)}"
+        self.lines.append(f"const double {name} = {text};")
+        return name
+
+    def tree(self, tree: Tree) -> str:
+        if tree in self._done:
+            return self._done[tree]
+        kind = tree[0]
+        if kind == "num":
+            out = _literal(tree[1])
+        elif kind == "sym":
+            if tree[1] not in self.names:
+                raise Unsupported(f"symbol {tree[1]}")
+            out = self.names[tree[1]]
+        elif kind in ("add", "mul"):
+            op = " + " if kind == "add" else " * "
+            out = self.tree(tree[1][0])
+            for child in tree[1][1:]:
+                out = self._new(out + op + self.tree(child))
+        elif kind == "neg":
+            out = self._new(f"-{self.tree(tree[1])}")
+        elif kind == "div":
+            out = self._new(f"{self.tree(tree[1])} / {self.tree(tree[2])}")
+        elif kind == "pow":
+            out = self._pow(self.tree(tree[1]), tree[2])
+        elif kind == "call" and tree[1] in ("sin", "cos"):
+            out = self._new(f"{tree[1]}({self.tree(tree[2])})")
+        else:
+            raise Unsupported(f"operation {kind}")
+        self._done[tree] = out
+        return out
+
+    def _pow(self, base: str, n: int) -> str:
+        if n == 0:
+            return self._new(f"{self._new(f'{base} * 0.0')} + 1.0")
+        if n < 0:
+            return self._new(f"1.0 / {self._pow(base, -n)}")
+        result, square = None, base
+        while n:
+            if n & 1:
+                result = square if result is None else self._new(f"{result} * {square}")
+            n >>= 1
+            if n:
+                square = self._new(f"{square} * {square}")
+        assert result is not None
+        return result
+
+    def obstacle(self, tree: Tree) -> str:
+        """An obstacle's (or the goal's) value: by Horner's scheme where the numpy path uses it."""
+        scheme = _horner_of(tree)
+        return self.tree(tree) if scheme is None else self._horner(scheme)
+
+    def _horner(self, scheme: Any) -> str:
+        if not isinstance(scheme, tuple):
+            return _literal(float(scheme))
+        name, parts = scheme
+        if name not in self.names:
+            raise Unsupported(f"symbol {name}")
+        x = self.names[name]
+        value = self._horner(parts[0])
+        for part in parts[1:]:
+            value = self._new(f"{value} * {x}")
+            if part is not None:
+                value = self._new(f"{value} + {self._horner(part)}")
+        return value
+
+
+def _literal(value: Any) -> str:
+    value = float(value)
+    if value != value or value in (float("inf"), float("-inf")):
+        raise Unsupported("a number that is not finite")
+    return f"({value.hex()})"
+
+
+def source(problem: Any) -> str:
+    """The C program for ``problem``: one function that advances a block of samples from
+    step ``k0`` to step ``k1`` (observing the obstacles at each, and the goal after T)."""
+    states, params = list(problem.states), list(problem.parameters)
+    names = {"t": "t", "k": "kd", "dt": "dt", "pi": _literal(np.pi)}
+    names.update({s: f"x{j}" for j, s in enumerate(states)})
+    names.update({p: f"p{j}" for j, p in enumerate(params)})
+    lines = ["#include <math.h>", "#include <stdint.h>",
+             f"void {ENTRY}(int64_t n, int64_t k0, int64_t k1, int64_t T, double dt,",
+             "    const double *controls, double *state, const double *params, const double *noise,",
+             "    int64_t *hits, uint8_t *any_hit, double *total, double *total_sq, double *kept,",
+             "    int64_t keep, int64_t *reached, const double *ref) {",
+             "  for (int64_t i = 0; i < n; i++) {"]
+    lines += [f"    double x{j} = state[{j} * n + i];" for j in range(len(states))]
+    lines += [f"    const double p{j} = params[{j} * n + i];" for j in range(len(params))]
+    lines += ["    uint8_t hit = any_hit[i];", "    for (int64_t k = k0; k < k1; k++) {",
+              "      const double t = (double)k * dt; const double kd = (double)k; (void)t; (void)kd;"]
+    lines += _observe(problem, names) + _step(problem, names) + ["    }"]
+    lines += [f"    state[{j} * n + i] = x{j};" for j in range(len(states))]
+    lines.append("    any_hit[i] = hit;")
+    if problem.goal is not None:
+        goal = _Program(names, "g")
+        value = goal.obstacle(problem.goal.p.tree)
+        lines += ["    if (k1 == T + 1) {",
+                  "      const double t = (double)T * dt; const double kd = (double)T; (void)t; (void)kd;"]
+        lines += [f"      {line}" for line in goal.lines]
+        lines += [f"      if ({value} <= 0.0) reached[0]++;", "    }"]
+    lines += ["  }", "}", ""]
+    return "\n".join(lines)
+
+
+def _observe(problem: Any, names: dict[str, str]) -> list[str]:
+    """Step k's counts: each obstacle hit, and the sums (and kept values) of the states."""
+    program = _Program(names, "o")
+    values = [program.obstacle(o.p.tree) for o in problem.obstacles]
+    lines = ["      {", *(f"        {line}" for line in program.lines)]
+    lines += [f"        if ({value} <= 0.0) {{ hits[{o} * (T + 1) + k]++; if (k >= 1) hit = 1; }}"
+              for o, value in enumerate(values)]
+    lines.append("      }")
+    ns = len(problem.states)
+    for j in range(ns):
+        lines.append(f"      {{ const double c = x{j} - ref[k * {ns} + {j}]; total[k * {ns} + {j}] += c; "
+                     f"total_sq[k * {ns} + {j}] += c * c; }}")
+        lines.append(f"      if (i < keep) kept[(k * keep + i) * {ns} + {j}] = x{j};")
+    return lines
+
+
+def _step(problem: Any, names: dict[str, str]) -> list[str]:
+    """The dynamics from step k to k + 1 (before T), with step k's controls and noise."""
+    controls, noise = [u.name for u in problem.controls], list(problem.noise)
+    program = _Program({**names, **{u: f"u{j}" for j, u in enumerate(controls)},
+                        **{w: f"w{j}" for j, w in enumerate(noise)}}, "d")
+    updates = [program.tree(problem.dynamics[s].tree) for s in problem.states]
+    lines = ["      if (k < T) {"]
+    lines += [f"        const double u{j} = controls[k * {len(controls)} + {j}];" for j in range(len(controls))]
+    lines += [f"        const double w{j} = noise[((k - k0) * {len(noise)} + {j}) * n + i];"
+              for j in range(len(noise))]
+    lines += [f"        {line}" for line in program.lines]
+    lines += [f"        const double y{j} = {value};" for j, value in enumerate(updates)]
+    lines += [f"        x{j} = y{j};" for j in range(len(updates))]
+    lines.append("      }")
+    return lines
+
+
+def compiler() -> list[str] | None:
+    """The C compiler's command: ``CC`` from the environment, else the one Python was built
+    with, else ``cc``; None if none of them is on the path."""
+    for text in (os.environ.get("CC"), sysconfig.get_config_var("CC"), "cc", "gcc", "clang"):
+        if not text:
+            continue
+        command = shlex.split(text)
+        if command and shutil.which(command[0]):
+            return command
+    return None
+
+
+def _library_dir() -> Path:
+    from riskplan.compile.cache import cache_dir
+
+    return cache_dir() / "native"
+
+
+def _build(code: str, command: list[str], path: Path) -> None:
+    """Compile ``code`` into ``path`` (written whole or not at all)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=path.parent) as work:
+        c_file = Path(work) / "kernel.c"
+        c_file.write_text(code)
+        out = Path(work) / path.name
+        run = subprocess.run([*command, *FLAGS, "-o", str(out), str(c_file), "-lm"],
+                             capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
+        if run.returncode != 0 or not out.exists():
+            raise OSError(f"{command[0]} failed: {(run.stderr or run.stdout).strip()[:400]}")
+        os.replace(out, path)
+
+
+def _content(problem: Any) -> tuple[Any, ...]:
+    """What the C program is made of."""
+    return (tuple(problem.states), tuple(problem.noise), tuple(problem.parameters),
+            tuple(u.name for u in problem.controls), tuple(o.p.tree for o in problem.obstacles),
+            tuple(problem.dynamics[s].tree for s in problem.states),
+            problem.goal.p.tree if problem.goal is not None else None)
+
+
+def kernel(problem: Any) -> Any | None:
+    """The compiled simulation function for ``problem`` (built on first use, then loaded
+    from the cache; one load per process), or None where the numpy path must run."""
+    if os.environ.get("RISKPLAN_NATIVE", "1").strip().lower() in ("0", "false", "no", "off"):
+        _WHY["off"] = OFF
+        return None
+    _WHY.pop("off", None)
+    content = _content(problem)
+    if content in _LOADED:
+        return _LOADED[content]
+    function, why = _kernel(problem)
+    _LOADED[content] = function
+    if why:
+        _WHY[content] = why
+    return function
+
+
+def _kernel(problem: Any) -> tuple[Any | None, str | None]:
+    try:
+        code = source(problem)
+    except Unsupported as exc:
+        return None, f"not written in C: {exc}"
+    command = compiler()
+    if command is None:
+        return None, "no C compiler (set CC)"
+    key = hashlib.sha256("|".join([code, " ".join(command), *FLAGS, sys.platform,
+                                   sysconfig.get_platform()]).encode()).hexdigest()[:32]
+    path = _library_dir() / f"{key}{sysconfig.get_config_var('SHLIB_SUFFIX') or '.so'}"
+    try:
+        if not path.exists():
+            _build(code, command, path)
+        with contextlib.suppress(OSError):
+            os.utime(path)
+        function = getattr(ctypes.CDLL(str(path)), ENTRY)
+    except (OSError, subprocess.SubprocessError, AttributeError) as exc:
+        return None, f"could not build the C kernel: {exc}"
+    function.argtypes = _ARGS
+    function.restype = None
+    return function, None
+
+
+def unavailable(problem: Any) -> str | None:
+    """Why the last :func:`kernel` call for ``problem`` gave None (None if it did not)."""
+    return _WHY.get("off") or _WHY.get(_content(problem))
+
+
+def _pointer(array: np.ndarray) -> int:
+    return array.ctypes.data
+
+
+#: what :func:`unavailable` says where the user turned the kernel off
+OFF = "RISKPLAN_NATIVE is off"
+
+#: random numbers drawn ahead per call of the kernel (the noise of a group of steps)
+GROUP_VALUES = 1 << 21
+
+
+def run_chunk(function: Any, problem: Any, controls: np.ndarray, size: int, rng: np.random.Generator,
+              keep: int, ref: np.ndarray) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray, np.ndarray | None]:
+    """One chunk through the compiled kernel, drawing the initial states, the parameters and
+    then each step's noise in the numpy path's order. Returns (hits per obstacle and step,
+    goal reached, trajectory hits, sums and sums of squares of the states' differences from
+    ``ref``, the reference path, kept states)."""
+    T, states, noise = problem.steps, list(problem.states), list(problem.noise.values())
+    ns = len(states)
+    ref = np.ascontiguousarray(ref, dtype=float)
+    state = np.empty((ns, size))
+    for j, s in enumerate(states):
+        state[j] = problem.initial[s].sample(rng, size)
+    params = np.empty((max(len(problem.parameters), 1), size))
+    for j, d in enumerate(problem.parameters.values()):
+        params[j] = d.sample(rng, size)
+    hits = np.zeros((len(problem.obstacles), T + 1), dtype=np.int64)
+    any_hit = np.zeros(size, dtype=np.uint8)
+    total = np.zeros((T + 1, ns))
+    total_sq = np.zeros((T + 1, ns))
+    kept = np.zeros((T + 1, keep, ns)) if keep else np.zeros(1)
+    reached = np.zeros(1, dtype=np.int64)
+    plan = np.ascontiguousarray(controls, dtype=float).reshape(T, -1) if T else np.zeros((0, 1))
+    group = max(1, GROUP_VALUES // max(len(noise) * size, 1))
+    k0 = 0
+    while k0 <= T:
+        k1 = min(T + 1, k0 + group)
+        draws = np.empty((max(min(k1, T) - k0, 0), max(len(noise), 1), size))
+        for k in range(draws.shape[0]):
+            for j, d in enumerate(noise):
+                draws[k, j] = d.sample(rng, size)
+        function(size, k0, k1, T, float(problem.dt), _pointer(plan), _pointer(state), _pointer(params),
+                 _pointer(draws), _pointer(hits), _pointer(any_hit), _pointer(total), _pointer(total_sq),
+                 _pointer(kept), keep, _pointer(reached), _pointer(ref))
+        k0 = k1
+    return (hits, int(reached[0]), int(np.count_nonzero(any_hit)), total, total_sq,
+            kept if keep else None)
