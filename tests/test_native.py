@@ -13,6 +13,11 @@ from riskplan.verify import montecarlo, native
 
 pytestmark = pytest.mark.skipif(native.compiler() is None, reason="no C compiler")
 
+
+@pytest.fixture(autouse=True)
+def _built_for_any_samples(monkeypatch):
+    monkeypatch.setattr(native, "BUILD_FROM", 0)
+
 #: every kind of node the expressions have: time and the step index, pi, division, a
 #: negative and a zeroth power, sin and cos of sums, parameters in the obstacles, a moving
 #: obstacle and one written as a long sum of monomials (Horner's scheme)
@@ -136,6 +141,22 @@ def test_turned_off_it_says_nothing(monkeypatch):
     counts, _ = montecarlo.simulate(problem, np.zeros((problem.steps, 2)), 1000, workers=1)
     assert counts.engine == "numpy" and native.unavailable(problem) == native.OFF
     assert not any("numpy" in note for note in judge(problem, counts, {"status": "solved"}, 0, False)["notes"])
+
+
+def test_built_only_for_many_samples_but_found_in_the_cache_for_few(monkeypatch, tmp_path):
+    monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(native, "_LOADED", {})
+    monkeypatch.setattr(native, "BUILD_FROM", 10_000)
+    problem = _problem(ODD.replace("0.45", "0.48"))
+    controls = np.zeros((problem.steps, 2))
+    few, _ = montecarlo.simulate(problem, controls, 5_000, workers=1)
+    assert few.engine == "numpy" and native.unavailable(problem) == native.NOT_BUILT
+    assert not (tmp_path / "native").exists()
+    many, _ = montecarlo.simulate(problem, controls, 10_000, workers=1)
+    assert many.engine == "c"
+    monkeypatch.setattr(native, "_LOADED", {})
+    again, _ = montecarlo.simulate(problem, controls, 5_000, workers=1)
+    assert again.engine == "c"
 
 
 def test_parallel_workers_give_the_same_counts(monkeypatch):

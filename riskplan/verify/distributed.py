@@ -78,12 +78,13 @@ def _tune_allocator() -> None:
         pass
 
 
-def chunk(problem: Any, controls: Any, size: int, stream: Any, keep: int) -> Any:
-    """One chunk of the Monte Carlo, as a Dask task."""
+def chunk(problem: Any, controls: Any, size: int, stream: Any, keep: int, build: bool = False) -> Any:
+    """One chunk of the Monte Carlo, as a Dask task (in the compiled kernel where the worker
+    has it or, with ``build``, can build it)."""
     from riskplan.verify.montecarlo import _simulate_chunk
 
     _tune_allocator()
-    return _simulate_chunk(problem, controls, size, stream, keep)
+    return _simulate_chunk(problem, controls, size, stream, keep, build)
 
 
 class _Pool:

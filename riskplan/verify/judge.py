@@ -81,7 +81,7 @@ def _engine_notes(problem: Problem, counts: Counts) -> list[str]:
     from riskplan.verify import native
 
     why = native.unavailable(problem) if counts.engine == "numpy" else None
-    if why is None or why == native.OFF:
+    if why is None or why in (native.OFF, native.NOT_BUILT):
         return []
     return [f"the Monte Carlo ran in numpy ({why}); with a C compiler it runs about 1.5-2x faster"]
 

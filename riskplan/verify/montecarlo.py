@@ -70,14 +70,14 @@ def _in_page(values: np.ndarray) -> np.ndarray:
 
 
 def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: np.random.SeedSequence,
-                    keep: int) -> _ChunkResult:
+                    keep: int, build: bool = False) -> _ChunkResult:
     """One chunk: the random numbers are drawn for the whole chunk (so the counts depend
     only on the stream), the arithmetic runs on blocks of ``BLOCK`` samples, whose arrays
     stay in the CPU cache (twice as fast as whole chunks for aerial's six balls)."""
     T = problem.steps
     rng = np.random.default_rng(stream)
     ref = reference_path(problem, controls)
-    function = native.kernel(problem)
+    function = native.kernel(problem, build)
     if function is not None:
         counts, reached, trajectory, total, total_sq, kept = native.run_chunk(function, problem, controls, size,
                                                                              rng, keep, ref)
@@ -174,10 +174,10 @@ def _start_worker(problem: Problem, controls: np.ndarray) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
 
 
-def _worker_chunk(size: int, stream: np.random.SeedSequence, keep: int) -> _ChunkResult:
+def _worker_chunk(size: int, stream: np.random.SeedSequence, keep: int, build: bool) -> _ChunkResult:
     assert _WORKER_TASK is not None, "not a simulation worker"
     problem, controls = _WORKER_TASK
-    return _simulate_chunk(problem, controls, size, stream, keep)
+    return _simulate_chunk(problem, controls, size, stream, keep, build)
 
 
 def _chunk_runner(problem: Problem, controls: np.ndarray, workers: int, chunks: int):
@@ -226,12 +226,13 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     engines = set()
     started = time.perf_counter()
     workers = workers or min(os.cpu_count() or 1, 4)
+    build = samples >= native.BUILD_FROM
     if scheduler is None:
-        native.kernel(problem)  # built (or found) once, before the workers start
+        native.kernel(problem, build)  # built (or found) once, before the workers start
     pool, task = (scheduler.mapper(problem, controls) if scheduler is not None
                   else _chunk_runner(problem, controls, workers, n_chunks))
     with pool:
-        futures = [pool.submit(task, size, stream, want)
+        futures = [pool.submit(task, size, stream, want, build)
                    for size, stream, want in zip(sizes, streams, wants)]
         try:
             if meanwhile is not None:

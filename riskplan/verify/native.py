@@ -37,7 +37,10 @@ from riskplan.verify.kernels import _horner_of
 
 #: seconds a compile may take before the numpy path is used instead
 COMPILE_TIMEOUT = 60
-FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno")
+FLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-fno-math-errno")
+#: tried first: the obstacles' loop in the machine's widest vectors (aerial's six balls:
+#: 2.5x faster); where the compiler refuses them, the build runs without
+MACHINE_FLAGS = ("-march=native",)
 ENTRY = "riskplan_simulate"
 
 _ARGS = [ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_double,
@@ -139,67 +142,95 @@ def _literal(value: Any) -> str:
     return f"({value.hex()})"
 
 
+#: samples per block: a block's states and parameters stay in the CPU cache from step to step
+BLOCK = 256
+
+
 def source(problem: Any) -> str:
-    """The C program for ``problem``: one function that advances a block of samples from
-    step ``k0`` to step ``k1`` (observing the obstacles at each, and the goal after T)."""
+    """The C program for ``problem``: one function that advances ``n`` samples from step
+    ``k0`` to step ``k1``, a block of samples at a time and, within a block, step by step
+    (observing the obstacles at each, and the goal after T). Each step reads one cache line
+    per array for eight samples, so the hardware's prefetch keeps up however many
+    parameters there are (sample by sample, aerial's 27 parameter and noise arrays made
+    every step wait on memory), and the samples of a block are independent, so their
+    arithmetic overlaps."""
     states, params = list(problem.states), list(problem.parameters)
     names = {"t": "t", "k": "kd", "dt": "dt", "pi": _literal(np.pi)}
     names.update({s: f"x{j}" for j, s in enumerate(states)})
     names.update({p: f"p{j}" for j, p in enumerate(params)})
+    ns, no = len(states), len(problem.obstacles)
     lines = ["#include <math.h>", "#include <stdint.h>",
              f"void {ENTRY}(int64_t n, int64_t k0, int64_t k1, int64_t T, double dt,",
-             "    const double *controls, double *state, const double *params, const double *noise,",
-             "    int64_t *hits, uint8_t *any_hit, double *total, double *total_sq, double *kept,",
-             "    int64_t keep, int64_t *reached, const double *ref) {",
-             "  for (int64_t i = 0; i < n; i++) {"]
-    lines += [f"    double x{j} = state[{j} * n + i];" for j in range(len(states))]
-    lines += [f"    const double p{j} = params[{j} * n + i];" for j in range(len(params))]
-    lines += ["    uint8_t hit = any_hit[i];", "    for (int64_t k = k0; k < k1; k++) {",
-              "      const double t = (double)k * dt; const double kd = (double)k; (void)t; (void)kd;"]
-    lines += _observe(problem, names) + _step(problem, names) + ["    }"]
-    lines += [f"    state[{j} * n + i] = x{j};" for j in range(len(states))]
-    lines.append("    any_hit[i] = hit;")
+             "    const double *restrict controls, double *restrict state, const double *restrict params,",
+             "    const double *restrict noise, int64_t *restrict hits, uint8_t *restrict any_hit,",
+             "    double *restrict total, double *restrict total_sq, double *restrict kept,",
+             "    int64_t keep, int64_t *restrict reached, const double *restrict ref) {",
+             f"  for (int64_t b0 = 0; b0 < n; b0 += {BLOCK}) {{",
+             f"    const int64_t b1 = b0 + {BLOCK} < n ? b0 + {BLOCK} : n;",
+             "    for (int64_t k = k0; k < k1; k++) {",
+             "      const double t = (double)k * dt; const double kd = (double)k; (void)t; (void)kd;",
+             f"      int64_t count[{max(no, 1)}] = {{0}};",
+             f"      double sum[{ns}] = {{0}}, sum_sq[{ns}] = {{0}};",
+             "      for (int64_t i = b0; i < b1; i++) {"]
+    loads = [f"        const double x{j} = state[{j} * n + i];" for j in range(ns)]
+    loads += [f"        const double p{j} = params[{j} * n + i];" for j in range(len(params))]
+    lines += loads + _observe(problem, names) + ["      }", "      for (int64_t i = b0; i < b1; i++) {"]
+    lines += loads + _sums(ns) + _step(problem, names) + ["      }"]
+    lines += [f"      hits[{o} * (T + 1) + k] += count[{o}];" for o in range(no)]
+    lines += [f"      total[k * {ns} + {j}] += sum[{j}]; total_sq[k * {ns} + {j}] += sum_sq[{j}];"
+              for j in range(ns)]
+    lines.append("    }")
     if problem.goal is not None:
         goal = _Program(names, "g")
         value = goal.obstacle(problem.goal.p.tree)
         lines += ["    if (k1 == T + 1) {",
-                  "      const double t = (double)T * dt; const double kd = (double)T; (void)t; (void)kd;"]
-        lines += [f"      {line}" for line in goal.lines]
-        lines += [f"      if ({value} <= 0.0) reached[0]++;", "    }"]
+                  "      const double t = (double)T * dt; const double kd = (double)T; (void)t; (void)kd;",
+                  "      int64_t inside = 0;",
+                  "      for (int64_t i = b0; i < b1; i++) {"]
+        lines += [f"        const double x{j} = state[{j} * n + i];" for j in range(ns)]
+        lines += [f"        const double p{j} = params[{j} * n + i];" for j in range(len(params))]
+        lines += [f"        {line}" for line in goal.lines]
+        lines += [f"        inside += {value} <= 0.0;", "      }", "      reached[0] += inside;", "    }"]
     lines += ["  }", "}", ""]
     return "\n".join(lines)
 
 
 def _observe(problem: Any, names: dict[str, str]) -> list[str]:
-    """Step k's counts: each obstacle hit, and the sums (and kept values) of the states."""
+    """Sample i's part of step k's counts: each obstacle hit (arithmetic and comparisons
+    only, so that the compiler may do several samples at once)."""
     program = _Program(names, "o")
     values = [program.obstacle(o.p.tree) for o in problem.obstacles]
-    lines = ["      {", *(f"        {line}" for line in program.lines)]
-    lines += [f"        if ({value} <= 0.0) {{ hits[{o} * (T + 1) + k]++; if (k >= 1) hit = 1; }}"
-              for o, value in enumerate(values)]
-    lines.append("      }")
-    ns = len(problem.states)
+    lines = [f"        {line}" for line in program.lines]
+    lines += [f"        const int h{o} = {value} <= 0.0; count[{o}] += h{o};" for o, value in enumerate(values)]
+    if values:
+        hit = " | ".join(f"h{o}" for o in range(len(values)))
+        lines.append(f"        any_hit[i] |= (uint8_t)((k >= 1) & ({hit}));")
+    return lines
+
+
+def _sums(ns: int) -> list[str]:
+    """Sample i's part of the sums of the states' differences from the reference path (and
+    its kept values)."""
+    lines = []
     for j in range(ns):
-        lines.append(f"      {{ const double c = x{j} - ref[k * {ns} + {j}]; total[k * {ns} + {j}] += c; "
-                     f"total_sq[k * {ns} + {j}] += c * c; }}")
-        lines.append(f"      if (i < keep) kept[(k * keep + i) * {ns} + {j}] = x{j};")
+        lines.append(f"        {{ const double c = x{j} - ref[k * {ns} + {j}]; sum[{j}] += c; sum_sq[{j}] += c * c; }}")
+        lines.append(f"        if (i < keep) kept[(k * keep + i) * {ns} + {j}] = x{j};")
     return lines
 
 
 def _step(problem: Any, names: dict[str, str]) -> list[str]:
-    """The dynamics from step k to k + 1 (before T), with step k's controls and noise."""
+    """Sample i from step k to k + 1 (before T), with step k's controls and noise."""
     controls, noise = [u.name for u in problem.controls], list(problem.noise)
     program = _Program({**names, **{u: f"u{j}" for j, u in enumerate(controls)},
                         **{w: f"w{j}" for j, w in enumerate(noise)}}, "d")
     updates = [program.tree(problem.dynamics[s].tree) for s in problem.states]
-    lines = ["      if (k < T) {"]
-    lines += [f"        const double u{j} = controls[k * {len(controls)} + {j}];" for j in range(len(controls))]
-    lines += [f"        const double w{j} = noise[((k - k0) * {len(noise)} + {j}) * n + i];"
+    lines = ["        if (k < T) {"]
+    lines += [f"          const double u{j} = controls[k * {len(controls)} + {j}];" for j in range(len(controls))]
+    lines += [f"          const double w{j} = noise[((k - k0) * {len(noise)} + {j}) * n + i];"
               for j in range(len(noise))]
-    lines += [f"        {line}" for line in program.lines]
-    lines += [f"        const double y{j} = {value};" for j, value in enumerate(updates)]
-    lines += [f"        x{j} = y{j};" for j in range(len(updates))]
-    lines.append("      }")
+    lines += [f"          {line}" for line in program.lines]
+    lines += [f"          state[{j} * n + i] = {value};" for j, value in enumerate(updates)]
+    lines.append("        }")
     return lines
 
 
@@ -222,17 +253,35 @@ def _library_dir() -> Path:
 
 
 def _build(code: str, command: list[str], path: Path) -> None:
-    """Compile ``code`` into ``path`` (written whole or not at all)."""
+    """Compile ``code`` into ``path`` (written whole or not at all), for this machine's
+    processor where the compiler can."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=path.parent) as work:
         c_file = Path(work) / "kernel.c"
         c_file.write_text(code)
         out = Path(work) / path.name
-        run = subprocess.run([*command, *FLAGS, "-o", str(out), str(c_file), "-lm"],
-                             capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
-        if run.returncode != 0 or not out.exists():
-            raise OSError(f"{command[0]} failed: {(run.stderr or run.stdout).strip()[:400]}")
-        os.replace(out, path)
+        for extra in (MACHINE_FLAGS, ()):
+            run = subprocess.run([*command, *FLAGS, *extra, "-o", str(out), str(c_file), "-lm"],
+                                 capture_output=True, text=True, timeout=COMPILE_TIMEOUT)
+            if run.returncode == 0 and out.exists():
+                os.replace(out, path)
+                return
+        raise OSError(f"{command[0]} failed: {(run.stderr or run.stdout).strip()[:400]}")
+
+
+def _processor() -> str:
+    """What tells this machine's processor from another's (the library is built for it):
+    its model and feature flags where Linux says them."""
+    import platform
+
+    text = platform.machine() + platform.processor()
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith(("model name", "flags", "Features", "CPU part")):
+                text += line
+                if line.startswith(("flags", "Features")):
+                    break
+    return text
 
 
 def _content(problem: Any) -> tuple[Any, ...]:
@@ -243,9 +292,9 @@ def _content(problem: Any) -> tuple[Any, ...]:
             problem.goal.p.tree if problem.goal is not None else None)
 
 
-def kernel(problem: Any) -> Any | None:
-    """The compiled simulation function for ``problem`` (built on first use, then loaded
-    from the cache; one load per process), or None where the numpy path must run."""
+def kernel(problem: Any, build: bool = True) -> Any | None:
+    """The compiled simulation function for ``problem``, loaded from the cache (once per
+    process) or, with ``build``, built first; None where the numpy path must run."""
     if os.environ.get("RISKPLAN_NATIVE", "1").strip().lower() in ("0", "false", "no", "off"):
         _WHY["off"] = OFF
         return None
@@ -253,14 +302,14 @@ def kernel(problem: Any) -> Any | None:
     content = _content(problem)
     if content in _LOADED:
         return _LOADED[content]
-    function, why = _kernel(problem)
-    _LOADED[content] = function
-    if why:
-        _WHY[content] = why
+    function, why = _kernel(problem, build)
+    if function is not None or why != NOT_BUILT:
+        _LOADED[content] = function
+    _WHY[content] = why
     return function
 
 
-def _kernel(problem: Any) -> tuple[Any | None, str | None]:
+def _kernel(problem: Any, build: bool) -> tuple[Any | None, str | None]:
     try:
         code = source(problem)
     except Unsupported as exc:
@@ -268,11 +317,13 @@ def _kernel(problem: Any) -> tuple[Any | None, str | None]:
     command = compiler()
     if command is None:
         return None, "no C compiler (set CC)"
-    key = hashlib.sha256("|".join([code, " ".join(command), *FLAGS, sys.platform,
-                                   sysconfig.get_platform()]).encode()).hexdigest()[:32]
+    key = hashlib.sha256("|".join([code, " ".join(command), *FLAGS, *MACHINE_FLAGS, sys.platform,
+                                   sysconfig.get_platform(), _processor()]).encode()).hexdigest()[:32]
     path = _library_dir() / f"{key}{sysconfig.get_config_var('SHLIB_SUFFIX') or '.so'}"
     try:
         if not path.exists():
+            if not build:
+                return None, NOT_BUILT
             _build(code, command, path)
         with contextlib.suppress(OSError):
             os.utime(path)
@@ -293,8 +344,13 @@ def _pointer(array: np.ndarray) -> int:
     return array.ctypes.data
 
 
-#: what :func:`unavailable` says where the user turned the kernel off
+#: what :func:`unavailable` says where the user turned the kernel off, and where the kernel
+#: was not in the cache and too few samples were asked for to be worth building it
 OFF = "RISKPLAN_NATIVE is off"
+NOT_BUILT = "not built for so few samples"
+#: the fewest samples for which a kernel not yet in the cache is built (0.4-1.4 s once; it
+#: then serves every later run of the problem, whatever the plan)
+BUILD_FROM = 500_000
 
 #: random numbers drawn ahead per call of the kernel (the noise of a group of steps)
 GROUP_VALUES = 1 << 21
