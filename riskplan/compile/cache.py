@@ -16,6 +16,7 @@ import pickle
 from pathlib import Path
 
 from riskplan import __version__
+from riskplan.cachedir import cache_dir
 from riskplan.compile.model import CompiledSystem
 
 FORMAT = 2
@@ -42,15 +43,6 @@ def compiler_hash() -> str:
 
 
 _COMPILER_HASH: str | None = None
-
-
-def cache_dir() -> Path:
-    override = os.environ.get("RISKPLAN_CACHE_DIR")
-    if override:
-        return Path(override)
-    from platformdirs import user_cache_dir
-
-    return Path(user_cache_dir("riskplan"))
 
 
 def cache_key(sha256: str, options: str = "") -> str:

@@ -247,7 +247,7 @@ def compiler() -> list[str] | None:
 
 
 def _library_dir() -> Path:
-    from riskplan.compile.cache import cache_dir
+    from riskplan.cachedir import cache_dir
 
     return cache_dir() / "native"
 
