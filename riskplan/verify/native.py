@@ -305,7 +305,10 @@ def kernel(problem: Any, build: bool = True) -> Any | None:
     function, why = _kernel(problem, build)
     if function is not None or why != NOT_BUILT:
         _LOADED[content] = function
-    _WHY[content] = why
+    if why is None:
+        _WHY.pop(content, None)
+    else:
+        _WHY[content] = why
     return function
 
 
