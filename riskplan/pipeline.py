@@ -335,7 +335,7 @@ def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, str
     with a ``scheduler`` address (see :mod:`riskplan.verify.distributed`)."""
     from riskplan.report.solution import check_solution, controls_array
     from riskplan.verify.judge import judge
-    from riskplan.verify.montecarlo import load_intervals, simulate
+    from riskplan.verify.montecarlo import simulate
 
     solution = check_solution(solution, problem, source)
     problem = _as_planned(problem, solution)
@@ -344,10 +344,9 @@ def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, str
         from riskplan.verify.distributed import open_scheduler
 
         with open_scheduler(scheduler) as cluster:
-            counts, _ = simulate(problem, controls, samples, seed, progress=progress, scheduler=cluster,
-                                 meanwhile=load_intervals)
+            counts, _ = simulate(problem, controls, samples, seed, progress=progress, scheduler=cluster)
     else:
-        counts, _ = simulate(problem, controls, samples, seed, progress=progress, meanwhile=load_intervals)
+        counts, _ = simulate(problem, controls, samples, seed, progress=progress)
     report = judge(problem, counts, solution, seed, strict)
     warnings = report.setdefault("warnings", [])
     if solution.get("_sha_mismatch"):

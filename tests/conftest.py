@@ -36,7 +36,8 @@ def run_cli(*args: str) -> CliResult:
 def assert_confirmed(problem, controls, samples: int = 20_000, seed: int = 11) -> None:
     """Monte Carlo does not refute any risk of the plan: the lower end of every measured
     risk's 99.9% interval is within it."""
-    from riskplan.verify.montecarlo import clopper_pearson, simulate
+    from riskplan.verify.binomial import clopper_pearson
+    from riskplan.verify.montecarlo import simulate
 
     counts, _ = simulate(problem, controls, samples, seed=seed)
     for o in problem.obstacles:

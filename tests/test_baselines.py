@@ -13,7 +13,8 @@ import riskplan
 from riskplan.errors import InputError
 from riskplan.methods import scenario
 from riskplan.methods.base import per_step_risks
-from riskplan.verify.montecarlo import clopper_pearson, simulate
+from riskplan.verify.binomial import clopper_pearson
+from riskplan.verify.montecarlo import simulate
 
 #: linear dynamics, Gaussian noise and initial state, a half-plane obstacle linear in the
 #: state and its Gaussian parameter: the Gaussian model is exact here, far from the origin

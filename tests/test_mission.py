@@ -11,7 +11,7 @@ import pytest
 from conftest import PROBLEMS, roughen_certification
 
 from riskplan import api
-from riskplan.verify.montecarlo import clopper_pearson
+from riskplan.verify.binomial import clopper_pearson
 
 FILE = (PROBLEMS / "underwater_feasible.yaml").read_text()
 

@@ -54,7 +54,7 @@ def test_plan_figure_content(name, three_d):
 def test_no_hits_are_drawn_at_the_upper_end_of_their_interval():
     import matplotlib.pyplot as plt
 
-    from riskplan.verify.montecarlo import clopper_pearson
+    from riskplan.verify.binomial import clopper_pearson
 
     problem = load_problem(PROBLEMS / "underwater_feasible.yaml")
     system = compile_problem(problem)

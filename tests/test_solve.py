@@ -305,7 +305,8 @@ def test_every_registered_transcription_solves_every_shipped_problem(name, trans
     """Each transcription of the registry plans each shipped problem and Monte Carlo
     confirms the plan (from one start the two may end in different local optima: aerial
     costs 134.9 in single shooting, 156.8 in multiple)."""
-    from riskplan.verify.montecarlo import clopper_pearson, simulate
+    from riskplan.verify.binomial import clopper_pearson
+    from riskplan.verify.montecarlo import simulate
 
     problem = load_problem(PROBLEMS / name)
     system = compile_problem(problem)
@@ -323,7 +324,8 @@ def test_every_registered_transcription_solves_every_shipped_problem(name, trans
 def test_every_registered_bound_solves_every_shipped_problem(name, bound):
     """Each bound of the registry plans each shipped problem, and Monte Carlo confirms it."""
     from riskplan.spec import problem_from_text
-    from riskplan.verify.montecarlo import clopper_pearson, simulate
+    from riskplan.verify.binomial import clopper_pearson
+    from riskplan.verify.montecarlo import simulate
 
     text = (PROBLEMS / name).read_text().replace("\nbound: vp", f"\nbound: {bound}")
     problem = problem_from_text(text, name)

@@ -19,7 +19,8 @@ from riskplan.compile.centre import bind
 from riskplan.solve import solve
 from riskplan.solve.certify import certify
 from riskplan.spec import problem_from_text
-from riskplan.verify.montecarlo import clopper_pearson, simulate
+from riskplan.verify.binomial import clopper_pearson
+from riskplan.verify.montecarlo import simulate
 
 POSITIONS = {
     "underwater_feasible.yaml": ("x", "y"),
@@ -364,7 +365,7 @@ def test_tiny_risks_report_their_resolution(cli, tmp_path):
     plain = cli("verify", path, out, "-n", "100000", "--json")
     report = json.loads(plain.stdout)
     assert plain.code == 0 and report["resolution"] == pytest.approx(7.6e-5, rel=0.01)
-    from riskplan.verify.montecarlo import samples_needed
+    from riskplan.verify.binomial import samples_needed
 
     needed = samples_needed(1e-5)
     assert needed == pytest.approx(7.6 / 1e-5, rel=0.01)

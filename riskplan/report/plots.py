@@ -195,7 +195,7 @@ def _star_surface(problem, tree, names, means, k, lo, hi, res: int = 40):
 
 
 def _risk_panel(ax, problem, risk_bounds, counts) -> None:
-    from riskplan.verify.montecarlo import clopper_pearson
+    from riskplan.verify.binomial import clopper_pearson
 
     T = problem.steps
     steps = np.arange(1, T + 1)

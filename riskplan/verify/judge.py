@@ -9,7 +9,8 @@ import numpy as np
 from riskplan import __version__
 from riskplan.spec.problem import Problem
 from riskplan.status import Status
-from riskplan.verify.montecarlo import CONFIDENCE, Counts, clopper_pearson, resolution, samples_needed
+from riskplan.verify.binomial import CONFIDENCE, clopper_pearson, resolution, samples_needed
+from riskplan.verify.montecarlo import Counts
 
 
 def _ratio(bound: float | None, measured: float) -> float | None:

@@ -27,7 +27,6 @@ from riskplan.verify.kernels import StraightLine, evaluators, page_array
 
 CHUNK = 1 << 16   # samples per random stream (fixes the results for a given seed and N)
 BLOCK = 1 << 15   # samples per block of arithmetic
-CONFIDENCE = 0.999
 
 
 @dataclass
@@ -197,7 +196,7 @@ def _chunk_runner(problem: Problem, controls: np.ndarray, workers: int, chunks: 
 
 def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0,
              progress: Callable[[int], None] | None = None, keep: int = 0, workers: int | None = None,
-             scheduler: Any = None, meanwhile: Callable[[], None] | None = None) -> tuple[Counts, np.ndarray | None]:
+             scheduler: Any = None) -> tuple[Counts, np.ndarray | None]:
     """Count collisions per obstacle and step, goal reach and trajectory collisions.
 
     Chunks run in parallel, each with its own random stream, so the counts do not depend on
@@ -206,7 +205,7 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     the GIL, so two threads gain only 1.2x on aerial's six balls, two processes 1.8x.
     ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples, shape
     (T+1, keep, n_states), for plots. ``scheduler`` (an open :class:`~.distributed.Scheduler`)
-    runs the same chunks on Dask. ``meanwhile`` runs here while the workers simulate."""
+    runs the same chunks on Dask."""
     T = problem.steps
     controls = np.asarray(controls, dtype=float).reshape(T, len(problem.controls))
     n_chunks = max(1, math.ceil(samples / CHUNK))
@@ -235,8 +234,6 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
         futures = [pool.submit(task, size, stream, want, build)
                    for size, stream, want in zip(sizes, streams, wants)]
         try:
-            if meanwhile is not None:
-                meanwhile()
             for future, size in zip(futures, sizes):
                 part = future.result()
                 for name in hits:
@@ -261,42 +258,3 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
                     time.perf_counter() - started, mean, std, "+".join(sorted(engines)) or "numpy")
     kept = np.concatenate(kept_parts, axis=1) if kept_parts else (np.empty((T + 1, 0, n_states)) if keep else None)
     return counts, kept
-
-
-def load_intervals() -> None:
-    """Import what the intervals are computed with (scipy.special: 0.1-0.25 s), where there
-    is time to: while the Monte Carlo's workers run."""
-    import scipy.special  # noqa: F401
-
-
-def clopper_pearson(hits: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
-    """Two-sided exact binomial interval."""
-    from scipy.special import betaincinv
-
-    alpha = 1.0 - confidence
-    lower = 0.0 if hits == 0 else float(betaincinv(hits, n - hits + 1, alpha / 2))
-    upper = 1.0 if hits == n else float(betaincinv(hits + 1, n - hits, 1 - alpha / 2))
-    return lower, upper
-
-
-def resolution(n: int, confidence: float = CONFIDENCE) -> float:
-    """The smallest risk that ``n`` samples can tell from 0: the upper confidence limit of
-    0 hits, 1 - (alpha/2)^(1/n), about 7.6/n at 99.9%."""
-    return -math.expm1(math.log((1.0 - confidence) / 2) / n)
-
-
-def samples_needed(risk: float, measured: float = 0.0, confidence: float = CONFIDENCE) -> int:
-    """About how many samples confirm a frequency ``measured`` below ``risk``: the upper
-    confidence limit must fall under ``risk`` (0 hits: ln(alpha/2)/ln(1 - risk); else the
-    normal approximation z^2 p (1 - p) / (risk - p)^2)."""
-    from scipy.special import ndtri
-
-    if risk >= 1.0:
-        return 1
-    zero = math.log((1.0 - confidence) / 2) / math.log1p(-risk)
-    if measured <= 0:
-        return int(math.ceil(zero))
-    if measured >= risk:
-        return -1  # no number of samples confirms an exceedance away
-    z = float(ndtri(1 - (1 - confidence) / 2))
-    return int(math.ceil(max(zero, z * z * measured * (1 - measured) / (risk - measured) ** 2)))
