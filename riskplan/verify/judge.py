@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import statistics
 from typing import Any
 
 import numpy as np
@@ -58,7 +59,8 @@ def tightness_summary(obstacles: dict[str, Any], goal: dict[str, Any] | None) ->
                   for k, t in entries.items() if t and not t["resolved"]}
     worst = max(resolved, key=lambda k: resolved[k]) if resolved else None
     return {"worst": None if worst is None else {"constraint": worst, "ratio": resolved[worst]},
-            "median": float(np.median(list(resolved.values()))) if resolved else None,
+            # statistics' median, not numpy's: numpy's imports numpy.ma (55 ms)
+            "median": float(statistics.median(resolved.values())) if resolved else None,
             "unresolved": unresolved}
 
 
