@@ -92,14 +92,10 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     if unimodality:
         document["unimodality"] = [r.to_json() for r in unimodality]
     document["compile_cache"] = "hit" if cache_hit else ("miss" if use_cache else "off")
-    if coarse is not None:
-        document["coarse"] = coarse.to_json()
-    if low is not None:
-        document["low_order"] = low.to_json()
-    if more is not None:
-        document["more_moments"] = more.to_json()
-    if getattr(result, "handover", None) is not None:
-        document["handover"] = result.handover.to_json()
+    for key, part in (("coarse", coarse), ("low_order", low), ("more_moments", more),
+                      ("handover", getattr(result, "handover", None))):
+        if part is not None:
+            document[key] = part.to_json()
     return SolveRun(problem, result.system or system, result, document)
 
 

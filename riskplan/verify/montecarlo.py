@@ -73,7 +73,6 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
     """One chunk: the random numbers are drawn for the whole chunk (so the counts depend
     only on the stream), the arithmetic runs on blocks of ``BLOCK`` samples, whose arrays
     stay in the CPU cache (twice as fast as whole chunks for aerial's six balls)."""
-    T = problem.steps
     rng = np.random.default_rng(stream)
     ref = reference_path(problem, controls)
     function = native.kernel(problem, build)
@@ -82,6 +81,12 @@ def _simulate_chunk(problem: Problem, controls: np.ndarray, size: int, stream: n
                                                                              rng, keep, ref)
         hits = {o.name: counts[i] for i, o in enumerate(problem.obstacles)}
         return _ChunkResult(hits, reached, trajectory, total, total_sq, kept, "c")
+    return _numpy_chunk(problem, controls, size, rng, keep, ref)
+
+
+def _numpy_chunk(problem: Problem, controls: np.ndarray, size: int, rng: np.random.Generator, keep: int,
+                 ref: np.ndarray) -> _ChunkResult:
+    T = problem.steps
     n_states = len(problem.states)
     hits = {o.name: np.zeros(T + 1, dtype=np.int64) for o in problem.obstacles}
     total = np.zeros((T + 1, n_states))
@@ -211,18 +216,8 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
     n_chunks = max(1, math.ceil(samples / CHUNK))
     streams = np.random.SeedSequence(seed).spawn(n_chunks)
     sizes = [min(CHUNK, samples - c * CHUNK) for c in range(n_chunks)]
-    wants = []
-    left = keep
-    for size in sizes:
-        wants.append(min(left, size))
-        left -= wants[-1]
-    hits = {o.name: np.zeros(T + 1, dtype=np.int64) for o in problem.obstacles}
-    reached = trajectory = 0
-    n_states = len(problem.states)
-    total = np.zeros((T + 1, n_states))
-    total_sq = np.zeros((T + 1, n_states))
-    kept_parts = []
-    engines = set()
+    wants = [max(0, min(keep - c * CHUNK, size)) for c, size in enumerate(sizes)]  # kept samples per chunk
+    merged = _Merged(problem)
     started = time.perf_counter()
     workers = workers or min(os.cpu_count() or 1, 4)
     build = samples >= native.BUILD_FROM
@@ -235,26 +230,48 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
                    for size, stream, want in zip(sizes, streams, wants)]
         try:
             for future, size in zip(futures, sizes):
-                part = future.result()
-                for name in hits:
-                    hits[name] += part.hits[name]
-                reached += part.reached
-                trajectory += part.trajectory
-                total += part.total
-                total_sq += part.total_sq
-                engines.add(part.engine)
-                if part.kept is not None and part.kept.shape[1]:
-                    kept_parts.append(part.kept)
+                merged.add(future.result())
                 if progress is not None:
                     progress(size)
         except BaseException:
             for future in futures:
                 future.cancel()
             raise
-    shift = total / samples
-    mean = reference_path(problem, controls) + shift
-    std = np.sqrt(np.maximum(total_sq / samples - shift**2, 0.0))
-    counts = Counts(samples, hits, reached if problem.goal is not None else None, trajectory,
-                    time.perf_counter() - started, mean, std, "+".join(sorted(engines)) or "numpy")
-    kept = np.concatenate(kept_parts, axis=1) if kept_parts else (np.empty((T + 1, 0, n_states)) if keep else None)
-    return counts, kept
+    return merged.counts(problem, controls, samples, time.perf_counter() - started), merged.kept(keep)
+
+
+class _Merged:
+    """The chunks' results, merged in chunk order."""
+
+    def __init__(self, problem: Problem):
+        T, n_states = problem.steps, len(problem.states)
+        self.shape = (T + 1, 0, n_states)
+        self.hits = {o.name: np.zeros(T + 1, dtype=np.int64) for o in problem.obstacles}
+        self.reached = self.trajectory = 0
+        self.total = np.zeros((T + 1, n_states))
+        self.total_sq = np.zeros((T + 1, n_states))
+        self.kept_parts: list[np.ndarray] = []
+        self.engines: set[str] = set()
+
+    def add(self, part: _ChunkResult) -> None:
+        for name in self.hits:
+            self.hits[name] += part.hits[name]
+        self.reached += part.reached
+        self.trajectory += part.trajectory
+        self.total += part.total
+        self.total_sq += part.total_sq
+        self.engines.add(part.engine)
+        if part.kept is not None and part.kept.shape[1]:
+            self.kept_parts.append(part.kept)
+
+    def counts(self, problem: Problem, controls: np.ndarray, samples: int, seconds: float) -> Counts:
+        shift = self.total / samples
+        mean = reference_path(problem, controls) + shift
+        std = np.sqrt(np.maximum(self.total_sq / samples - shift**2, 0.0))
+        return Counts(samples, self.hits, self.reached if problem.goal is not None else None, self.trajectory,
+                      seconds, mean, std, "+".join(sorted(self.engines)) or "numpy")
+
+    def kept(self, keep: int) -> np.ndarray | None:
+        if self.kept_parts:
+            return np.concatenate(self.kept_parts, axis=1)
+        return np.empty(self.shape) if keep else None
