@@ -266,7 +266,8 @@ def _build(code: str, command: list[str], path: Path) -> None:
             if run.returncode == 0 and out.exists():
                 os.replace(out, path)
                 return
-        raise OSError(f"{command[0]} failed: {(run.stderr or run.stdout).strip()[:400]}")
+        said = (run.stderr or run.stdout).strip()[:400]
+        raise OSError(f"{command[0]} exited with status {run.returncode}" + (f": {said}" if said else ""))
 
 
 def _processor() -> str:
