@@ -207,7 +207,11 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     say = progress or (lambda _msg: None)
     coarse, low = None, None
     if applies(problem.steps, options.coarse):
-        coarse = coarse_start(problem, lambda p: run(_compiled(p, options, use_cache)[0], transcription="auto"), say)
+        # the coarse problem solved as any problem is (with its lower orders' start where a
+        # start fails), in the transcription auto picks for it
+        auto = dataclasses.replace(options, transcription="auto")
+        coarse = coarse_start(problem, lambda p: _solved(p, _compiled(p, auto, use_cache)[0], auto, use_cache,
+                                                         progress)[0], say)
     if coarse is not None and coarse.controls is not None:
         result = run(system, coarse.controls)
         if result.status is Status.SOLVED:

@@ -382,12 +382,14 @@ def test_where_two_moments_certify_no_plan_auto_solves_with_four_and_monte_carlo
 
 @pytest.mark.slow
 def test_a_tiny_risk_far_out_at_order_8_is_planned_and_confirmed():
-    """point_far_tiny (10 km out, risk 0.001, order 8): every usual start fails within its
-    share and the ones that go on do too (IPOPT ends at plans certification refuses); the
-    order-4 plan's start is certified (40 s)."""
+    """point_far_tiny (10 km out, risk 0.001, order 8, 40 steps): every usual start fails
+    within its share, on the coarse horizon too; there the order-4 plan's start is certified,
+    and the fine solve from the coarse plan is too (21 s; 42 s while the coarse problem had
+    no order-4 start, was not solved and the fine one ran its four usual starts)."""
     problem = load_problem(ASSETS / "long" / "point_far_tiny.yaml")
     solution = api.solve(problem)
     assert solution.solved, solution.message
+    assert solution.document["coarse"]["used"]
     assert_confirmed(problem, solution.controls)
 
 
