@@ -207,11 +207,7 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     say = progress or (lambda _msg: None)
     coarse, low = None, None
     if applies(problem.steps, options.coarse):
-        # the coarse problem solved as any problem is (with its lower orders' start where a
-        # start fails), in the transcription auto picks for it
-        auto = dataclasses.replace(options, transcription="auto")
-        coarse = coarse_start(problem, lambda p: _solved(p, _compiled(p, auto, use_cache)[0], auto, use_cache,
-                                                         progress)[0], say)
+        coarse = coarse_start(problem, _coarse_solver(options, use_cache, progress), say)
     if coarse is not None and coarse.controls is not None:
         result = run(system, coarse.controls)
         if result.status is Status.SOLVED:
@@ -240,6 +236,13 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
         result = low.kept_as_is(system, result) or result
         result.handover = handover
     return result, coarse, low
+
+
+def _coarse_solver(options: SolveOptions, use_cache: bool, progress: Callable[[str], None] | None):
+    """How the coarse problem is solved: as any problem is (with its lower orders' start
+    where a start fails), in the transcription auto picks for it."""
+    auto = dataclasses.replace(options, transcription="auto")
+    return lambda p: _solved(p, _compiled(p, auto, use_cache)[0], auto, use_cache, progress)[0]
 
 
 def binding_steps(bound_check: dict[str, Any]) -> dict[str, int]:
