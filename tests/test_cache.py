@@ -56,3 +56,25 @@ def test_the_cache_keeps_to_its_size_limit_dropping_the_least_recently_used(monk
     assert {path.stem for path in tmp_path.glob("*.pkl")} == {keys[1]}
     monkeypatch.setenv("RISKPLAN_CACHE_MB", "lots")          # unreadable: the default limit
     assert cache.limit_bytes() == cache.LIMIT_MB * 2**20
+
+
+def test_the_compiled_kernels_count_towards_the_limit_and_go_least_recently_used_first(monkeypatch, tmp_path):
+    import os
+    import time
+
+    monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(tmp_path))
+    native = tmp_path / "native"
+    native.mkdir()
+    (native / "building").mkdir()                      # a build in progress: not an entry
+    old, recent = native / "old.so", native / "recent.so"
+    for path, age in ((old, 200), (recent, 100)):
+        path.write_bytes(b"\0" * 300_000)
+        os.utime(path, (time.time() - age, time.time() - age))
+    problem = load_problem(PROBLEMS / "underwater_feasible.yaml")
+    entry = cache.cache_key(problem.fingerprint())
+    cache.compiled(problem)
+    size = (tmp_path / f"{entry}.pkl").stat().st_size
+    monkeypatch.setenv("RISKPLAN_CACHE_MB", str((size + 400_000) / 2**20))
+    (tmp_path / f"{entry}.pkl").unlink()
+    cache.compiled(problem)
+    assert recent.exists() and not old.exists() and (native / "building").is_dir()

@@ -75,12 +75,14 @@ def load(key: str) -> CompiledSystem | None:
 
 def prune(folder: Path, keep: Path) -> None:
     """Remove the entries least recently used (written or loaded) until ``folder`` is within
-    the size limit; never ``keep``, the entry just written."""
+    the size limit; never ``keep``, the entry just written. The Monte Carlo's compiled
+    kernels (``native/``, touched when loaded) count and go the same way."""
     entries = []
-    for path in folder.glob("*.pkl"):
+    for path in [*folder.glob("*.pkl"), *folder.glob("native/*")]:
         with contextlib.suppress(OSError):
             stat = path.stat()
-            entries.append((stat.st_mtime, stat.st_size, path))
+            if path.is_file():
+                entries.append((stat.st_mtime, stat.st_size, path))
     total, limit = sum(size for _, size, _ in entries), limit_bytes()
     for _, size, path in sorted(entries):
         if total <= limit:
