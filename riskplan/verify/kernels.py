@@ -126,7 +126,7 @@ def _into_page(ufunc: Any, a: Any, b: Any) -> Any:
     return ufunc(a, b, out=page_array(shape[0])) if len(shape) == 1 else ufunc(a, b)
 
 
-def _horner_of(tree: Tree) -> Any | None:
+def horner_scheme(tree: Tree) -> Any | None:
     """Horner's scheme for ``tree`` where it is a sum of at least a few monomials, else None."""
     terms = monomials(tree)
     if terms is None or len(terms) < 4:
@@ -142,7 +142,7 @@ def _horner_of(tree: Tree) -> Any | None:
 def evaluator(tree: Tree) -> Callable[[Mapping[str, Any]], Any]:
     """A function of the environment that evaluates ``tree`` (by Horner's scheme where it is
     a sum of monomials with at least a few terms)."""
-    scheme = _horner_of(tree)
+    scheme = horner_scheme(tree)
     if scheme is None:
         return lambda env: evaluate(tree, env, np.sin, np.cos)
     return lambda env: _run(scheme, env)
@@ -155,7 +155,7 @@ def evaluators(trees: list[Tree], arrays: set[str] | None = None) -> Callable[..
     else by :func:`evaluate_all`."""
     from riskplan.spec.expressions import evaluate_all
 
-    schemes = {i: scheme for i, scheme in enumerate(map(_horner_of, trees)) if scheme is not None}
+    schemes = {i: scheme for i, scheme in enumerate(map(horner_scheme, trees)) if scheme is not None}
     others = [i for i in range(len(trees)) if i not in schemes]
     rest = [trees[i] for i in others]
     line = StraightLine(rest, arrays) if arrays is not None else None

@@ -1,18 +1,20 @@
 """The Monte Carlo's arithmetic as compiled C, where a C compiler is at hand.
 
 numpy evaluates the dynamics and obstacles one array operation at a time, each a pass over
-the block's memory; the same program written in C runs sample by sample with the state in
-registers: 3-5x fewer seconds per chunk. The C program is generated from the problem's
-expression trees with the operations of the numpy path in the same order (Horner's
-scheme for the same sums of monomials, sums and products left to right, powers by repeated
-squaring, sin and cos from the C library, which numpy calls too), compiled with ``-O2
--ffp-contract=off`` (no fused multiply-adds: every operation rounds as numpy's does), and
-given the same random numbers, drawn by numpy in the same order; the counts are the
-numpy path's.
+memory; the same program in C carries a block of samples step by step with every
+intermediate in registers, the obstacles' loop in the processor's vectors (underwater_feasible:
+22 ms per 65,536-sample chunk where numpy's arithmetic takes 55-80 ms; with numpy's random
+numbers, which both need, 3.55 against 1.47 million samples per second in two workers). The
+C program is generated from the problem's expression trees with the operations of the numpy
+path in the same order (Horner's scheme for the same sums of monomials, sums and products
+left to right, powers by repeated squaring, sin and cos from the C library, which numpy calls
+too), compiled with ``-ffp-contract=off`` (no fused multiply-adds: every operation rounds as
+numpy's does), and given the same random numbers, drawn by numpy in the same order; the
+counts are the numpy path's.
 
-The library is built once per program text, compiler and platform and kept in the cache
-directory (``native/``). Without a compiler (or with ``RISKPLAN_NATIVE=0``) the numpy path
-runs; :func:`kernel` returns None and :func:`unavailable` says why.
+The library is built once per program text, compiler, platform and processor and kept in the
+cache directory (``native/``). Without a compiler (or with ``RISKPLAN_NATIVE=0``) the numpy
+path runs; :func:`kernel` returns None and :func:`unavailable` says why.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from riskplan.spec.expressions import Tree
-from riskplan.verify.kernels import _horner_of
+from riskplan.verify.kernels import horner_scheme
 
 #: seconds a compile may take before the numpy path is used instead
 COMPILE_TIMEOUT = 60
@@ -117,7 +119,7 @@ class _Program:
 
     def obstacle(self, tree: Tree) -> str:
         """An obstacle's (or the goal's) value: by Horner's scheme where the numpy path uses it."""
-        scheme = _horner_of(tree)
+        scheme = horner_scheme(tree)
         return self.tree(tree) if scheme is None else self._horner(scheme)
 
     def _horner(self, scheme: Any) -> str:
