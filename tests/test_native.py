@@ -20,7 +20,8 @@ def _built_for_any_samples(monkeypatch):
 
 #: every kind of node the expressions have: time and the step index, pi, division, a
 #: negative and a zeroth power, sin and cos of sums, parameters in the obstacles, a moving
-#: obstacle and one written as a long sum of monomials (Horner's scheme)
+#: obstacle and one written as a long sum of monomials (Horner's scheme), a goal written as
+#: one too (evaluated as written, as numpy does)
 ODD = """
 name: odd
 horizon: {steps: 7, dt: 0.2}
@@ -50,7 +51,7 @@ obstacles:
     p: 0.3*x**3 - 0.2*x**2*y + 0.5*x*y**2 - y**3 + 0.1*x - 0.2*y + 0.4*x**2 - 0.05 + c
   - name: inverse
     p: (x - 1)**2*dt**(-1)/20 + (y - a)**2/0.3**2 - 0.45
-goal: {p: (x - 1.2)**2 + y**2 - 0.4**2, risk: 0.5}
+goal: {p: x**2 - 2.4*x + 1.44 + y**2 - 0.16 + 0.01*x*y, risk: 0.5}
 cost: {stage: v**2 + om**2}
 """
 

@@ -118,7 +118,7 @@ class _Program:
         return result
 
     def obstacle(self, tree: Tree) -> str:
-        """An obstacle's (or the goal's) value: by Horner's scheme where the numpy path uses it."""
+        """An obstacle's value: by Horner's scheme where the numpy path uses it."""
         scheme = horner_scheme(tree)
         return self.tree(tree) if scheme is None else self._horner(scheme)
 
@@ -184,7 +184,7 @@ def source(problem: Any) -> str:
     lines.append("    }")
     if problem.goal is not None:
         goal = _Program(names, "g")
-        value = goal.obstacle(problem.goal.p.tree)
+        value = goal.tree(problem.goal.p.tree)  # as written, as the numpy path evaluates it
         lines += ["    if (k1 == T + 1) {",
                   "      const double t = (double)T * dt; const double kd = (double)T; (void)t; (void)kd;",
                   "      int64_t inside = 0;",
