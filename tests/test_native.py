@@ -169,3 +169,55 @@ def test_parallel_workers_give_the_same_counts(monkeypatch):
     for name, hits in one.obstacle_hits.items():
         assert hits.tolist() == two.obstacle_hits[name].tolist()
     assert (one.goal_reached, one.trajectory_hits) == (two.goal_reached, two.trajectory_hits)
+
+
+def _compiled_values(program_lines: list[str], values: list[str], names: list[str], tmp_path):
+    """A C function of ``names`` that writes ``values``, built as the kernel is."""
+    import ctypes
+
+    lines = ["#include <math.h>", "#include <stdint.h>",
+             "void values(int64_t n, const double *restrict in, double *restrict out) {",
+             "  for (int64_t i = 0; i < n; i++) {"]
+    lines += [f"    const double v{j} = in[{j} * n + i];" for j in range(len(names))]
+    lines += [f"    {line}" for line in program_lines]
+    lines += [f"    out[{j} * n + i] = {value};" for j, value in enumerate(values)]
+    lines += ["  }", "}", ""]
+    path = tmp_path / "values.so"
+    native._build("\n".join(lines), native.compiler(), path)
+    function = ctypes.CDLL(str(path)).values
+    function.argtypes = [ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p]
+
+    def run(env: dict, n: int) -> np.ndarray:
+        inputs = np.ascontiguousarray([env[name] for name in names], dtype=float)
+        out = np.empty((len(values), n))
+        function(n, inputs.ctypes.data, out.ctypes.data)
+        return out
+
+    return run
+
+
+def test_the_c_program_computes_numpys_values_to_the_bit(tmp_path):
+    """The kernel's arithmetic, operation by operation: obstacles by the same Horner scheme,
+    other trees as written (powers by squaring, sin and cos, division by numbers), on values
+    far from the origin and near it."""
+    from riskplan.spec.expressions import evaluate, parse
+    from riskplan.verify.kernels import evaluator
+
+    names = ["x", "y", "z"]
+    rng = np.random.default_rng(4)
+    terms = " ".join(f"{rng.normal():+.7f}*x**{int(rng.integers(0, 5))}*y**{int(rng.integers(0, 4))}"
+                     f"*z**{int(rng.integers(0, 3))}" for _ in range(14))
+    obstacles = [terms + " - 0.3", "(x - 3000.5)**2/0.3**2 + (y + 799.9)**2 - 1", "x**3*y - 2*x*y**2 + z**5 + 0.1*x"]
+    written = ["x + 0.1*(y + z)*cos(z + 0.2) - 0.01*x**0", "y**7*z**(-2)*0.5 + sin(x*y)/(1 + 0.1**2)",
+               "-(x - 1)**2*(y + 2)**3 + x**11"]
+    program = native._Program({n: f"v{j}" for j, n in enumerate(names)}, "e")
+    values = [program.obstacle(parse(t, names)) for t in obstacles] + [program.tree(parse(t, names)) for t in written]
+    run = _compiled_values(program.lines, values, names, tmp_path)
+    for shift in (0.0, 3000.0):
+        n = 5000
+        env = {"x": shift + rng.uniform(-2, 2, n), "y": rng.uniform(-2, 2, n) - shift / 4, "z": rng.uniform(0.5, 2, n)}
+        got = run(env, n)
+        want = [evaluator(parse(t, names))(env) for t in obstacles]
+        want += [evaluate(parse(t, names), env, np.sin, np.cos) for t in written]
+        for row, expected, text in zip(got, want, obstacles + written):
+            assert np.array_equal(row, np.broadcast_to(expected, (n,))), text
