@@ -2,9 +2,9 @@
 
 The original dynamics (not the augmented moment system) are simulated in chunks of a
 fixed size: by the compiled kernel of :mod:`riskplan.verify.native` where a C compiler is
-at hand, else with numpy, vectorized over samples (the same counts either way). Chunk c draws from its own stream,
-``SeedSequence(seed).spawn(...)[c]``, so the counts depend only on (seed, N), not on how
-the work is split or on the machine. Each chunk draws the initial states, then the
+at hand, else with numpy, vectorized over samples (the same counts either way). Chunk c
+draws from its own stream, ``SeedSequence(seed).spawn(...)[c]``, so the counts depend only
+on (seed, N), not on how the work is split or on the machine. Each chunk draws the initial states, then the
 parameters (once per sample), then at every step a fresh draw of every noise.
 """
 
@@ -206,8 +206,9 @@ def simulate(problem: Problem, controls: np.ndarray, samples: int, seed: int = 0
 
     Chunks run in parallel, each with its own random stream, so the counts do not depend on
     the number of workers. Where the process can fork safely (Linux, no other Python
-    thread) the workers are forked processes, otherwise threads: the expression walk holds
-    the GIL, so two threads gain only 1.2x on aerial's six balls, two processes 1.8x.
+    thread) the workers are forked processes, otherwise threads: numpy's expression walk
+    holds the GIL, so two threads gained only 1.2x on aerial's six balls, two processes 1.8x
+    (the compiled kernel releases it; numpy's random numbers still hold it).
     ``keep`` > 0 also returns the state trajectories of the first ``keep`` samples, shape
     (T+1, keep, n_states), for plots. ``scheduler`` (an open :class:`~.distributed.Scheduler`)
     runs the same chunks on Dask."""
