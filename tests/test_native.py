@@ -110,11 +110,13 @@ def test_noise_drawn_a_group_of_steps_at_a_time_counts_alike(monkeypatch):
 def test_the_library_is_built_once_and_found_in_the_cache(monkeypatch, tmp_path):
     monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(native, "_LOADED", {})
+    monkeypatch.setattr(native, "_TARGETS", {})
     problem = _problem(ODD.replace("0.45", "0.46"))
     assert native.kernel(problem) is not None
     built = list((tmp_path / "native").iterdir())
     assert len(built) == 1
     monkeypatch.setattr(native, "_LOADED", {})
+    monkeypatch.setattr(native, "_TARGETS", {})
     monkeypatch.setattr(native, "_build", lambda *a: pytest.fail("built again"))
     assert native.kernel(problem) is not None
 
@@ -124,6 +126,7 @@ def test_without_a_working_compiler_numpy_runs_and_the_report_says_why(monkeypat
 
     monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(native, "_LOADED", {})
+    monkeypatch.setattr(native, "_TARGETS", {})
     monkeypatch.setattr(native, "compiler", lambda: ["false"])
     problem = _problem(ODD.replace("0.45", "0.47"))
     counts, _ = montecarlo.simulate(problem, np.zeros((problem.steps, 2)), 1000, workers=1)
@@ -147,6 +150,7 @@ def test_turned_off_it_says_nothing(monkeypatch):
 def test_built_only_for_many_samples_but_found_in_the_cache_for_few(monkeypatch, tmp_path):
     monkeypatch.setenv("RISKPLAN_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(native, "_LOADED", {})
+    monkeypatch.setattr(native, "_TARGETS", {})
     monkeypatch.setattr(native, "BUILD_FROM", 10_000)
     problem = _problem(ODD.replace("0.45", "0.48"))
     controls = np.zeros((problem.steps, 2))
@@ -156,6 +160,7 @@ def test_built_only_for_many_samples_but_found_in_the_cache_for_few(monkeypatch,
     many, _ = montecarlo.simulate(problem, controls, 10_000, workers=1)
     assert many.engine == "c"
     monkeypatch.setattr(native, "_LOADED", {})
+    monkeypatch.setattr(native, "_TARGETS", {})
     again, _ = montecarlo.simulate(problem, controls, 5_000, workers=1)
     assert again.engine == "c"
 

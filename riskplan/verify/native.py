@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from riskplan.cachedir import cache_dir
 from riskplan.spec.expressions import Tree
 from riskplan.verify.kernels import horner_scheme
 
@@ -45,14 +46,14 @@ FLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-fno
 MACHINE_FLAGS = ("-march=native",)
 ENTRY = "riskplan_simulate"
 
-_ARGS = [ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64, ctypes.c_double,
-         ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-         ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p,
-         ctypes.c_void_p]
+#: (n, k0, k1, T, dt, controls, state, params, noise, hits, any_hit, total, total_sq, kept, keep, reached, ref)
+_ARGS = [ctypes.c_int64] * 4 + [ctypes.c_double] + [ctypes.c_void_p] * 9 + [ctypes.c_int64] + [ctypes.c_void_p] * 2
 
-#: per process: the kernel (or None) of each program content, and why it is None
+#: per process: the kernel (or None) of each program content, why it is None, and the
+#: program text, compiler and library name (written once even while the library is not built)
 _LOADED: dict[Any, Any] = {}
 _WHY: dict[Any, str] = {}
+_TARGETS: dict[Any, tuple[str, list[str], str]] = {}
 
 
 class Unsupported(Exception):
@@ -138,8 +139,7 @@ class _Program:
 
 
 def _literal(value: Any) -> str:
-    value = float(value)
-    if value != value or value in (float("inf"), float("-inf")):
+    if not np.isfinite(value := float(value)):
         raise Unsupported("a number that is not finite")
     return f"({value.hex()})"
 
@@ -240,17 +240,13 @@ def compiler() -> list[str] | None:
     """The C compiler's command: ``CC`` from the environment, else the one Python was built
     with, else ``cc``; None if none of them is on the path."""
     for text in (os.environ.get("CC"), sysconfig.get_config_var("CC"), "cc", "gcc", "clang"):
-        if not text:
-            continue
-        command = shlex.split(text)
+        command = shlex.split(text or "")
         if command and shutil.which(command[0]):
             return command
     return None
 
 
 def _library_dir() -> Path:
-    from riskplan.cachedir import cache_dir
-
     return cache_dir() / "native"
 
 
@@ -316,16 +312,20 @@ def kernel(problem: Any, build: bool = True) -> Any | None:
 
 
 def _kernel(problem: Any, build: bool) -> tuple[Any | None, str | None]:
-    try:
-        code = source(problem)
-    except Unsupported as exc:
-        return None, f"not written in C: {exc}"
-    command = compiler()
-    if command is None:
-        return None, "no C compiler (set CC)"
-    key = hashlib.sha256("|".join([code, " ".join(command), *FLAGS, *MACHINE_FLAGS, sys.platform,
-                                   sysconfig.get_platform(), _processor()]).encode()).hexdigest()[:32]
-    path = _library_dir() / f"{key}{sysconfig.get_config_var('SHLIB_SUFFIX') or '.so'}"
+    content = _content(problem)
+    if content not in _TARGETS:
+        try:
+            code = source(problem)
+        except Unsupported as exc:
+            return None, f"not written in C: {exc}"
+        command = compiler()
+        if command is None:
+            return None, "no C compiler (set CC)"
+        key = hashlib.sha256("|".join([code, " ".join(command), *FLAGS, *MACHINE_FLAGS, sys.platform,
+                                       sysconfig.get_platform(), _processor()]).encode()).hexdigest()[:32]
+        _TARGETS[content] = code, command, f"{key}{sysconfig.get_config_var('SHLIB_SUFFIX') or '.so'}"
+    code, command, name = _TARGETS[content]
+    path = _library_dir() / name
     try:
         if not path.exists():
             if not build:
