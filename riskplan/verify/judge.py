@@ -10,6 +10,7 @@ import numpy as np
 from riskplan import __version__
 from riskplan.spec.problem import Problem
 from riskplan.status import Status
+from riskplan.verify import native
 from riskplan.verify.binomial import CONFIDENCE, clopper_pearson, resolution, samples_needed
 from riskplan.verify.montecarlo import Counts
 
@@ -81,8 +82,6 @@ def _resolution_notes(problem: Problem, obstacles: dict[str, Any], goal: dict[st
 
 def _engine_notes(problem: Problem, counts: Counts) -> list[str]:
     """Why the Monte Carlo ran in numpy, where the compiled kernel was wanted."""
-    from riskplan.verify import native
-
     why = native.unavailable(problem) if counts.engine == "numpy" else None
     if why is None or why in (native.OFF, native.NOT_BUILT):
         return []

@@ -301,7 +301,7 @@ def kernel(problem: Any, build: bool = True) -> Any | None:
     content = _content(problem)
     if content in _LOADED:
         return _LOADED[content]
-    function, why = _kernel(problem, build)
+    function, why = _kernel(problem, content, build)
     if function is not None or why != NOT_BUILT:
         _LOADED[content] = function
     if why is None:
@@ -311,8 +311,7 @@ def kernel(problem: Any, build: bool = True) -> Any | None:
     return function
 
 
-def _kernel(problem: Any, build: bool) -> tuple[Any | None, str | None]:
-    content = _content(problem)
+def _kernel(problem: Any, content: tuple[Any, ...], build: bool) -> tuple[Any | None, str | None]:
     if content not in _TARGETS:
         try:
             code = source(problem)
