@@ -84,8 +84,10 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
         timings["unimodality"] = time.perf_counter() - checked
     if result.status is Status.SOLVED:
         from riskplan.solve.between import crossing_warnings
+        from riskplan.solve.usable import lowered_warnings
 
         warnings += crossing_warnings(problem, result.system or system, result.controls)
+        warnings += lowered_warnings(system, result.system or system)
     timings["total"] = time.perf_counter() - started
     document = solution_document(problem, system, result, timings)
     document["warnings"] = warnings

@@ -16,6 +16,7 @@ from riskplan.solve.certify import Certification, certify
 from riskplan.solve.continuation import continued
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
 from riskplan.solve.starts import Start
+from riskplan.solve.usable import lowered, usable_orders
 from riskplan.status import Status
 
 
@@ -24,7 +25,9 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
     """The main solve from one start (``solvers``' iterations as built, ``fallback_share`` in
     the fallback variables), certified, and polished once about the plan with a
     wider margin (exact Hessians from its first iteration: aerial's polish 37 -> 7-10
-    iterations) when IPOPT's point misses a bound by a hair (or moved far from the centre)."""
+    iterations) when IPOPT's point misses a bound by a hair (or moved far from the centre),
+    or where the certification could use fewer moments of q than a constraint's order, with
+    that constraint at the order it could (:mod:`riskplan.solve.usable`)."""
     timings: dict[str, float] = {"nlp_build": 0.0, "solve": 0.0}
     controls = start.controls
     assert controls is not None
@@ -49,10 +52,14 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
     (attempt, program, cert), variables, solved = _first_converged(tries)
     if not solved and fallback is not None:
         return attempt, program.size, cert, timings
-    if cert is not None and not cert.certified and solved:
-        again, program_again, cert_again = main_solve(cert.system, transcription, attempt.controls, verbose, max_iter,
-                                                      timings, widen=cert.widen_to_cover(), variables=variables,
-                                                      near=True)
+    # each constraint that the certification could bound only with fewer moments at the order
+    # it could (riskplan.solve.usable): also where IPOPT stopped, as it may while it aims at a
+    # bound the certification does not give
+    orders = usable_orders(cert) if cert is not None and not cert.certified else {}
+    if cert is not None and not cert.certified and (solved or orders):
+        again, program_again, cert_again = main_solve(lowered(cert.system, orders) if orders else cert.system,
+                                                      transcription, attempt.controls, verbose, max_iter, timings,
+                                                      widen=cert.widen_to_cover(), variables=variables, near=True)
         again.iterations += attempt.iterations
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
