@@ -1,4 +1,5 @@
-"""The planner's status decision, as a table: IPOPT's word and the certificate together."""
+"""The planner's status decision, as a table: IPOPT's word and the certificate together (the
+certificate decides; IPOPT's word decides the message, and between infeasible and failed)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ from riskplan.solve import planner
 from riskplan.spec import load_problem
 from riskplan.status import Status
 
+SUCCEEDED = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Feasible_Point_Found")
+
 
 @pytest.fixture(scope="module")
 def system():
@@ -21,12 +24,18 @@ def system():
     ("Solve_Succeeded", True, Status.SOLVED),
     ("Solved_To_Acceptable_Level", True, Status.SOLVED),
     ("Feasible_Point_Found", True, Status.SOLVED),
-    ("Infeasible_Problem_Detected", True, Status.INFEASIBLE),   # IPOPT's word is needed too
-    ("Restoration_Failed", True, Status.SOLVER_FAILED),
-    ("Maximum_Iterations_Exceeded", True, Status.SOLVER_FAILED),
-    ("Invalid_Number_Detected", True, Status.SOLVER_FAILED),
-    ("Some_Future_Status", True, Status.SOLVER_FAILED),         # unknown: never "solved"
-    ("Solve_Succeeded", False, Status.INFEASIBLE),              # the certificate is needed too
+    # where IPOPT stopped short of its own rows (their margin below each risk) at a plan the
+    # bound certifies, the plan is solved: the certificate decides, and the message says how
+    # IPOPT stopped
+    ("Infeasible_Problem_Detected", True, Status.SOLVED),
+    ("Restoration_Failed", True, Status.SOLVED),
+    ("Maximum_Iterations_Exceeded", True, Status.SOLVED),
+    ("Invalid_Number_Detected", True, Status.SOLVED),
+    ("Some_Future_Status", True, Status.SOLVED),
+    ("Solve_Succeeded", False, Status.INFEASIBLE),              # the certificate is needed
+    ("Infeasible_Problem_Detected", False, Status.INFEASIBLE),
+    ("Restoration_Failed", False, Status.SOLVER_FAILED),
+    ("Some_Future_Status", False, Status.SOLVER_FAILED),        # unknown and not certified: failed
 ])
 def test_status_table(monkeypatch, system, ipopt_status, certified, expected):
     real = planner.Solvers.solve
@@ -44,7 +53,6 @@ def test_status_table(monkeypatch, system, ipopt_status, certified, expected):
     assert result.solver_status == ipopt_status
     if expected is Status.SOLVED:
         assert result.message.startswith("solved")
-    elif certified:
-        assert ipopt_status in result.message
+        assert (ipopt_status in result.message) == (ipopt_status not in SUCCEEDED)
     else:
         assert "goal at step(s) 10" in result.message

@@ -1,15 +1,18 @@
-"""A moments-bound constraint solved at the order its certification can use
-(riskplan.solve.usable): the orders found from a certification, the system with them, the
-warning, and a plan of a vehicle with a heading at risk 0.001 that is certified only so and
-that Monte Carlo confirms, in UTM coordinates and at the origin alike."""
+"""A plan found where one exists: a moments-bound constraint solved at the order its
+certification can use (riskplan.solve.usable: the orders found from a certification, the
+system with them, the warning, and a vehicle with a heading at risk 0.001 certified only so,
+in UTM coordinates and at the origin alike), and a plan the bound certifies reported as
+solved however IPOPT stopped (two posts at risk 1e-4 far out with a heavy-tailed gust);
+Monte Carlo confirms both."""
 
 from __future__ import annotations
 
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import ASSETS, assert_confirmed
+from conftest import ASSETS, PROBLEMS, assert_confirmed
 
 from riskplan import api
 from riskplan.bounds.moments import Certificate
@@ -89,3 +92,62 @@ def test_a_heading_at_risk_0001_is_certified_with_the_goal_at_two_moments_and_co
         assert_confirmed(problem, solution.controls, samples=100_000)
         objectives.append(solution.objective)
     assert objectives[0] == pytest.approx(objectives[1], rel=1e-2)
+
+
+def test_a_plan_the_bound_certifies_is_solved_whatever_ipopt_said():
+    """IPOPT's own rows carry a margin below each risk; where it stops short of them (its
+    restoration phase, a limit) at a plan the bound certifies, the plan is solved, and the
+    message says how IPOPT stopped: never "no plan found that the bound certifies"."""
+    import importlib
+
+    from riskplan.compile.centre import recentred
+    from riskplan.solve.certify import certify
+    from riskplan.solve.ipopt import Attempt
+    from riskplan.status import Status
+
+    planner = importlib.import_module("riskplan.solve.planner")
+    problem = load_problem(PROBLEMS / "underwater_feasible.yaml")
+    solution = api.solve(problem)
+    system = compile_problem(problem)
+    cert = certify(recentred(system, solution.controls), solution.controls)
+    assert cert.certified
+    for status in ("Infeasible_Problem_Detected", "Restoration_Failed", "Maximum_Iterations_Exceeded"):
+        attempt = Attempt(solution.controls, solution.objective, status, 40, 0.1)
+        result = planner._judged(system, "single", attempt, (10, 10), cert, solution.controls, False, {}, {},
+                                 lambda _m: None)
+        assert result.status is Status.SOLVED
+        assert result.message.startswith("solved: every chance constraint is certified") and status in result.message
+    short = dataclasses.replace(cert, constraints=[dataclasses.replace(cert.constraints[0], upper=np.ones(
+        len(cert.constraints[0].steps)))] + cert.constraints[1:])
+    attempt = Attempt(solution.controls, solution.objective, "Infeasible_Problem_Detected", 40, 0.1)
+    result = planner._judged(system, "single", attempt, (10, 10), short, solution.controls, False, {}, {},
+                             lambda _m: None)
+    assert result.status is Status.INFEASIBLE
+
+
+def test_the_kept_start_is_converged_and_certified_else_certified_else_closest():
+    from riskplan.solve.ipopt import Attempt
+    from riskplan.solve.multistart import Outcome, choose
+
+    def outcome(index: int, objective: float, status: str, certified: bool, worst: float) -> Outcome:
+        cert = SimpleNamespace(certified=certified, constraints=[SimpleNamespace(upper=np.array([worst]), risk=0.1)])
+        return Outcome(index, f"start {index}", np.zeros(1), Attempt(np.zeros((1, 1)), objective, status, 1, 0.0),
+                       (1, 1), cert)  # type: ignore[arg-type]
+
+    converged = outcome(2, 5.0, "Solve_Succeeded", True, 0.1)
+    stopped = outcome(1, 3.0, "Restoration_Failed", True, 0.1)
+    close = outcome(0, 1.0, "Solve_Succeeded", False, 0.11)
+    assert choose([close, stopped, converged]) is converged
+    assert choose([close, stopped]) is stopped
+    assert choose([close, outcome(3, 0.5, "Solve_Succeeded", False, 0.2)]) is close
+    assert not stopped.summary()["certified"] and converged.summary()["certified"]
+
+
+@pytest.mark.slow
+def test_two_posts_at_risk_1e4_far_out_with_a_heavy_tailed_gust_are_planned_and_confirmed():
+    problem = load_problem(ASSETS / "moments" / "gusty_posts.yaml")
+    solution = api.solve(problem)
+    assert solution.solved, solution.message
+    assert all(c["upper"] <= problem_risk for c, problem_risk in
+               ((solution.document["bound_check"][o.name], o.risk) for o in problem.obstacles))
+    assert_confirmed(problem, solution.controls, samples=100_000)

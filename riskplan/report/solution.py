@@ -48,7 +48,8 @@ class StartOutcome(BaseModel):
     label: str = Field(description="how the start was made: a side of each crossed obstacle, 'phase 1', "
                        "or 'random N'")
     objective: float | None
-    certified: bool
+    certified: bool = Field(description="whether IPOPT converged at the start's plan and the bound certifies it "
+                            "(a plan it certifies where IPOPT stopped short can still be the one kept)")
     constraints_hold: bool | None = Field(None, description="baselines: whether the method's own constraints "
                                           "hold at the start's plan (they certify nothing)")
     solver_status: str

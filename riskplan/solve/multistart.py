@@ -61,10 +61,12 @@ class Outcome:
 
 
 def choose(outcomes: list[Outcome]) -> Outcome:
-    """The cheapest certified outcome (ties: lower index); else the one closest to certified."""
-    certified = [o for o in outcomes if o.certified]
-    if certified:
-        return min(certified, key=lambda o: (o.attempt.objective, o.index))
+    """The cheapest certified outcome (ties: lower index); else the cheapest plan the bound
+    certifies where IPOPT stopped short of converging; else the one closest to certified."""
+    for kept in ([o for o in outcomes if o.certified],
+                 [o for o in outcomes if o.cert is not None and o.cert.certified]):
+        if kept:
+            return min(kept, key=lambda o: (o.attempt.objective, o.index))
     return min(outcomes, key=lambda o: (o.shortfall(), o.index))
 
 

@@ -258,6 +258,13 @@ def _judged(system, transcription, attempt, size, cert, guess, verbose, timings,
             f"solver failed ({attempt.solver_status}): the moment system produced NaN or Inf")
     elif mapped is Status.SOLVED and not viol:
         status, message = Status.SOLVED, "solved: every chance constraint is certified by the bound"
+    elif cert is not None and cert.certified:
+        # IPOPT stopped (its own rows, with their margin, not met: restoration, a limit) at a
+        # plan the bound certifies: a plan, though perhaps not a local optimum
+        status, message = Status.SOLVED, (
+            f"solved: every chance constraint is certified by the bound (IPOPT stopped with "
+            f"{attempt.solver_status} at this plan, which may not be a local optimum: more --starts may find "
+            "a cheaper one)")
     elif mapped in (Status.SOLVED, Status.INFEASIBLE):
         status = Status.INFEASIBLE
         message = "no plan found that the bound certifies: " + "; ".join(
