@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -79,6 +79,27 @@ def solve(
     print_solve(solution.run, settings, output, csv, min_risk)
 
 
+def _verify_with_bar(plan: Any, document: Any, samples: int, seed: int, strict: bool, source: str,
+                     scheduler: str | None) -> dict[str, Any]:
+    """The verification with a progress bar on stderr, refreshed by each finished chunk (not
+    by a thread of its own: the simulation forks its workers only from a process without
+    other threads)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from riskplan import pipeline
+
+    progress = Progress(TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                        console=err, transient=True, auto_refresh=False)
+
+    def advance(n: int) -> None:
+        progress.advance(task, n)
+        progress.refresh()
+
+    with progress:
+        task = progress.add_task("samples", total=samples)
+        return pipeline.verify_problem(plan, document, samples, seed, strict, advance, source, scheduler)
+
+
 @app.command()
 def verify(
     ctx: typer.Context,
@@ -97,27 +118,15 @@ def verify(
 ) -> None:
     """Simulate the true stochastic system and compare measured risks with their bounds."""
     settings = _settings(ctx, quiet, verbose, debug)
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from riskplan import pipeline
-
-    # refreshed by each finished chunk, not by a thread of its own: the simulation forks
-    # its workers only from a process without other threads
-    progress = Progress(TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                        console=err, transient=True, disable=settings.quiet, auto_refresh=False)
-
-    def advance(n: int) -> None:
-        progress.advance(task, n)
-        progress.refresh()
-
-    from riskplan import api
-    from riskplan.report.solution import read_json
+    from riskplan import api, pipeline
+    from riskplan.report.reading import read_json
 
     plan = api.load_problem(problem)
     document = read_json(solution)
-    with progress:
-        task = progress.add_task("samples", total=samples)
-        report = pipeline.verify_problem(plan, document, samples, seed, strict, advance, str(solution), scheduler)
+    if settings.quiet:  # no bar to draw: rich.progress not imported (16 ms of a verify process)
+        report = pipeline.verify_problem(plan, document, samples, seed, strict, None, str(solution), scheduler)
+    else:
+        report = _verify_with_bar(plan, document, samples, seed, strict, str(solution), scheduler)
     print_verify(report, settings, output, as_json)
 
 

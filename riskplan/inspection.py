@@ -47,7 +47,7 @@ def plot_file(problem_path: str | Path, solution_path: str | Path, output: str, 
     """Draw a plan: expected path from exact moments, obstacles at expected parameters, and
     a cloud of Monte Carlo samples."""
     from riskplan.report.plots import plot_plan
-    from riskplan.report.solution import controls_array, read_solution
+    from riskplan.report.reading import controls_array, read_solution
     from riskplan.report.trajectory import state_statistics
     from riskplan.verify.montecarlo import simulate
 

@@ -327,7 +327,7 @@ def raise_for_status(run: SolveRun) -> None:
 
 def verify_file(problem_path: str | Path, solution_path: str | Path, samples: int, seed: int,
                 strict: bool, progress: Callable[[int], None] | None = None) -> dict[str, Any]:
-    from riskplan.report.solution import read_json
+    from riskplan.report.reading import read_json
 
     problem = load_problem(problem_path)
     return verify_problem(problem, read_json(solution_path), samples, seed, strict, progress, str(solution_path))
@@ -338,7 +338,7 @@ def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, str
                    scheduler: str | None = None) -> dict[str, Any]:
     """Monte Carlo of the plan in ``solution`` (a document with ``controls``), judged; on Dask
     with a ``scheduler`` address (see :mod:`riskplan.verify.distributed`)."""
-    from riskplan.report.solution import check_solution, controls_array
+    from riskplan.report.reading import check_solution, controls_array
     from riskplan.verify.judge import judge
     from riskplan.verify.montecarlo import simulate
 
