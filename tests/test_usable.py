@@ -17,7 +17,7 @@ from conftest import ASSETS, PROBLEMS, assert_confirmed
 from riskplan import api
 from riskplan.bounds.moments import Certificate
 from riskplan.compile import compile_problem
-from riskplan.solve.usable import lowered, lowered_warnings, usable_orders
+from riskplan.solve.usable import fewer_moments, lowered, lowered_warnings, usable_orders
 from riskplan.spec import load_problem
 
 HEADING = ASSETS / "moments" / "heading_tiny_risk.yaml"
@@ -40,6 +40,15 @@ def test_only_constraints_short_of_their_risk_where_fewer_moments_were_used_are_
         _constraint(2, [None, None], [0.5, 0.5]),        # two moments already
     ])
     assert usable_orders(cert) == {0: 4}
+
+
+def test_a_bound_from_fewer_moments_says_so_at_its_worst_step():
+    c = _constraint(4, [4, 2, 4], [0.05, 0.3, 0.2])
+    c.steps = [1, 2, 3]
+    assert fewer_moments(c, [2, 3]) == ("from 2 of its 4 moments of q at step 2: the error estimate of the others "
+                                        "left their Hankel matrix not positive definite")
+    assert fewer_moments(c, [3]) is None
+    assert fewer_moments(_constraint(2, [None], [0.5]), [1]) is None
 
 
 def test_the_lowered_system_cuts_the_rows_and_keeps_the_rest():

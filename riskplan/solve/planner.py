@@ -34,6 +34,7 @@ from riskplan.solve.search import (
     initial_guess,
 )
 from riskplan.solve.starts import Start, realized, starting_points
+from riskplan.solve.usable import fewer_moments
 from riskplan.status import Status
 
 
@@ -306,7 +307,7 @@ def certified_violations(cert: Certification) -> list[Violation]:
         bad = [k for k, v in zip(c.steps, c.upper) if not v <= c.risk]
         if bad:
             out.append(Violation(c.name, bad, float(np.max(c.upper)), c.risk,
-                                 next((c.reasons[k] for k in bad if k in c.reasons), None)))
+                                 next((c.reasons[k] for k in bad if k in c.reasons), None) or fewer_moments(c, bad)))
     if not cert.mission_certified:
         assert cert.mission_bound is not None and cert.system.mission_risk is not None
         out.append(Violation("mission (any obstacle, any step)", list(range(1, cert.system.steps + 1)),

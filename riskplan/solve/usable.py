@@ -59,3 +59,16 @@ def lowered_warnings(asked: CompiledSystem, kept: CompiledSystem) -> list[str]:
             f"tried, the error estimate of E[q^j] up to j = {orders[c.name]} left their Hankel matrix not "
             "positive definite, so the plan was solved for the bound that could be certified"
             for c in kept.constraints if c.name in orders and c.order < orders[c.name]]
+
+
+def fewer_moments(c: Any, steps: list[int]) -> str | None:
+    """Why a moments-bound constraint's bound is what it is at the worst of ``steps``, where
+    the certification used fewer moments of q there than its order; else None."""
+    if c.order <= 2 or not c.certificates:
+        return None
+    r = max((c.steps.index(k) for k in steps), key=lambda i: c.upper[i])
+    g = c.certificates[r]
+    if g is None or len(g.moments) - 1 >= c.order:
+        return None
+    return (f"from {len(g.moments) - 1} of its {c.order} moments of q at step {c.steps[r]}: the error estimate of "
+            "the others left their Hankel matrix not positive definite")
