@@ -52,21 +52,19 @@ def test_a_bound_from_fewer_moments_says_so_at_its_worst_step():
 
 
 def test_the_lowered_system_cuts_the_rows_and_keeps_the_rest():
-    problem = load_problem(ASSETS / "moments" / "corridor_far.yaml")
+    problem = load_problem(ASSETS / "moments" / "point_bimodal.yaml")
     system = compile_problem(problem)
-    high = [i for i, c in enumerate(system.constraints) if c.order > 2]
-    assert high, "the file has a moments bound above two moments"
-    i = high[0]
-    order = system.constraints[i].order
+    i, order = 0, system.constraints[0].order
+    assert order == 8, "discs in the plane: order auto takes eight"
     two = lowered(system, {i: 2})
     assert two.constraints[i].order == 2 and two.constraints[i].powers is None
     assert np.array_equal(two.constraints[i].mean, system.constraints[i].mean)
     assert [c.order for j, c in enumerate(two.constraints) if j != i] == \
            [c.order for j, c in enumerate(system.constraints) if j != i]
-    if order > 4:
-        four = lowered(system, {i: 4})
-        assert four.constraints[i].powers.shape[1] == 5
-        assert np.array_equal(four.constraints[i].powers, system.constraints[i].powers[:, :5])
+    four = lowered(system, {i: 4})
+    assert four.constraints[i].order == 4 and four.constraints[i].powers.shape[1] == 5
+    assert np.array_equal(four.constraints[i].powers, system.constraints[i].powers[:, :5])
+    assert np.array_equal(four.constraints[i].powers_mag, system.constraints[i].powers_mag[:, :5])
     assert lowered_warnings(system, system) == []
     (warning,) = lowered_warnings(system, two)
     assert warning.startswith(f"{system.constraints[i].name}: certified with 2 moments of q, not the {order} asked")
