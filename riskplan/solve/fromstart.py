@@ -55,8 +55,9 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
     # each constraint that the certification could bound only with fewer moments at the order
     # it could (riskplan.solve.usable): also where IPOPT stopped, as it may while it aims at a
     # bound the certification does not give
-    orders = usable_orders(cert) if cert is not None and not cert.certified else {}
-    if cert is not None and not cert.certified and (solved or orders):
+    short = cert is not None and not cert.certified
+    orders = usable_orders(cert) if short else {}
+    if short and (solved or orders):
         again, program_again, cert_again = main_solve(lowered(cert.system, orders) if orders else cert.system,
                                                       transcription, attempt.controls, verbose, max_iter, timings,
                                                       widen=cert.widen_to_cover(), variables=variables, near=True)

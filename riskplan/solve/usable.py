@@ -32,11 +32,16 @@ def usable_orders(cert: Any) -> dict[int, int]:
     for ci, c in enumerate(cert.constraints):
         if c.order <= 2 or not c.certificates:
             continue
-        used = [len(g.moments) - 1 for r, g in enumerate(c.certificates)
-                if g is not None and c.upper[r] > c.risk and len(g.moments) - 1 < c.order]
+        used = [_order_used(g) for r, g in enumerate(c.certificates)
+                if g is not None and c.upper[r] > c.risk and _order_used(g) < c.order]
         if used:
             out[ci] = min(used)
     return out
+
+
+def _order_used(certificate: Any) -> int:
+    """The moments of q a step's certificate was built from: E[q^j], j <= this."""
+    return len(certificate.moments) - 1
 
 
 def lowered(system: CompiledSystem, orders: dict[int, int]) -> CompiledSystem:
@@ -68,7 +73,7 @@ def fewer_moments(c: Any, steps: list[int]) -> str | None:
         return None
     r = max((c.steps.index(k) for k in steps), key=lambda i: c.upper[i])
     g = c.certificates[r]
-    if g is None or len(g.moments) - 1 >= c.order:
+    if g is None or _order_used(g) >= c.order:
         return None
-    return (f"from {len(g.moments) - 1} of its {c.order} moments of q at step {c.steps[r]}: the error estimate of "
+    return (f"from {_order_used(g)} of its {c.order} moments of q at step {c.steps[r]}: the error estimate of "
             "the others left their Hankel matrix not positive definite")
