@@ -107,6 +107,22 @@ def test_output_onto_a_directory_is_exit_2_naming_it(cli, tmp_path):
     assert result.code == 2 and str(tmp_path) in result.stderr and "directory" in result.stderr
 
 
+def test_a_path_through_a_file_is_exit_2_naming_the_file(cli, tmp_path):
+    """`-o plan/out.json` where plan is a file, and a solution read from under a file: the
+    answer names the file that is in the way (not 'File exists', not an internal error)."""
+    problem = tmp_path / "small.yaml"
+    problem.write_text(SMALL)
+    blocker = tmp_path / "plan"
+    blocker.write_text("{}")
+    result = cli("solve", problem, "-o", blocker / "out.json")
+    assert result.code == 2, result.stderr
+    assert f"{blocker} is a file, not a folder" in result.stderr
+    result = cli("verify", problem, blocker / "out.json", "-n", "10")
+    assert result.code == 2, result.stderr
+    assert "Traceback" not in result.stderr and "internal error" not in result.stderr
+    assert str(blocker / "out.json") in result.stderr
+
+
 def test_outputs_follow_the_umask(cli, tmp_path):
     problem = tmp_path / "small.yaml"
     problem.write_text(SMALL)

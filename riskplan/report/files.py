@@ -20,6 +20,10 @@ def write_atomic(path: str | Path, text: str) -> None:
         raise InputError("is a directory, not a file", Location(str(path)),
                          f"name a file, for example {path / 'out.json'}")
     folder = path.parent if str(path.parent) else Path(".")
+    in_the_way = next((f for f in (folder, *folder.parents) if f.exists() and not f.is_dir()), None)
+    if in_the_way is not None:
+        raise InputError(f"cannot write {path}: {in_the_way} is a file, not a folder", Location(str(path)),
+                         "choose a path in a folder you can write to")
     try:
         folder.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)

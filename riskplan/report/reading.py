@@ -36,6 +36,8 @@ def read_json(path: str | Path) -> Any:
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"not a JSON document: {exc}", Location(where),
                          "give the solution JSON that `riskplan solve` wrote") from None
+    except OSError as exc:
+        raise InputError(f"cannot be read: {exc.strerror or exc}", Location(where)) from None
 
 
 def check_solution(data: Any, problem: Any, source: str) -> dict[str, Any]:
