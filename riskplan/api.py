@@ -26,7 +26,7 @@ import numpy as np
 
 from riskplan import interrupts
 from riskplan.errors import InputError, Location
-from riskplan.options import SolveOptions
+from riskplan.options import SolveOptions, check_whole
 from riskplan.spec import Problem, problem_from_text
 from riskplan.spec import load_problem as _load_problem
 from riskplan.status import Status
@@ -179,6 +179,8 @@ def verify(problem: Problem, solution: Solution | dict[str, Any] | np.ndarray, *
     Monte Carlo on Dask, with the same counts."""
     from riskplan import pipeline
 
+    check_whole("samples", samples, 1)
+    check_whole("seed", seed, 0)
     document = _solution_document(problem, solution)
     with interrupts.recording():
         report = pipeline.verify_problem(problem, document, samples, seed, strict, progress, scheduler=scheduler)
@@ -190,6 +192,13 @@ def _solution_document(problem: Problem, solution: Solution | dict[str, Any] | n
         return solution.document
     if isinstance(solution, dict):
         return solution
-    controls = np.asarray(solution, dtype=float).reshape(problem.steps, len(problem.controls))
+    shape = (problem.steps, len(problem.controls))
+    try:
+        controls = np.asarray(solution, dtype=float).reshape(shape)
+    except (TypeError, ValueError):
+        given = np.shape(solution) if not isinstance(solution, str) else "a string"
+        raise InputError(f"the controls must be an array of shape {shape} (steps, controls), got {given} "
+                         "or values that are not numbers", hint="columns in the order of the file's "
+                         "controls: " + ", ".join(c.name for c in problem.controls)) from None
     by_name = {c.name: controls[:, i].tolist() for i, c in enumerate(problem.controls)}
     return {"status": Status.SOLVED.value, "controls": by_name}

@@ -38,11 +38,9 @@ class SolveOptions:
                              f"{TRANSCRIPTION_CHOICES[-1]} (got '{self.transcription}')")
         self._check_method()
         for name in ("max_iter", "starts", "jobs", "scenarios"):
-            value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
-                raise InputError(f"{name} must be a whole number >= 1 (got {value!r})")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InputError(f"seed must be a whole number >= 0 (got {self.seed!r})")
+            if getattr(self, name) is not None:
+                check_whole(name, getattr(self, name), 1)
+        check_whole("seed", self.seed, 0)
         if self.order is not None and self.order not in ORDER_CHOICES:
             raise InputError(f"order must be 4, 6, 8 or auto (got {self.order!r})")
         if self.bound is not None:
@@ -64,3 +62,12 @@ class SolveOptions:
         if self.scenarios is not None and self.method != "scenario":
             raise InputError("--scenarios is the scenario method's number of samples",
                              hint="add --method scenario, or drop --scenarios")
+
+
+def check_whole(name: str, value: object, least: int) -> None:
+    """``value`` is a whole number >= ``least`` (not a bool, not a float), else an InputError
+    naming it: the API's arguments are checked as the CLI's are."""
+    import numbers
+
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < least:
+        raise InputError(f"{name} must be a whole number >= {least} (got {value!r})")

@@ -302,3 +302,35 @@ def test_sample_counts_in_scientific_notation(cli, tmp_path):
     assert json.loads(result.stdout)["samples"] == 20_000
     for bad in ("2.5", "0", "many"):
         assert cli("verify", PROBLEMS / "underwater_feasible.yaml", plan, "-n", bad).code == 2
+
+
+# --- the Python API's arguments --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"samples": 0}, "samples must be a whole number >= 1"),
+    ({"samples": 2.5}, "samples must be a whole number >= 1"),
+    ({"samples": True}, "samples must be a whole number >= 1"),
+    ({"seed": -1}, "seed must be a whole number >= 0"),
+])
+def test_verify_arguments_are_input_errors(kwargs, message):
+    import riskplan
+    from riskplan.errors import InputError
+
+    problem = riskplan.parse_problem(SMALL)
+    with pytest.raises(InputError, match=message):
+        riskplan.verify(problem, [[0.0]] * 5, **kwargs)
+
+
+@pytest.mark.parametrize("controls", [[[0.1]] * 3, [[0.1, 0.2]] * 5, [0.1] * 4, [["a"]] * 5])
+def test_a_control_array_of_the_wrong_shape_is_an_input_error(controls):
+    """A notebook passes an array: one of the wrong shape is named with the shape needed,
+    not a reshape error."""
+    import riskplan
+    from riskplan.errors import InputError
+
+    problem = riskplan.parse_problem(SMALL)
+    with pytest.raises(InputError, match=r"\(5, 1\)"):
+        riskplan.verify(problem, controls, samples=10)
+    report = riskplan.verify(problem, [0.1] * 5, samples=10)   # T numbers for one control: accepted
+    assert report.to_json()
