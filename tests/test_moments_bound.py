@@ -454,3 +454,24 @@ def test_the_full_orders_never_keep_a_costlier_plan_than_the_lower_plan_they_cer
     assert kept.solved and low["as_is"] and "costs less" in kept.message
     assert kept.objective == pytest.approx(low["objective"], rel=1e-12)
     assert {v["order"] for v in kept.document["bound_check"].values()} == {4}
+
+
+def test_the_solve_time_counts_the_usual_starts_and_the_lower_orders_start():
+    """The plan from the lower orders kept or not, the solve's seconds are those of both runs
+    (a 40-step unicycle's table said "solve 4.87" of a 40.7 s run whose usual starts took 37 s)."""
+    from types import SimpleNamespace
+
+    from riskplan.solve.loworder import LowOrderStart
+    from riskplan.status import Status
+
+    def result(status, objective, solve, starts):
+        return SimpleNamespace(status=status, objective=objective, start=0, starts=starts,
+                               timings={"nlp_build": 0.5, "solve": solve})
+
+    for again_objective in (10.0, 30.0):   # kept from the lower orders' start, then not
+        low = LowOrderStart(order=2, status=Status.SOLVED, objective=9.0, seconds=1.0, controls=np.zeros((3, 1)))
+        usual = result(Status.SOLVED, 20.0, 37.0, [{"index": 0}, {"index": 1}])
+        again = result(Status.SOLVED, again_objective, 5.0, [{"index": 0}])
+        kept = low.combined(usual, again)
+        assert kept.timings["solve"] == pytest.approx(42.0) and kept.timings["nlp_build"] == pytest.approx(1.0)
+        assert len(kept.starts) == 3

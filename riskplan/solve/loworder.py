@@ -69,10 +69,14 @@ class LowOrderStart:
 
     def combined(self, usual: Any, again: Any) -> Any:
         """The planner's result from the ``usual`` starts and the one from this plan (``again``),
-        with every start in one list: the cheaper certified plan is kept (``usual`` on ties)."""
+        with every start in one list and both runs' timings added: the cheaper certified plan
+        is kept (``usual`` on ties)."""
         self.used = again.status is Status.SOLVED and (usual.status is not Status.SOLVED
                                                        or again.objective < usual.objective)
         kept = again if self.used else usual
+        other = usual if kept is again else again
+        kept.timings = {key: kept.timings.get(key, 0.0) + other.timings.get(key, 0.0)
+                        for key in {**kept.timings, **other.timings}}
         index = kept.start if kept is usual else len(usual.starts)
         kept.starts = list(usual.starts) + [dict(s, index=len(usual.starts)) for s in again.starts[:1]]
         kept.start = index
