@@ -163,9 +163,9 @@ def _compiled(problem: Problem, options: SolveOptions, use_cache: bool, max_basi
 
 def _with_more_moments(problem: Problem, system: Any, options: SolveOptions, use_cache: bool,
                        progress: Callable[[str], None] | None, solved: tuple[Any, Any, Any]):
-    """Where order auto's two moments of q certified no plan, the problem with four (see
+    """Where the moments of q order auto took certified no plan, the problem at the next order (see
     :func:`riskplan.solve.loworder.more_moments`): (problem, system, what _solved returns,
-    what happened), the problem with four where its plan is certified."""
+    what happened), the problem with the next order where its plan is certified."""
     from riskplan.solve.loworder import more_moments
 
     tried = more_moments(problem, system, lambda p, budget: _compiled(p, options, use_cache, budget)[0],

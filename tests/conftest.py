@@ -34,8 +34,8 @@ def run_cli(*args: str) -> CliResult:
 
 
 def assert_confirmed(problem, controls, samples: int = 20_000, seed: int = 11) -> None:
-    """Monte Carlo does not refute any risk of the plan: the lower end of every measured
-    risk's 99.9% interval is within it."""
+    """Monte Carlo does not refute any risk of the plan (the mission's too, where the file
+    sets one): the lower end of every measured risk's 99.9% interval is within it."""
     from riskplan.verify.binomial import clopper_pearson
     from riskplan.verify.montecarlo import simulate
 
@@ -45,6 +45,8 @@ def assert_confirmed(problem, controls, samples: int = 20_000, seed: int = 11) -
         assert clopper_pearson(hits, samples)[0] <= o.risk, (o.name, hits)
     if problem.goal is not None:
         assert clopper_pearson(samples - counts.goal_reached, samples)[0] <= problem.goal.risk
+    if getattr(problem, "mission_risk", None) is not None:
+        assert clopper_pearson(counts.trajectory_hits, samples)[0] <= problem.mission_risk, counts.trajectory_hits
 
 
 def roughen_certification(monkeypatch, relative: float) -> None:

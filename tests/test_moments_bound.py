@@ -361,8 +361,11 @@ def test_a_failed_solve_with_four_moments_too_says_so():
     more = MoreMoments(4, 283, Status.INFEASIBLE, 38.7, 6.5)
     assert more.note() == ("; order auto took two moments of q (its moment budget), and with 4 (283 moments) "
                            "no plan is certified either (infeasible)")
-    assert more.to_json() == {"order": 4, "moments": 283, "status": "infeasible", "objective": 38.7,
+    assert more.to_json() == {"order": 4, "took": 2, "moments": 283, "status": "infeasible", "objective": 38.7,
                               "seconds": 6.5, "used": False}
+    six = MoreMoments(6, 377, Status.SOLVER_FAILED, None, 4.0, took=4)
+    assert six.note() == ("; order auto took 4 moments of q (its moment budget), and with 6 (377 moments) "
+                          "no plan is certified either (solver_failed)")
 
 
 @pytest.mark.slow
@@ -475,3 +478,20 @@ def test_the_solve_time_counts_the_usual_starts_and_the_lower_orders_start():
         kept = low.combined(usual, again)
         assert kept.timings["solve"] == pytest.approx(42.0) and kept.timings["nlp_build"] == pytest.approx(1.0)
         assert len(kept.starts) == 3
+
+
+@pytest.mark.slow
+def test_where_four_moments_certify_no_plan_auto_solves_with_six_and_monte_carlo_confirms():
+    """drone_balloon (a bimodal balloon on the straight path, mission risk 0.001, goal 0.01):
+    order auto takes four moments of q (129 moments), which certify no plan (IPOPT ends at a
+    plan 3x the cost, the goal's bound 0.018); the problem is solved once more with six (377
+    moments, within the 500 of that budget): the plan the file with order 6 gets, certified
+    and confirmed, the mission risk too."""
+    problem = load_problem(MOMENTS / "drone_balloon.yaml")
+    solution = api.solve(problem)
+    assert solution.solved, solution.message
+    more = solution.document["more_moments"]
+    assert more["used"] and more["took"] == 4 and more["order"] == 6 and more["status"] == "solved"
+    asked = api.solve(problem.with_bound("moments", 6))
+    assert solution.objective == pytest.approx(asked.objective, rel=1e-6)
+    assert_confirmed(problem, solution.controls)

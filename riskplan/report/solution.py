@@ -75,13 +75,14 @@ class LowOrderPlan(BaseModel):
 
 
 class MoreMoments(BaseModel):
-    order: int = Field(description="the order tried: 4")
+    order: int = Field(description="the order tried: the next above the one order auto took (4, 6 or 8)")
+    took: int = Field(2, description="the order order auto took, whose moments certified no plan")
     moments: int | None = Field(description="the moments its closure carries; null where it needs more than 500")
     status: Literal["solved", "infeasible", "solver_failed"] | None = Field(
         description="the status of the solve with that order; null where it was not solved (over 500 moments)")
     objective: float | None
     seconds: float = Field(description="compiling and solving it")
-    used: bool = Field(description="whether the plan kept is that solve's (the file's order auto took two)")
+    used: bool = Field(description="whether the plan kept is that solve's (not the order auto took)")
 
 
 class HandoverPlan(BaseModel):

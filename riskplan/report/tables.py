@@ -63,7 +63,9 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
     if doc.get("low_order"):
         table.add_row(f"order-{doc['low_order']['order']} start", low_order_summary(doc["low_order"]), "")
     if doc.get("more_moments"):
-        table.add_row("order auto, four moments", more_moments_summary(doc["more_moments"]), "")
+        more = doc["more_moments"]
+        label = f"order auto: {more.get('took', 2)} -> {more['order']} moments"
+        table.add_row(label, more_moments_summary(more), "")
     if doc.get("handover"):
         table.add_row("handed over", handover_summary(doc["handover"]), "")
     t = doc["timings_s"]

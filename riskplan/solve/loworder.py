@@ -148,14 +148,15 @@ def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
                          solver_status=result.solver_status)
 
 
-#: where order auto took two moments of q and no plan is certified, four are tried if the
-#: closure at four carries at most this many moments (twice the automatic budget)
+#: where order auto's moments of q certify no plan, the next order is tried if the closure
+#: there carries at most this many moments (twice the automatic budget)
 MORE_MOMENTS_BUDGET = 500
 
 
 @dataclass
 class MoreMoments:
-    """The solve once more with four moments of q where order auto's two certified no plan."""
+    """The solve once more with the next order (``took`` -> ``order``: 2 -> 4, 4 -> 6, 6 -> 8)
+    where the moments of q order auto took certified no plan."""
 
     order: int
     moments: int | None          # the closure's size; None where it exceeds the budget
@@ -163,58 +164,67 @@ class MoreMoments:
     objective: float | None
     seconds: float
     used: bool = False           # the plan kept is this solve's
+    took: int = 2                # the order auto took
 
     def note(self) -> str:
-        """What the failed message adds where four moments were tried and certified no plan."""
-        return (f"; order auto took two moments of q (its moment budget), and with {self.order} "
+        """What the failed message adds where the next order was tried and certified no plan."""
+        took = "two" if self.took == 2 else str(self.took)
+        return (f"; order auto took {took} moments of q (its moment budget), and with {self.order} "
                 f"({self.moments} moments) no plan is certified either ({self.status})")
 
     def to_json(self) -> dict[str, Any]:
-        return {"order": self.order, "moments": self.moments, "status": None if self.status is None
-                else str(self.status), "objective": self.objective, "seconds": self.seconds, "used": self.used}
+        return {"order": self.order, "took": self.took, "moments": self.moments,
+                "status": None if self.status is None else str(self.status), "objective": self.objective,
+                "seconds": self.seconds, "used": self.used}
 
 
-def with_more_moments(problem: Any, system: Any) -> Any | None:
-    """``problem`` with every ``order: auto`` constraint at the order it took and at least 4,
-    where order auto took two moments of q for some (its moment budget); None elsewhere."""
+def with_more_moments(problem: Any, system: Any) -> tuple[Any, int, int] | None:
+    """``problem`` with every ``order: auto`` constraint at the order it took or the next order
+    above the lowest one taken, whichever is higher, where that lowest is below 8: (problem,
+    lowest order taken, next order); None elsewhere."""
     asked = {c.name for c in problem.constraints if c.bound == "moments" and c.order == "auto"}
     took = {c.name: c.order for c in system.constraints if c.name in asked}
-    if not took or min(took.values()) > 2:
+    if not took or min(took.values()) >= 8:
         return None
+    lowest = min(took.values())
+    order = next(o for o in (4, 6, 8) if o > lowest)
 
     def raised(c: Any) -> Any:
-        return dataclasses.replace(c, order=max(took[c.name], 4)) if c.name in took else c
+        return dataclasses.replace(c, order=max(took[c.name], order)) if c.name in took else c
 
-    return problem.with_constraints(raised)
+    return problem.with_constraints(raised), lowest, order
 
 
 def more_moments(problem: Any, system: Any, compile_at: Callable[[Any, int], Any],
                  solve_at: Callable[[Any, Any], Any], say: Callable[[str], None]) -> tuple[MoreMoments, Any] | None:
-    """Where order auto took two moments of q and the plan is not certified: the problem with
-    four, compiled within ``MORE_MOMENTS_BUDGET`` moments (``compile_at(problem, budget)``,
+    """Where the moments of q order auto took certify no plan: the problem with the next order,
+    compiled within ``MORE_MOMENTS_BUDGET`` moments (``compile_at(problem, budget)``,
     InputError where it needs more) and solved as any problem is (``solve_at(problem,
     system)`` -> what the pipeline's solve returns). A unicycle's heading takes 55 moments at
     two and 283 at four, just over the automatic budget: a Dubins car through a gate of two
     uncertain posts is then certified (47.66; 8.6 s for the second compile and solve) where
-    two moments certify nothing. Returns (what happened, the solve's result or None), or
-    None where auto took more than two."""
+    two moments certify nothing. A point through a bimodal balloon at a mission risk of 0.001
+    (tests/assets/moments/drone_balloon.yaml) takes four (129 moments), which certify no plan;
+    six (377) do. Returns (what happened, the solve's result or None), or None where auto
+    took 8."""
     from riskplan.errors import InputError
 
     raised = with_more_moments(problem, system)
     if raised is None:
         return None
+    higher_problem, took, order = raised
     started = time.perf_counter()
-    say("order auto: two moments of q certify no plan; compiling the problem with four")
+    say(f"order auto: {took} moments of q certify no plan; compiling the problem with {order}")
     try:
-        higher = compile_at(raised, MORE_MOMENTS_BUDGET)
+        higher = compile_at(higher_problem, MORE_MOMENTS_BUDGET)
     except InputError:
-        return MoreMoments(4, None, None, None, time.perf_counter() - started), None
-    solved = solve_at(raised, higher)
+        return MoreMoments(order, None, None, None, time.perf_counter() - started, took=took), None
+    solved = solve_at(higher_problem, higher)
     result = solved[0]
     objective = float(result.objective) if result.objective is not None and np.isfinite(result.objective) else None
-    more = MoreMoments(4, higher.size, result.status, objective, time.perf_counter() - started,
-                       used=result.status is Status.SOLVED)
-    return more, (raised, higher, solved)
+    more = MoreMoments(order, higher.size, result.status, objective, time.perf_counter() - started,
+                       used=result.status is Status.SOLVED, took=took)
+    return more, (higher_problem, higher, solved)
 
 
 def higher_order_hint(problem: Any, system: Any) -> str:
