@@ -163,3 +163,34 @@ def test_centring_far_away_keeps_every_digit():
     assert abs(raw_variance - 0.1**2 / 12) > 1e-5  # the raw route loses it
     assert d.central_moment(2) == pytest.approx(0.1**2 / 12, rel=1e-9)
     assert np.isclose(d.mean, 30000.0, rtol=0, atol=1e-11)
+
+
+@pytest.mark.parametrize("dist", [LogNormal(0.0, 0.3), LogNormal(-4.0, 0.8), LogNormal(0.0, 1.5), LogNormal(2.0, 2.0)])
+def test_lognormal_raw_moments_are_within_their_stated_accuracy(dist):
+    """exp(p mu + p^2 sigma^2 / 2) is accurate to the rounding of its argument: the accuracy
+    the compiler states for it grows with that argument, and covers the error (30 digits)."""
+    for p in range(1, 17):
+        exact = mp.exp(p * mp.mpf(dist.mu) + mp.mpf(p) ** 2 * mp.mpf(dist.sigma) ** 2 / 2)
+        error = abs((mp.mpf(dist.raw_moment(p)) - exact) / exact)
+        assert error <= dist.moment_accuracy(p, trigonometric=False), (p, float(error))
+    assert dist.moment_accuracy(3, trigonometric=True) == pytest.approx(1e-10)
+
+
+def test_a_lognormal_noise_outside_sin_and_cos_keeps_the_usual_accuracy():
+    """The compiler's stated accuracy of the noise moments in the transition: a lognormal gust
+    added to a velocity uses only its raw moments (closed form, 1e-14); inside sin/cos its
+    moments come from a contour integral (1e-10), and then every coefficient carries that."""
+    from conftest import ASSETS
+
+    from riskplan.compile import compile_problem
+    from riskplan.spec import load_problem, problem_from_text
+
+    gusty = compile_problem(load_problem(ASSETS / "moments" / "gusty_posts.yaml"))
+    assert gusty.moment_accuracy == pytest.approx(1e-14)
+    turning = problem_from_text(
+        "name: t\nhorizon: {steps: 3, dt: 0.1}\nstates: [x, th]\ncontrols: {u: {low: -1, high: 1}}\n"
+        "noise: {g: {dist: lognormal, mu: -3, sigma: 0.5}}\n"
+        "dynamics: {x: x + dt*cos(th), th: th + dt*u + g}\n"
+        "initial: {x: {dist: normal, mean: 0, std: 0.1}, th: {dist: normal, mean: 0, std: 0.1}}\n"
+        "risk: 0.1\nobstacles:\n  - {name: wall, p: 2 - x}\n")
+    assert compile_problem(turning).moment_accuracy == pytest.approx(1e-10)

@@ -13,6 +13,7 @@ from riskplan.compile.augment import Augmenter, _noise_atom
 from riskplan.compile.model import Monomial
 from riskplan.compile.poly import Poly, reduce_pythagorean, unique_exponent_rows
 from riskplan.distributions import trig_moment
+from riskplan.distributions.base import MOMENT_ACCURACY
 from riskplan.errors import InputError, Location
 
 MAX_ORDER = 60
@@ -69,6 +70,8 @@ class Closure:
         self.noise_cols = list(range(self.n_aug + self.n_known, self.n_aug + self.n_known + len(aug.noise_names)))
         self.noise_groups = self._noise_groups()
         self.noise_cache: dict[Monomial, float] = {}
+        #: the largest relative accuracy stated for a noise moment used (see Distribution.moment_accuracy)
+        self.moment_accuracy = MOMENT_ACCURACY
         self.basis: list[Monomial] = []
         self.index: dict[Monomial, int] = {}
         self.queue: list[Monomial] = []
@@ -118,9 +121,11 @@ class Closure:
         for dist, cols in self.noise_groups:
             power = int(row[cols["power"] - base])
             trig = [(f, int(row[c - base]), int(row[s - base])) for f, c, s in cols["trig"]]
-            if power == 0 and not any(a or b for _, a, b in trig):
+            trigonometric = any(a or b for _, a, b in trig)
+            if power == 0 and not trigonometric:
                 continue
             value *= trig_moment(dist, power, trig)
+            self.moment_accuracy = max(self.moment_accuracy, dist.moment_accuracy(power, trigonometric))
         self.noise_cache[key] = value
         return value
 

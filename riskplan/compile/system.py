@@ -25,7 +25,7 @@ from riskplan.compile.model import (
 )
 from riskplan.compile.poly import CoefficientOverflow, Poly
 from riskplan.compile.spread import fixed_spread, moments_read
-from riskplan.distributions import LOGNORMAL_TOLERANCE, LogNormal, MomentAccuracyError
+from riskplan.distributions import MomentAccuracyError
 from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem, Scene
 
@@ -102,7 +102,8 @@ def _orders(problem: Problem, auto: int) -> dict[str, int]:
 
 
 def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials: list[dict[str, int]] | None):
-    """The parsed problem and its closure, at the highest automatic order within
+    """The parsed problem, its orders, its closure and the accuracy of the noise moments it
+    used, at the highest automatic order within
     ``MOMENT_BUDGET`` moments where a moments bound says ``order: auto``; where the controls
     move only the means, within ``FIXED_SPREAD_BUDGET`` moments of which the chance rows read
     at most ``MOMENT_BUDGET``."""
@@ -117,16 +118,16 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
             if not last and moments_read(parsed.needs, orders) > MOMENT_BUDGET:
                 continue
             budget = FIXED_SPREAD_BUDGET
+        closer = Closure(parsed.aug, parsed.updates, max_basis if last else min(max_basis, budget))
         try:
-            closure = Closure(parsed.aug, parsed.updates, max_basis if last else
-                              min(max_basis, budget)).run(parsed.seeds)
+            closure = closer.run(parsed.seeds)
         except InputError:
             if last:
                 raise
             continue
         trig = _trig_power(parsed.aug.aug_names, closure[0])
         if trig <= MAX_TRIG_POWER or max(orders.values()) <= 2:
-            return parsed, _raised(problem, orders, parsed, closure[0]), closure
+            return parsed, _raised(problem, orders, parsed, closure[0]), closure, closer.moment_accuracy
         if last or not has_auto:
             raise InputError(
                 f"the moments bound of this order needs moments of sin/cos of an angle state up to power {trig}, "
@@ -171,7 +172,7 @@ def _trig_power(names: list[str], basis: list[Monomial]) -> int:
 def _compile(problem: Problem, max_basis: int, pythagorean: bool,
              extra_monomials: list[dict[str, int]] | None) -> CompiledSystem:
     started = time.perf_counter()
-    parsed, orders, closure = _closed(problem, max_basis, pythagorean, extra_monomials)
+    parsed, orders, closure, accuracy = _closed(problem, max_basis, pythagorean, extra_monomials)
     t_parsed = time.perf_counter()
     aug = parsed.aug
     basis, features, transition = _sorted(*closure)
@@ -180,7 +181,6 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
     feature_list: list[Monomial] = [()] * len(features)
     for mono, i in features.items():
         feature_list[i] = mono
-    accuracy = max([1e-14] + [LOGNORMAL_TOLERANCE for d in problem.noise.values() if isinstance(d, LogNormal)])
     groups = shared_polynomials(transition, len(basis), accuracy)
     done = time.perf_counter()
     template = CompiledSystem(

@@ -6,6 +6,10 @@ import math
 
 import numpy as np
 
+#: the relative accuracy stated for the moments of every distribution in closed form or by
+#: a Gauss rule matched to its density (riskplan.moments), unless it states its own
+MOMENT_ACCURACY = 1e-14
+
 
 class Distribution:
     name: str = ""
@@ -17,6 +21,12 @@ class Distribution:
 
     def raw_moment(self, p: int) -> float:
         raise NotImplementedError
+
+    def moment_accuracy(self, p: int, trigonometric: bool) -> float:
+        """The relative accuracy (against E[|w|^p]) stated for E[w^p ...] with (``trigonometric``)
+        or without cos/sin factors of w: what the certification perturbs the transition's
+        coefficients by (:func:`riskplan.compile.groups.coefficient_accuracy`)."""
+        return MOMENT_ACCURACY
 
     def mixed_moment(self, p: int, lam: float) -> complex:
         if lam == 0.0:

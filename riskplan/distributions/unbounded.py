@@ -8,8 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from riskplan.distributions.base import Distribution
+from riskplan.distributions.base import MOMENT_ACCURACY, Distribution
 from riskplan.moments import (
+    LOGNORMAL_TOLERANCE,
     _from_cumulants,
     _hermite,
     _lognormal_mixed,
@@ -155,6 +156,14 @@ class LogNormal(Distribution):
 
     def raw_moment(self, p: int) -> float:
         return math.exp(p * self.mu + 0.5 * p * p * self.sigma**2)
+
+    def moment_accuracy(self, p: int, trigonometric: bool) -> float:
+        """With cos/sin of w: the contour integral's stated accuracy; without: exp of an
+        argument a = p mu + p^2 sigma^2 / 2 rounded to |a| units (4 to spare)."""
+        if trigonometric:
+            return LOGNORMAL_TOLERANCE
+        argument = abs(p * self.mu) + 0.5 * p * p * self.sigma**2
+        return max(MOMENT_ACCURACY, 4.0 * 2.0**-53 * (argument + 1.0))
 
     def _central(self, p: int) -> float:
         m = self.mean
