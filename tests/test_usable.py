@@ -152,6 +152,10 @@ def test_the_kept_start_is_converged_and_certified_else_certified_else_closest()
 
 @pytest.mark.slow
 def test_two_posts_at_risk_1e4_far_out_with_a_heavy_tailed_gust_are_planned_and_confirmed():
+    """gusty_posts: where IPOPT's plan misses the posts' risk by its error estimate, a plan is
+    still found (on one machine through IPOPT stopping at a certified plan, on another through
+    the warm re-solve with the margin widened; which path runs depends on the processor's
+    rounding, the verdict must not)."""
     problem = load_problem(ASSETS / "moments" / "gusty_posts.yaml")
     solution = api.solve(problem)
     assert solution.solved, solution.message

@@ -87,6 +87,9 @@ class Program:
     #: the transcription's variables when they are not its registry entry's (a
     #: Transcription.fallback, see riskplan.nlp.central)
     variant: Transcription | None = None
+    #: the controls it was built about (its variables' scales and rows' scales come from them):
+    #: the same problem built about them again takes this one's iterates and multipliers
+    guess: np.ndarray | None = None
 
     def exact_hessian(self) -> Any:
         """The hand-written Hessian of the Lagrangian, if any (built once, on first use)."""
@@ -300,7 +303,8 @@ def build(system: CompiledSystem, transcription: str, guess: np.ndarray,
                                 matched, risk_rows_of, int(g.numel())))
     return Program(transcription, x, f, g, lbx, ubx, lbg, ubg, x0, rows, nu, T, tolerance, layout.moment_scale,
                    objective.kind == "maxmin", n_dyn, jac_g, hess_lag, extra.allocation0, extra.scales,
-                   frozenset(extra.full), builder, None if method is TRANSCRIPTIONS[transcription] else method)
+                   frozenset(extra.full), builder, None if method is TRANSCRIPTIONS[transcription] else method,
+                   guess)
 
 
 

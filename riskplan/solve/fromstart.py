@@ -14,7 +14,7 @@ from riskplan.compile.model import CompiledSystem
 from riskplan.nlp.transcription import Program, build
 from riskplan.solve.certify import Certification, certify
 from riskplan.solve.continuation import continued
-from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, solve_program
+from riskplan.solve.ipopt import STATUS_MAP, Attempt, Solvers, make_solver, run_solver, solve_program
 from riskplan.solve.starts import Start
 from riskplan.solve.usable import lowered, usable_orders
 from riskplan.status import Status
@@ -57,6 +57,10 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
     # bound the certification does not give
     short = cert is not None and not cert.certified
     orders = usable_orders(cert) if short else {}
+    if short and solved and not orders and variables is None and missed_by_error(cert):
+        again, cert_again = widened_warm(system, transcription, program, attempt, cert, verbose, timings)
+        if cert_again is not None and cert_again.certified:
+            return again, program.size, cert_again, timings
     if short and (solved or orders):
         again, program_again, cert_again = main_solve(lowered(cert.system, orders) if orders else cert.system,
                                                       transcription, attempt.controls, verbose, max_iter, timings,
@@ -90,6 +94,44 @@ def _first_converged(tries: list[tuple[Callable[[], Any], str | None]]) -> tuple
     assert first is not None
     first[0][0].iterations = spent
     return first[0], first[1], False
+
+
+#: the warm re-solve's margin: at least this many times the one the plan missed by its error,
+#: and its iterations (a few Newton steps where it works)
+WARM_FLOOR, WARM_ITERATIONS = 2.0, 100
+
+
+def missed_by_error(cert: Certification) -> bool:
+    """Every bound as computed is within its risk (only their error estimates put some over)."""
+    return all(bool(np.all(c.values <= c.risk)) for c in cert.constraints)
+
+
+def widened_warm(system: CompiledSystem, transcription: str, program: Program, attempt: Attempt,
+                 cert: Certification, verbose: bool,
+                 timings: dict[str, float]) -> tuple[Attempt | None, Certification | None]:
+    """Where a converged plan misses a bound by its error estimate: the same program built again
+    about the same controls (so its variables are scaled alike) with the margin below each
+    risk widened just to cover that error, solved from the plan's iterate and multipliers with
+    exact Hessians, and certified. gusty_posts (posts at risk 1e-4, a lognormal gust 350 km
+    out) converged at 17.0318 with the posts 0.1% over with their errors; from the plan alone,
+    with no multipliers, IPOPT's first Newton step left the feasible region (objective 5.1,
+    violation 0.77) and never came back, at the widened margin and at the margin of the plan
+    itself; from its multipliers, certified at 17.0807 in 12 iterations. (None, None) where
+    the program cannot take them."""
+    if program.guess is None or attempt.x is None or attempt.lam_g is None or attempt.lam_x is None:
+        return None, None
+    started = time.perf_counter()
+    widened = build(system, transcription, program.guess, widen=cert.widen_to_cover(WARM_FLOOR))
+    if len(widened.x0) != len(attempt.x) or len(widened.lbg) != len(attempt.lam_g):
+        return None, None
+    solver, seconds = make_solver(widened, verbose, WARM_ITERATIONS, hessian="exact", warm=True)
+    timings["nlp_build"] += time.perf_counter() - started
+    again = run_solver(solver, widened, attempt.x, attempt.lam_x, attempt.lam_g)
+    timings["solve"] += again.seconds
+    again.iterations += attempt.iterations
+    if STATUS_MAP.get(again.solver_status) is not Status.SOLVED:
+        return again, None
+    return again, certified(system, again, timings)
 
 
 #: IPOPT statuses after which a start is solved once more from where it stopped

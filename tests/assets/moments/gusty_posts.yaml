@@ -1,8 +1,8 @@
 # A double integrator 350 km / 5,200 km out, a heavy-tailed (lognormal) gust along x, two
 # posts in a row at risk 1e-4 each, the goal 4 m ahead. At order 4 the cheapest start's plan
-# misses the posts' risk by its error estimate; solved again with the margin widened, IPOPT
-# stops with Infeasible_Problem_Detected at a plan the bound certifies: a plan, reported as
-# solved (not "no plan found that the bound certifies").
+# misses the posts' risk by its error estimate: solved again from its iterate and multipliers
+# with the margin widened to cover that error, or, where IPOPT stops at a plan the bound
+# certifies, that plan: reported as solved (not "no plan found that the bound certifies").
 name: gusty-posts
 horizon: {steps: 20, dt: 0.2}
 states: [x, y, vx, vy]
