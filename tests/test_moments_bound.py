@@ -495,3 +495,15 @@ def test_where_four_moments_certify_no_plan_auto_solves_with_six_and_monte_carlo
     asked = api.solve(problem.with_bound("moments", 6))
     assert solution.objective == pytest.approx(asked.objective, rel=1e-6)
     assert_confirmed(problem, solution.controls)
+
+
+def test_a_goal_smaller_than_the_spread_says_that_its_mean_is_on_the_wrong_side():
+    """A 1D goal of half-width 0.05 around a state spread 0.3: E[q] < 0 at every plan, the
+    moments bound is 1 there, and the message says why (not only "best bound 1")."""
+    text = ("name: wide\nhorizon: {steps: 4, dt: 0.5}\nstates: [x]\ncontrols: {u: {low: -2, high: 2}}\n"
+            "noise: {w: {dist: normal, mean: 0, std: 0.15}}\ndynamics: {x: x + dt*u + w}\n"
+            "initial: {x: {dist: normal, mean: 0, std: 0.1}}\nbound: moments\norder: 4\nrisk: 0.1\n"
+            "obstacles:\n  - {name: wall, p: x + 5}\ngoal: {p: (x - 1)**2 - 0.05**2, risk: 0.1}\n")
+    solution = api.solve(api.parse_problem(text))
+    assert solution.status == "infeasible"
+    assert "E[q] <= 0" in solution.message and "wrong side" in solution.message

@@ -316,6 +316,10 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
             continue
         moments, errors = moments[:used], errors[:used]
         values[r] = mb.best_bound(moments)
+        if values[r] >= 1.0 and moments[1] <= 0:
+            reasons[c.steps[r]] = ("E[q] <= 0, where no bound from these moments is below 1: the mean of q is on "
+                                   "the wrong side of 0 (for a goal region, the state's spread may exceed it)")
+            continue
         cert = mb.certificate(moments)
         if cert is None:
             reasons[c.steps[r]] = "no certificate polynomial found at these moments"
