@@ -334,3 +334,20 @@ def test_a_control_array_of_the_wrong_shape_is_an_input_error(controls):
         riskplan.verify(problem, controls, samples=10)
     report = riskplan.verify(problem, [0.1] * 5, samples=10)   # T numbers for one control: accepted
     assert report.to_json()
+
+
+def test_a_heading_whose_noise_is_scaled_by_a_control_names_the_increment(cli, tmp_path):
+    """theta + dt*omega*w inside cos(theta): the answer names theta's increment and the
+    product, at theta's line, and how to write it (not the expanded cos call of x's dynamics)."""
+    text = ("name: u\nhorizon: {steps: 5, dt: 0.1}\nstates: [x, theta]\n"
+            "controls: {v: {low: 0, high: 1}, omega: {low: -1, high: 1}}\n"
+            "noise: {w: {dist: normal, mean: 0, std: 0.1}}\n"
+            "dynamics:\n  x: x + dt*v*cos(theta)\n  theta: theta + dt*omega*w\n"
+            "initial: {x: {dist: normal, mean: 0, std: 0.1}, theta: {dist: normal, mean: 0, std: 0.1}}\n"
+            "risk: 0.1\nobstacles:\n  - {name: wall, p: 2 - x}\n")
+    path = tmp_path / "u.yaml"
+    path.write_text(text)
+    result = cli("check", path)
+    assert result.code == 2, result.stdout
+    assert "u.yaml:8: dynamics.theta" in result.stderr and "angle state" in result.stderr
+    assert "'w' times 'omega" in result.stderr and "dt*(omega + w)" in result.stderr

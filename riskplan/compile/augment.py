@@ -330,6 +330,16 @@ def augment_dynamics(aug: Augmenter) -> dict[str, dict]:
                 f"'{theta}' appears inside sin/cos, so it is an angle state and its update must be "
                 f"{theta} + d(controls, noise, t); here the increment depends on {', '.join(sorted(bad))}",
             )
+        for w in sorted(aug.noise & {s.name for s in d.free_symbols}):
+            coef = sp.diff(d, aug.sym[w])
+            if coef.free_symbols:
+                raise source.error(
+                    f"'{theta}' appears inside sin/cos, so it is an angle state, and its increment "
+                    f"'{sp.sstr(d)}' carries the noise '{w}' times '{sp.sstr(coef)}': inside sin/cos of "
+                    f"{theta} that product has no exact moments",
+                    f"write the increment as g(controls, t) + a*{w} with a number a (for example "
+                    f"dt*(omega + {w})), or keep {theta} out of sin/cos",
+                )
         increments[theta] = d
     cs_rewritten = {}
     for theta, d in increments.items():
