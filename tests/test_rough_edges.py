@@ -351,3 +351,8 @@ def test_a_heading_whose_noise_is_scaled_by_a_control_names_the_increment(cli, t
     assert result.code == 2, result.stdout
     assert "u.yaml:8: dynamics.theta" in result.stderr and "angle state" in result.stderr
     assert "'w' times 'omega" in result.stderr and "dt*(omega + w)" in result.stderr
+
+
+def test_a_problem_from_standard_input_is_exit_2_saying_to_give_a_file(cli):
+    result = cli("solve", "-")
+    assert result.code == 2 and "not from standard input" in result.stderr

@@ -158,6 +158,9 @@ def load_text(text: str, file: str = "<problem>") -> Document:
 
 
 def load_file(path: str | Path) -> Document:
+    if str(path) == "-":
+        raise InputError("a problem is read from a file, not from standard input", Location("-"),
+                         "save it to a file and give its path ('-' reads the solution of verify)")
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
