@@ -369,16 +369,22 @@ def test_a_failed_solve_with_four_moments_too_says_so():
 
 
 @pytest.mark.slow
-def test_where_two_moments_certify_no_plan_auto_solves_with_four_and_monte_carlo_confirms():
+@pytest.mark.parametrize("name, took, order, moments", [("scaled_thrust", 2, 4, 415), ("drone_balloon", 4, 6, 377)])
+def test_where_the_orders_auto_took_certify_no_plan_it_solves_with_the_next_and_monte_carlo_confirms(
+        name, took, order, moments):
     """scaled_thrust under order auto: two moments of q certify no plan at risk 0.02, so the
-    problem is solved once more with four (415 moments, within the 500 of that budget): the
-    same plan as the file with order 4 asks for, certified and confirmed."""
-    problem = load_problem(MOMENTS / "scaled_thrust.yaml")
+    problem is solved once more with four (415 moments, within the 500 of that budget).
+    drone_balloon (a bimodal balloon on the straight path, mission risk 0.001, goal 0.01):
+    four moments (129), which certify no plan (IPOPT ends at a plan 3x the cost, the goal's
+    bound 0.018), then six (377). Each: the plan the file with that order gets, certified
+    and confirmed (the mission risk too)."""
+    problem = load_problem(MOMENTS / f"{name}.yaml")
     solution = api.solve(problem)
     assert solution.solved, solution.message
     more = solution.document["more_moments"]
-    assert more["used"] and more["order"] == 4 and more["moments"] == 415 and more["status"] == "solved"
-    asked = api.solve(problem.with_bound("moments", 4))
+    assert more["used"] and more["status"] == "solved"
+    assert (more["took"], more["order"], more["moments"]) == (took, order, moments)
+    asked = api.solve(problem.with_bound("moments", order))
     assert solution.objective == pytest.approx(asked.objective, rel=1e-6)
     assert_confirmed(problem, solution.controls)
 
@@ -479,22 +485,6 @@ def test_the_solve_time_counts_the_usual_starts_and_the_lower_orders_start():
         assert kept.timings["solve"] == pytest.approx(42.0) and kept.timings["nlp_build"] == pytest.approx(1.0)
         assert len(kept.starts) == 3
 
-
-@pytest.mark.slow
-def test_where_four_moments_certify_no_plan_auto_solves_with_six_and_monte_carlo_confirms():
-    """drone_balloon (a bimodal balloon on the straight path, mission risk 0.001, goal 0.01):
-    order auto takes four moments of q (129 moments), which certify no plan (IPOPT ends at a
-    plan 3x the cost, the goal's bound 0.018); the problem is solved once more with six (377
-    moments, within the 500 of that budget): the plan the file with order 6 gets, certified
-    and confirmed, the mission risk too."""
-    problem = load_problem(MOMENTS / "drone_balloon.yaml")
-    solution = api.solve(problem)
-    assert solution.solved, solution.message
-    more = solution.document["more_moments"]
-    assert more["used"] and more["took"] == 4 and more["order"] == 6 and more["status"] == "solved"
-    asked = api.solve(problem.with_bound("moments", 6))
-    assert solution.objective == pytest.approx(asked.objective, rel=1e-6)
-    assert_confirmed(problem, solution.controls)
 
 
 def test_a_goal_smaller_than_the_spread_says_that_its_mean_is_on_the_wrong_side():
