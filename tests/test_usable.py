@@ -162,3 +162,16 @@ def test_two_posts_at_risk_1e4_far_out_with_a_heavy_tailed_gust_are_planned_and_
     assert all(c["upper"] <= problem_risk for c, problem_risk in
                ((solution.document["bound_check"][o.name], o.risk) for o in problem.obstacles))
     assert_confirmed(problem, solution.controls, samples=100_000)
+
+
+@pytest.mark.slow
+def test_a_certified_plan_where_ipopt_stalled_is_not_traded_for_an_uncertified_one():
+    """tiny_pole (risk 1e-5 far out): a start stalls at a certified plan; solved once more from
+    it, IPOPT converges to a cheaper plan that misses the pole's risk by its error. The start
+    keeps a certified plan (that one solved again with the margin widened, or the stalled one),
+    never the uncertified one (the problem was reported infeasible)."""
+    problem = load_problem(ASSETS / "moments" / "tiny_pole.yaml")
+    solution = api.solve(problem)
+    assert solution.solved, solution.message
+    assert all(c["upper"] <= c["risk"] for c in solution.document["bound_check"].values())
+    assert_confirmed(problem, solution.controls, samples=100_000)

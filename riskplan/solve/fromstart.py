@@ -75,7 +75,16 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
                                                       max_iter, timings, variables=variables)
         again.iterations += attempt.iterations
         if cert_again is not None and STATUS_MAP.get(again.solver_status) is Status.SOLVED:
-            return again, program_again.size, cert_again, timings
+            # a converged plan that misses by its error is widened as any (tiny_pole: from a plan
+            # stalled at 16.6397, converged at 16.5847 with the pole at 1.001e-5); never traded
+            # for the certified plan IPOPT stalled at
+            if not cert_again.certified and missed_by_error(cert_again):
+                warm, cert_warm = widened_warm(cert.system, transcription, program_again, again, cert_again,
+                                               verbose, timings, variables)
+                if warm is not None and cert_warm is not None and cert_warm.certified:
+                    return warm, program_again.size, cert_warm, timings
+            if cert_again.certified:
+                return again, program_again.size, cert_again, timings
     return attempt, program.size, cert, timings
 
 
@@ -107,8 +116,8 @@ def missed_by_error(cert: Certification) -> bool:
 
 
 def widened_warm(system: CompiledSystem, transcription: str, program: Program, attempt: Attempt,
-                 cert: Certification, verbose: bool,
-                 timings: dict[str, float]) -> tuple[Attempt | None, Certification | None]:
+                 cert: Certification, verbose: bool, timings: dict[str, float],
+                 variables: str | None = None) -> tuple[Attempt | None, Certification | None]:
     """Where a converged plan misses a bound by its error estimate: the same program built again
     about the same controls (so its variables are scaled alike) with the margin below each
     risk widened just to cover that error, solved from the plan's iterate and multipliers with
@@ -116,12 +125,12 @@ def widened_warm(system: CompiledSystem, transcription: str, program: Program, a
     out) converged at 17.0318 with the posts 0.1% over with their errors; from the plan alone,
     with no multipliers, IPOPT's first Newton step left the feasible region (objective 5.1,
     violation 0.77) and never came back, at the widened margin and at the margin of the plan
-    itself; from its multipliers, certified at 17.0807 in 12 iterations. (None, None) where
-    the program cannot take them."""
+    itself; from its multipliers, certified at 17.0807 in 12 iterations. ``program`` was built
+    about ``system`` in ``variables``. (None, None) where the program cannot take them."""
     if program.guess is None or attempt.x is None or attempt.lam_g is None or attempt.lam_x is None:
         return None, None
     started = time.perf_counter()
-    widened = build(system, transcription, program.guess, widen=cert.widen_to_cover(WARM_FLOOR))
+    widened = build(system, transcription, program.guess, widen=cert.widen_to_cover(WARM_FLOOR), variables=variables)
     if len(widened.x0) != len(attempt.x) or len(widened.lbg) != len(attempt.lam_g):
         return None, None
     solver, seconds = make_solver(widened, verbose, WARM_ITERATIONS, hessian="exact", warm=True)
