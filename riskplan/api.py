@@ -76,6 +76,22 @@ class Solution:
 
         return dumps(self.document)
 
+    def __repr__(self) -> str:
+        """One screen in a notebook: the verdict, the cost, the plan's shape and each bound at
+        its binding step against its risk (the whole document is ``to_json()``)."""
+        objective = "none" if self.objective is None else f"{self.objective:.6g}"
+        parts = [f"status={str(self.status)!r}", f"objective={objective}",
+                 f"controls={self.controls.shape[0]} steps x [{', '.join(self.control_names)}]"]
+        for name, check in (self.bound_check or {}).items():
+            if isinstance(check, dict) and "upper" in check:
+                at = f" at k={check['step']}" if check.get("step") is not None else ""
+                parts.append(f"{name} {check['upper']:.3g}{at} (risk {check['risk']:g})")
+            elif isinstance(check, dict) and "bound" in check and "risk" in check:   # the mission's
+                parts.append(f"{name} {check['bound']:.3g} (risk {check['risk']:g})")
+        if self.warnings:
+            parts.append(f"{len(self.warnings)} warning{'s' if len(self.warnings) > 1 else ''}")
+        return "Solution(" + ", ".join(parts) + ")"
+
     @classmethod
     def from_document(cls, document: dict[str, Any]) -> Solution:
         if not isinstance(document, dict) or not isinstance(document.get("controls"), dict):
@@ -118,6 +134,21 @@ class Report:
 
     def worst_measured(self, obstacle: str) -> float:
         return float(self.obstacles[obstacle]["max_measured"])
+
+    def __repr__(self) -> str:
+        """One screen in a notebook: the verdict and each measured risk at its worst step
+        (the whole report is ``to_json()``)."""
+        parts = [f"passed={self.passed}", f"samples={self.samples:,}", f"seed={self.seed}"]
+        for name, o in self.obstacles.items():
+            worst = o.get("max_measured", float("nan"))
+            where = "not hit" if worst == 0 else f"{worst:.3g} at k={o.get('max_step')}"
+            parts.append(f"{name} {where} (risk {o.get('risk')})")
+        if self.goal is not None:
+            parts.append(f"goal miss {self.goal.get('miss', float('nan')):.3g} (risk {self.goal.get('risk')})")
+        parts.append(f"any obstacle, any step {self.trajectory_risk.get('measured', float('nan')):.3g}")
+        if self.failures:
+            parts.append(f"{len(self.failures)} failure{'s' if len(self.failures) > 1 else ''}")
+        return "Report(" + ", ".join(parts) + ")"
 
     def to_json(self) -> str:
         from riskplan.report.files import dumps

@@ -356,3 +356,17 @@ def test_a_heading_whose_noise_is_scaled_by_a_control_names_the_increment(cli, t
 def test_a_problem_from_standard_input_is_exit_2_saying_to_give_a_file(cli):
     result = cli("solve", "-")
     assert result.code == 2 and "not from standard input" in result.stderr
+
+
+def test_a_notebook_shows_a_solution_and_a_report_in_a_few_lines():
+    """repr of the API's results: the verdict, the cost and each bound or measured risk, not
+    the arrays and documents (they are to_json())."""
+    import riskplan
+
+    problem = riskplan.parse_problem(SMALL)
+    solution = riskplan.solve(problem)
+    text = repr(solution)
+    assert len(text) < 400 and "status='solved'" in text and "wall" in text and "5 steps x [u]" in text
+    report = riskplan.verify(problem, solution, samples=1000)
+    text = repr(report)
+    assert len(text) < 400 and "passed=True" in text and "samples=1,000" in text and "wall not hit" in text
