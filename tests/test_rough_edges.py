@@ -364,6 +364,8 @@ def test_a_notebook_shows_a_solution_and_a_report_in_a_few_lines():
     import riskplan
 
     problem = riskplan.parse_problem(SMALL)
+    text = repr(problem)
+    assert len(text) < 300 and "5 steps of 0.1" in text and "obstacles [wall 0.1]" in text
     solution = riskplan.solve(problem)
     text = repr(solution)
     assert len(text) < 400 and "status='solved'" in text and "wall" in text and "5 steps x [u]" in text

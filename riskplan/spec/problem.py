@@ -88,6 +88,18 @@ class Scene:
     def control_names(self) -> list[str]:
         return [c.name for c in self.controls]
 
+    def __repr__(self) -> str:
+        """One line in a notebook: what the file declares, by name (the parsed expressions and
+        distributions are the fields)."""
+        horizon = f"{self.steps} steps of {self.dt:g}, " if isinstance(self, Problem) else ""
+        risks = [f"{o.name} {o.risk:g}" for o in self.obstacles]
+        goal = f", goal {self.goal.risk:g}" if self.goal is not None else ""
+        mission = f", mission {self.mission_risk:g}" if self.mission_risk is not None else ""
+        return (f"{type(self).__name__}({self.name!r} from {self.file}: {horizon}states [{', '.join(self.states)}], "
+                f"controls [{', '.join(self.control_names)}], noise [{', '.join(self.noise)}], "
+                f"parameters [{', '.join(self.parameters)}], obstacles [{', '.join(risks)}]{goal}{mission}, "
+                f"bound {self.bound})")
+
     def with_bound(self, bound: str, order: int | str | None = None) -> Scene:
         """The same problem with every chance constraint bounded by ``bound`` (with the
         moments bound, of ``order`` if given, else each constraint's own)."""
@@ -127,7 +139,7 @@ class Scene:
         return hashlib.sha256("|".join(parts).encode()).hexdigest()
 
 
-@dataclass(kw_only=True)
+@dataclass(kw_only=True, repr=False)
 class Problem(Scene):
     """A validated planning problem (every state has dynamics and an initial distribution):
     what the compiler and the Monte Carlo verifier read."""
