@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+
+import pytest
 from conftest import PROBLEMS
 
 from riskplan.compile import cache
@@ -78,3 +81,35 @@ def test_the_compiled_kernels_count_towards_the_limit_and_go_least_recently_used
     (tmp_path / f"{entry}.pkl").unlink()
     cache.compiled(problem)
     assert recent.exists() and not old.exists() and (native / "building").is_dir()
+
+
+def test_a_validated_problem_is_read_back_without_the_schema(tmp_path):
+    """The second load of an unchanged file comes from the problem cache, equal to the first,
+    and a process that reads it back imports neither the schema's pydantic models nor YAML;
+    an edited file is validated again (its errors found), and the same text under another
+    path names that path."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    from riskplan.errors import InputError
+    from riskplan.spec import load_problem
+
+    path = tmp_path / "p.yaml"
+    path.write_text((PROBLEMS / "underwater_feasible.yaml").read_text())
+    first = load_problem(path)
+    again = load_problem(path)
+    assert again == first and again is not first and again.file == str(path)
+    script = ("import sys, riskplan; p = riskplan.load_problem(sys.argv[1]); "
+              "print(p.name, 'riskplan.spec.schema' in sys.modules, 'yaml' in sys.modules)")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = subprocess.run([sys.executable, "-c", script, str(path)], capture_output=True, text=True, env=env)
+    assert out.stdout.split() == [first.name, "False", "False"], out.stderr
+    other = tmp_path / "q.yaml"
+    other.write_text(path.read_text())
+    assert load_problem(other).file == str(other)
+    path.write_text(path.read_text().replace("std: 0.1", "std: -0.1", 1) if "std: 0.1" in path.read_text()
+                    else path.read_text().replace("risk: 0.1", "risk: 1.5", 1))
+    with pytest.raises(InputError):
+        load_problem(path)

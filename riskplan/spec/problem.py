@@ -10,16 +10,15 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Self
-
-from pydantic import ValidationError
+from typing import TYPE_CHECKING, Any, Self
 
 from riskplan.distributions import Distribution
 from riskplan.errors import InputError, InputErrors, Location
 from riskplan.spec import expressions as ex
 from riskplan.spec.loader import Document, PathKey, load_file, load_text
-from riskplan.spec.messages import pydantic_errors
-from riskplan.spec.schema import ProblemFile, make_distribution
+
+if TYPE_CHECKING:  # the schema (pydantic) is imported where a file is validated, not where one is read back
+    from riskplan.spec.schema import ProblemFile
 
 KNOWN = ("t", "k", "dt")
 CONSTRAINT_SCOPE = "obstacles and the goal may use states, parameters, t, k, dt"
@@ -211,6 +210,8 @@ class _Builder:
         return Expression(tree, text, self.doc.locate(path))
 
     def build(self) -> Scene:
+        from riskplan.spec.schema import make_distribution
+
         spec = self.spec
         self._check_names()
         self.states = list(spec.states)
@@ -356,6 +357,11 @@ class _Builder:
 
 
 def from_document(doc: Document) -> Scene:
+    from pydantic import ValidationError
+
+    from riskplan.spec.messages import pydantic_errors
+    from riskplan.spec.schema import ProblemFile
+
     try:
         spec = ProblemFile.model_validate(doc.data)
     except ValidationError as exc:
@@ -375,8 +381,13 @@ def load_scene(path: str | Path) -> Scene:
 def load_problem(path: str | Path) -> Problem:
     """A validated planning problem (solve, verify, plot): the file must have a horizon,
     dynamics and initial states."""
+    from riskplan.spec import cache
+
     started = time.perf_counter()
-    problem = planning_problem(from_document(load_file(path)))
+    problem = cache.validated(path)   # a file validated before, unchanged: read back without pydantic
+    if problem is None:
+        problem = planning_problem(from_document(load_file(path)))
+        cache.remember(path, problem)
     problem.parse_seconds = time.perf_counter() - started
     return problem
 

@@ -1,0 +1,99 @@
+"""Validated problems kept on disk: a file that validated before, unchanged, is read back as its
+:class:`~riskplan.spec.problem.Problem` without pydantic's models (whose import and schema
+building are most of what loading a problem costs a short process such as ``verify``).
+
+An entry is keyed by the file's path as given, the SHA-256 of its bytes, riskplan's version and
+a hash of riskplan's own source (so an edited riskplan never reads an entry it did not write);
+it lives in ``<cache>/problems/`` and at most ``KEEP`` entries are kept, the least recently used
+going first. Only valid problems are kept: every error is found by validating again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import pickle
+from pathlib import Path
+from typing import Any
+
+#: entries kept (a few kilobytes each)
+KEEP = 256
+FORMAT = 1
+
+_SOURCE_HASH: str | None = None
+
+
+def _source_hash() -> str:
+    """SHA-256 of riskplan's source files (read once per process, a few milliseconds)."""
+    global _SOURCE_HASH
+    if _SOURCE_HASH is None:
+        root = Path(__file__).resolve().parent.parent
+        digest = hashlib.sha256()
+        for file in sorted(root.rglob("*.py")):
+            digest.update(str(file.relative_to(root)).encode())
+            digest.update(file.read_bytes())
+        _SOURCE_HASH = digest.hexdigest()
+    return _SOURCE_HASH
+
+
+def _entry(path: str | Path) -> Path | None:
+    """Where the entry of the file at ``path`` as it is now would be; None if it cannot be read."""
+    from riskplan import __version__
+    from riskplan.cachedir import cache_dir
+
+    try:
+        content = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+    key = hashlib.sha256(f"{FORMAT}|{__version__}|{_source_hash()}|{path}|{content}".encode()).hexdigest()[:32]
+    return cache_dir() / "problems" / f"{key}.pkl"
+
+
+def validated(path: str | Path) -> Any | None:
+    """The problem validated before from this file as it is now, or None."""
+    from riskplan.spec.problem import Problem
+
+    if str(path) == "-":
+        return None
+    entry = _entry(path)
+    if entry is None:
+        return None
+    try:
+        with open(entry, "rb") as handle:
+            problem = pickle.load(handle)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError):
+        return None
+    if not isinstance(problem, Problem):
+        return None
+    with contextlib.suppress(OSError):
+        os.utime(entry)   # used now: the last to go
+    return problem
+
+
+def remember(path: str | Path, problem: Any) -> None:
+    """Keep ``problem``, validated from the file at ``path`` (silently not, where the cache
+    cannot be written: it is only slower)."""
+    entry = _entry(path)
+    if entry is None:
+        return
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        tmp = entry.with_name(f".{entry.stem}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as handle:
+            pickle.dump(problem, handle, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, entry)
+        _prune(entry.parent, entry)
+    except (OSError, pickle.PicklingError):
+        pass
+
+
+def _prune(folder: Path, keep: Path) -> None:
+    entries = []
+    for path in folder.glob("*.pkl"):
+        with contextlib.suppress(OSError):
+            entries.append((path.stat().st_mtime, path))
+    for _, path in sorted(entries)[: max(len(entries) - KEEP, 0)]:
+        if path != keep:
+            with contextlib.suppress(OSError):
+                path.unlink()
