@@ -4,8 +4,11 @@ compiled kernels in ``native/``."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+import pickle
 from pathlib import Path
+from typing import Any
 
 
 def cache_dir() -> Path:
@@ -15,3 +18,34 @@ def cache_dir() -> Path:
     from platformdirs import user_cache_dir
 
     return Path(user_cache_dir("riskplan"))
+
+
+def read_entry(path: Path, kind: type) -> Any | None:
+    """The object pickled at ``path`` if it is a ``kind`` (and the entry touched: used now,
+    the last to go when a cache is pruned), else None: a missing, unreadable or foreign
+    entry is a miss."""
+    try:
+        with open(path, "rb") as handle:
+            value = pickle.load(handle)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError):
+        return None
+    if not isinstance(value, kind):
+        return None
+    with contextlib.suppress(OSError):
+        os.utime(path)
+    return value
+
+
+def write_entry(path: Path, value: Any) -> bool:
+    """``value`` pickled to ``path`` through a temporary file and a rename (processes that
+    write the same entry at once leave one whole file); False where it cannot be written (a
+    cache that cannot be written is only slower)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as handle:
+            pickle.dump(value, handle, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+    except (OSError, pickle.PicklingError):
+        return False
+    return True

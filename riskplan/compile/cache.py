@@ -12,11 +12,10 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
-import pickle
 from pathlib import Path
 
 from riskplan import __version__
-from riskplan.cachedir import cache_dir
+from riskplan.cachedir import cache_dir, read_entry, write_entry
 from riskplan.compile.model import CompiledSystem
 
 FORMAT = 2
@@ -60,17 +59,7 @@ def limit_bytes() -> int:
 
 
 def load(key: str) -> CompiledSystem | None:
-    path = cache_dir() / f"{key}.pkl"
-    try:
-        with open(path, "rb") as handle:
-            system = pickle.load(handle)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError):
-        return None
-    if not isinstance(system, CompiledSystem):
-        return None
-    with contextlib.suppress(OSError):
-        os.utime(path)   # used now: the last to go when the cache is pruned
-    return system
+    return read_entry(cache_dir() / f"{key}.pkl", CompiledSystem)
 
 
 def prune(folder: Path, keep: Path) -> None:
@@ -94,16 +83,10 @@ def prune(folder: Path, keep: Path) -> None:
 
 
 def store(key: str, system: CompiledSystem) -> None:
-    folder = cache_dir()
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / f".{key}.{os.getpid()}.tmp"
-        with open(tmp, "wb") as handle:
-            pickle.dump(system, handle, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, folder / f"{key}.pkl")
-        prune(folder, folder / f"{key}.pkl")
-    except OSError:
-        pass  # a cache that cannot be written is only slower
+    entry = cache_dir() / f"{key}.pkl"
+    if write_entry(entry, system):
+        with contextlib.suppress(OSError):
+            prune(entry.parent, entry)
 
 
 def compiled(problem, use_cache: bool = True, max_basis: int | None = None) -> tuple[CompiledSystem, bool]:

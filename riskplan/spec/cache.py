@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import os
-import pickle
 from pathlib import Path
 from typing import Any
+
+from riskplan.cachedir import cache_dir, read_entry, write_entry
 
 #: entries kept (a few kilobytes each)
 KEEP = 256
@@ -40,7 +40,6 @@ def _source_hash() -> str:
 def _entry(path: str | Path) -> Path | None:
     """Where the entry of the file at ``path`` as it is now would be; None if it cannot be read."""
     from riskplan import __version__
-    from riskplan.cachedir import cache_dir
 
     try:
         content = hashlib.sha256(Path(path).read_bytes()).hexdigest()
@@ -59,16 +58,7 @@ def validated(path: str | Path) -> Any | None:
     entry = _entry(path)
     if entry is None:
         return None
-    try:
-        with open(entry, "rb") as handle:
-            problem = pickle.load(handle)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError):
-        return None
-    if not isinstance(problem, Problem):
-        return None
-    with contextlib.suppress(OSError):
-        os.utime(entry)   # used now: the last to go
-    return problem
+    return read_entry(entry, Problem)
 
 
 def remember(path: str | Path, problem: Any) -> None:
@@ -77,15 +67,9 @@ def remember(path: str | Path, problem: Any) -> None:
     entry = _entry(path)
     if entry is None:
         return
-    try:
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        tmp = entry.with_name(f".{entry.stem}.{os.getpid()}.tmp")
-        with open(tmp, "wb") as handle:
-            pickle.dump(problem, handle, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, entry)
-        _prune(entry.parent, entry)
-    except (OSError, pickle.PicklingError):
-        pass
+    if write_entry(entry, problem):
+        with contextlib.suppress(OSError):
+            _prune(entry.parent, entry)
 
 
 def _prune(folder: Path, keep: Path) -> None:
