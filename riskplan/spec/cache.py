@@ -37,36 +37,34 @@ def _source_hash() -> str:
     return _SOURCE_HASH
 
 
-def _entry(path: str | Path) -> Path | None:
-    """Where the entry of the file at ``path`` as it is now would be; None if it cannot be read."""
+def _entry(path: str | Path, sha256: str) -> Path:
+    """Where the entry of the file at ``path`` whose text has the SHA-256 ``sha256`` is."""
     from riskplan import __version__
 
-    try:
-        content = hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError:
-        return None
-    key = hashlib.sha256(f"{FORMAT}|{__version__}|{_source_hash()}|{path}|{content}".encode()).hexdigest()[:32]
+    key = hashlib.sha256(f"{FORMAT}|{__version__}|{_source_hash()}|{path}|{sha256}".encode()).hexdigest()[:32]
     return cache_dir() / "problems" / f"{key}.pkl"
 
 
 def validated(path: str | Path) -> Any | None:
-    """The problem validated before from this file as it is now, or None."""
+    """The problem validated before from this file as it is now, or None (its text read as
+    the loader reads it, so that its hash is the one the problem was validated with)."""
     from riskplan.spec.problem import Problem
 
     if str(path) == "-":
         return None
-    entry = _entry(path)
-    if entry is None:
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
         return None
-    return read_entry(entry, Problem)
+    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    problem = read_entry(_entry(path, digest), Problem)
+    return problem if problem is not None and problem.sha256 == digest else None
 
 
 def remember(path: str | Path, problem: Any) -> None:
-    """Keep ``problem``, validated from the file at ``path`` (silently not, where the cache
-    cannot be written: it is only slower)."""
-    entry = _entry(path)
-    if entry is None:
-        return
+    """Keep ``problem``, validated from the file at ``path`` (keyed by the hash of the text it
+    was validated from; silently not kept where the cache cannot be written: it is only slower)."""
+    entry = _entry(path, problem.sha256)
     if write_entry(entry, problem):
         with contextlib.suppress(OSError):
             _prune(entry.parent, entry)
