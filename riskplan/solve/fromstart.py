@@ -133,7 +133,7 @@ def widened_warm(system: CompiledSystem, transcription: str, program: Program, a
     widened = build(system, transcription, program.guess, widen=cert.widen_to_cover(WARM_FLOOR), variables=variables)
     if len(widened.x0) != len(attempt.x) or len(widened.lbg) != len(attempt.lam_g):
         return None, None
-    solver, seconds = make_solver(widened, verbose, WARM_ITERATIONS, hessian="exact", warm=True)
+    solver, _ = make_solver(widened, verbose, WARM_ITERATIONS, hessian="exact", warm=True)
     timings["nlp_build"] += time.perf_counter() - started
     again = run_solver(solver, widened, attempt.x, attempt.lam_x, attempt.lam_g)
     timings["solve"] += again.seconds

@@ -45,17 +45,11 @@ def _entry(path: str | Path, sha256: str) -> Path:
     return cache_dir() / "problems" / f"{key}.pkl"
 
 
-def validated(path: str | Path) -> Any | None:
-    """The problem validated before from this file as it is now, or None (its text read as
-    the loader reads it, so that its hash is the one the problem was validated with)."""
+def validated(path: str | Path, text: str) -> Any | None:
+    """The problem validated before from the file at ``path`` whose text is ``text`` now, or
+    None."""
     from riskplan.spec.problem import Problem
 
-    if str(path) == "-":
-        return None
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        return None
     digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
     problem = read_entry(_entry(path, digest), Problem)
     return problem if problem is not None and problem.sha256 == digest else None

@@ -59,13 +59,14 @@ def load_text(text: str, file: str = "<problem>") -> Document:
     return parse(text, file)
 
 
-def load_file(path: str | Path) -> Document:
+def read_file(path: str | Path) -> str:
+    """The text of the problem file at ``path`` (errors name it and say what is wrong)."""
     if str(path) == "-":
         raise InputError("a problem is read from a file, not from standard input", Location("-"),
                          "save it to a file and give its path ('-' reads the solution of verify)")
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError("file not found", Location(str(path))) from None
     except IsADirectoryError:
@@ -74,4 +75,7 @@ def load_file(path: str | Path) -> Document:
         raise InputError("is not UTF-8 text", Location(str(path))) from None
     except OSError as exc:
         raise InputError(f"cannot be read: {exc.strerror}", Location(str(path))) from None
-    return load_text(text, str(path))
+
+
+def load_file(path: str | Path) -> Document:
+    return load_text(read_file(path), str(path))

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Self
 from riskplan.distributions import Distribution
 from riskplan.errors import InputError, InputErrors, Location
 from riskplan.spec import expressions as ex
-from riskplan.spec.loader import Document, PathKey, load_file, load_text
+from riskplan.spec.loader import Document, PathKey, load_file, load_text, read_file
 
 if TYPE_CHECKING:  # the schema (pydantic) is imported where a file is validated, not where one is read back
     from riskplan.spec.schema import ProblemFile
@@ -384,9 +384,10 @@ def load_problem(path: str | Path) -> Problem:
     from riskplan.spec import cache
 
     started = time.perf_counter()
-    problem = cache.validated(path)   # a file validated before, unchanged: read back without pydantic
+    text = read_file(path)
+    problem = cache.validated(path, text)   # a file validated before, unchanged: read back without pydantic
     if problem is None:
-        problem = planning_problem(from_document(load_file(path)))
+        problem = planning_problem(from_document(load_text(text, str(path))))
         cache.remember(path, problem)
     problem.parse_seconds = time.perf_counter() - started
     return problem
