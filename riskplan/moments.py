@@ -107,6 +107,57 @@ def _lognormal_mixed(mu: float, sigma: float, p: int, lam: float) -> complex:
     return value
 
 
+#: relative accuracy (against E[|w|^p]) that the Student-t trigonometric moments must reach
+STUDENT_TOLERANCE = 1e-10
+
+
+class MomentUndefined(ArithmeticError):
+    """A moment the moment system needs is infinite for this distribution (heavy tails)."""
+
+    def __init__(self, dist: Any, power: int):
+        self.dist, self.power = dist, power
+        super().__init__(f"E[|w|^{power}] of {dist.describe()} is infinite")
+
+
+def student_absolute_moment(df: float, p: int) -> float:
+    """E[|T|^p] of the standard Student t with ``df`` degrees of freedom (p < df)."""
+    return math.exp(0.5 * p * math.log(df) + math.lgamma(0.5 * (p + 1)) + math.lgamma(0.5 * (df - p))
+                    - 0.5 * math.log(math.pi) - math.lgamma(0.5 * df))
+
+
+@lru_cache(maxsize=4096)
+def _student_mixed(df: float, j: int, beta: float) -> complex:
+    """E[T^j e^{i beta T}] of the standard Student t (j < df), from T = Z sqrt(df / V) with
+    Z standard normal and V chi-square with df degrees of freedom, independent: given V the
+    moment is the normal's, i^j s^j He_j(beta s) e^{-(beta s)^2 / 2} with s = sqrt(df / V), and
+    the expectation over V is a smooth integral in y = log V (composite Gauss-Legendre). On
+    the real line the density's algebraic tails defeat quadrature (scipy's QAWF: 1e-6 near
+    j = df - 1); here the integrand decays like e^{-e^y / 2} on the right and like
+    e^{y (df - j) / 2} e^{-beta^2 df e^{-y} / 2} on the left, cut where either is below 1e-17."""
+    x, w = _legendre(16)
+    hi = math.log(df + 40.0 * math.sqrt(2.0 * df) + 80.0)
+    lo = max(-80.0 / (df - j), math.log(beta * beta * df / 80.0) if beta else -math.inf)
+    width = min(0.25, math.sqrt(2.0 / df))
+    panels = max(1, int(math.ceil((hi - lo) / width)))
+    edges = np.linspace(lo, hi, panels + 1)
+    half = 0.5 * np.diff(edges)
+    y = (edges[:-1, None] + half[:, None] * (x[None, :] + 1.0)).ravel()
+    weights = (half[:, None] * 2.0 * w[None, :]).ravel()   # _legendre's weights sum to 1 on [-1, 1]
+    v = np.exp(y)
+    density = np.exp(0.5 * df * y - 0.5 * v - 0.5 * df * math.log(2.0) - math.lgamma(0.5 * df))
+    s = np.sqrt(df / v)
+    coef = np.zeros(j + 1)
+    coef[j] = 1.0
+    terms = weights * density * s**j * np.polynomial.hermite_e.hermeval(beta * s, coef) * np.exp(-0.5 * (beta * s) ** 2)
+    scale = student_absolute_moment(df, j)
+    rounding = 1e-15 * float(np.sum(np.abs(terms))) + 1e-15 * scale
+    if rounding > STUDENT_TOLERANCE * scale:
+        raise MomentAccuracyError(
+            f"E[T^{j} exp(i {beta:g} T)] of student_t(df={df:g}) cannot be computed to "
+            f"{STUDENT_TOLERANCE:g} relative accuracy")
+    return complex((1j**j) * float(np.sum(terms)))
+
+
 # --- polynomial-trigonometric moments ----------------------------------------------------
 
 

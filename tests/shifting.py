@@ -16,7 +16,7 @@ import yaml
 LOCATION_KEYS = {
     "uniform": ("low", "high"), "normal": ("mean",), "beta": ("low", "high"), "gamma": ("loc",),
     "laplace": ("loc",), "exponential": ("loc",), "truncnormal": ("mean", "low", "high"),
-    "constant": ("value",),
+    "constant": ("value",), "student_t": ("loc",),
 }
 
 
@@ -29,10 +29,13 @@ def _substitute(text: str, offsets: dict[str, float]) -> str:
 def _shift_distribution(spec: dict[str, Any], x0: float) -> dict[str, Any]:
     spec = dict(spec)
     dist = spec["dist"]
+    if dist == "mixture":
+        spec["components"] = [_shift_distribution(c, x0) for c in spec["components"]]
+        return spec
     if dist == "beta":
         spec.setdefault("low", 0)
         spec.setdefault("high", 1)
-    if dist in ("gamma", "exponential"):
+    if dist in ("gamma", "exponential", "student_t"):
         spec.setdefault("loc", 0)
     for key in LOCATION_KEYS[dist]:
         spec[key] = f"({spec[key]}) + ({x0!r})"

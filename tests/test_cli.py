@@ -47,6 +47,17 @@ CASES = {
     "coefficient_overflow.yaml": (None, ["coefficients overflow", "rescale"]),
     "angle_state_not_additive.yaml": (12, ["angle state", "h + d(controls, noise, t)"]),
     "angle_half_coefficient.yaml": (11, ["non-integer coefficient 0.5"]),
+    "mixture_weights.yaml": (8, ["noise.wv", "mixture weights must sum to 1 (got 1.1)"]),
+    "mixture_lengths.yaml": (8, ["noise.wv", "1 weights for 2 components"]),
+    "mixture_nested.yaml": (8, ["noise.wv.components[0]", "cannot be mixtures"]),
+    "mixture_component_key.yaml": (8, ["noise.wv.components[0].sd", "unknown key 'sd'", "did you mean 'std'"]),
+    "student_t_df.yaml": (8, ["noise.wv", "student_t needs df > 2", "variance is infinite"]),
+    "student_t_alias.yaml": (8, ["unknown distribution 't'", "did you mean 'student_t'"]),
+    "student_t_tail.yaml": (8, ["noise 'wv' is student_t(df=3.5", "order 4 and above are infinite",
+                                "needs E[wv^4]", "no bound from E[q] and E[q^2]", "df > 4"]),
+    "student_t_initial.yaml": (13, ["initial.x", "initial state 'x'", "needs E[x^4]"]),
+    "student_t_parameter_order.yaml": (16, ["parameters.r", "parameter 'r'", "order 7 and above",
+                                            "lower the moments bound's order on post", "order: auto"]),
 }
 
 

@@ -13,6 +13,23 @@ from riskplan import distributions as d
 
 pytestmark = pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")
 
+class _MixtureReference:
+    """A mixture of scipy distributions, as much of scipy's interface as the tests use."""
+
+    def __init__(self, weights, parts):
+        self.weights, self.parts = weights, parts
+
+    def support(self):
+        ends = [p.support() for p in self.parts]
+        return min(a for a, _ in ends), max(b for _, b in ends)
+
+    def pdf(self, x):
+        return sum(w * p.pdf(x) for w, p in zip(self.weights, self.parts))
+
+    def mean(self):
+        return sum(w * p.mean() for w, p in zip(self.weights, self.parts))
+
+
 CASES = [
     (d.Uniform(-0.1, 0.2), stats.uniform(-0.1, 0.3)),
     (d.Normal(0.3, 0.5), stats.norm(0.3, 0.5)),
@@ -23,6 +40,11 @@ CASES = [
     (d.Laplace(0.2, 0.3), stats.laplace(0.2, 0.3)),
     (d.TruncNormal(0.0, 1.0, -0.5, 2.0), stats.truncnorm(-0.5, 2.0)),
     (d.LogNormal(0.1, 0.3), stats.lognorm(0.3, scale=math.exp(0.1))),
+    (d.StudentT(9.0, 0.1, 0.4), stats.t(9.0, 0.1, 0.4)),
+    (d.Mixture((0.3, 0.7), (d.Normal(-1.0, 0.3), d.Laplace(0.8, 0.2))),
+     _MixtureReference((0.3, 0.7), (stats.norm(-1.0, 0.3), stats.laplace(0.8, 0.2)))),
+    (d.Mixture((0.5, 0.5), (d.Uniform(-0.4, -0.2), d.Beta(2, 3, 0.1, 0.5))),
+     _MixtureReference((0.5, 0.5), (stats.uniform(-0.4, 0.2), stats.beta(2, 3, loc=0.1, scale=0.4)))),
 ]
 IDS = [c[0].describe() for c in CASES]
 

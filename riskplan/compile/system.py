@@ -14,6 +14,7 @@ import numpy as np
 from riskplan.compile.augment import Augmenter, augment_dynamics, build_updates, centre, reference_inputs
 from riskplan.compile.centre import recentred, shift_pattern
 from riskplan.compile.closure import Closure, downward_closure, grevlex
+from riskplan.compile.finite import check_finite, parameters_allow, undefined_error
 from riskplan.compile.groups import shared_polynomials
 from riskplan.compile.model import (
     FIXED_SPREAD_BUDGET,
@@ -21,11 +22,10 @@ from riskplan.compile.model import (
     CompiledSystem,
     ConstraintRows,
     Monomial,
-    ParameterMoments,
 )
 from riskplan.compile.poly import CoefficientOverflow, Poly
 from riskplan.compile.spread import fixed_spread, moments_read
-from riskplan.distributions import MomentAccuracyError
+from riskplan.distributions import MomentAccuracyError, MomentUndefined
 from riskplan.errors import InputError, Location
 from riskplan.spec.problem import Problem, Scene
 
@@ -80,6 +80,8 @@ def _overflow_is_input_error(problem: Scene):
             "use a smaller sigma, or a distribution with a closed-form characteristic function "
             "(normal, gamma, laplace)",
         ) from None
+    except MomentUndefined as exc:
+        raise undefined_error(problem, exc) from None
 
 
 @dataclass
@@ -92,6 +94,8 @@ class _Parsed:
     stage_cost: Poly | None
     #: per constraint, the moments E[q^j] needs at each order above 2 (what ``auto`` may raise to)
     needs: dict[str, Callable[[int], list[Monomial]]]
+    #: per constraint, each parameter's degree in q (E[q^j] needs its moments to j times that)
+    parameter_degrees: dict[str, dict[str, int]]
 
 
 def _orders(problem: Problem, auto: int) -> dict[str, int]:
@@ -119,9 +123,10 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
                 continue
             budget = FIXED_SPREAD_BUDGET
         closer = Closure(parsed.aug, parsed.updates, max_basis if last else min(max_basis, budget))
-        try:
+        try:  # a basis over the budget, or an infinite moment: the next lower order
             closure = closer.run(parsed.seeds)
-        except InputError:
+            check_finite(problem, parsed.aug.aug_names, closure[0], orders, parsed.parameter_degrees)
+        except (InputError, MomentUndefined):
             if last:
                 raise
             continue
@@ -151,7 +156,8 @@ def _raised(problem: Problem, orders: dict[str, int], parsed: _Parsed, basis: li
         for order in AUTO_ORDERS:
             if order <= raised[c.name]:
                 break
-            if carried.issuperset(parsed.needs[c.name](order)):
+            if (carried.issuperset(parsed.needs[c.name](order))
+                    and parameters_allow(problem, parsed.parameter_degrees[c.name], order)):
                 raised[c.name] = order
                 break
     return raised
@@ -256,8 +262,11 @@ def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, 
                                 shifted_cols)
 
     needs: dict[str, Callable[[int], list[Monomial]]] = {}
+    degrees: dict[str, dict[str, int]] = {}
     for c, expr in constraint_exprs:
         q = aug.to_poly(expr, c.p)
+        exponents = q.exponents()
+        degrees[c.name] = {p: int(exponents[:, aug.space.index(p)].max(initial=0)) for p in problem.parameters}
         seeds += seeds_of(_expect_parameters(problem, aug, q * q))
         seeds += seeds_of(_expect_parameters(problem, aug, q))
         # E[q^j]: within the j-fold sums of q's monomials (no expansion needed)
@@ -270,7 +279,7 @@ def _parse(problem: Problem, pythagorean: bool, extra_monomials: list[dict[str, 
         seeds += seeds_of(stage_cost)
     if terminal is not None and problem.cost_terminal is not None:
         seeds += seeds_of(aug.to_poly(terminal, problem.cost_terminal))
-    return _Parsed(aug, updates, seeds, stage_cost, needs)
+    return _Parsed(aug, updates, seeds, stage_cost, needs, degrees)
 
 
 def _power_needs(support: np.ndarray, shifted_cols: list[int], order: int) -> list[Monomial]:
@@ -327,13 +336,10 @@ def _stage_cost(parsed: _Parsed, index: dict[Monomial, int], features: dict[Mono
 def _state_moments(problem: Problem, aug: Augmenter, index: dict[Monomial, int]) -> dict[str, tuple[int, int]]:
     """Where each state's first and second moments sit in the basis."""
     n_aug = len(aug.aug_names)
-    report = {}
-    for state in problem.states:
-        i = aug.aug_names.index(state)
-        one, two = [0] * n_aug, [0] * n_aug
-        one[i], two[i] = 1, 2
-        report[state] = (index[tuple(one)], index[tuple(two)])
-    return report
+
+    def unit(state: str, power: int) -> Monomial:
+        return tuple(power if name == state else 0 for name in aug.aug_names[:n_aug])
+    return {state: (index[unit(state, 1)], index[unit(state, 2)]) for state in problem.states}
 
 
 def _nominal(problem: Problem) -> dict:
@@ -345,51 +351,3 @@ def _nominal(problem: Problem) -> dict:
         "parameters": {p: d.mean for p, d in problem.parameters.items()},
         "goal": problem.goal.p.tree if problem.goal is not None else None,
     }
-
-
-def parameter_moments(problem: Scene, name: str, t: float = 0.0) -> ParameterMoments:
-    """Moments over the parameters of an obstacle (or the goal) for deterministic states."""
-    with _overflow_is_input_error(problem):
-        return _parameter_moments(problem, name, t)
-
-
-def _parameter_moments(problem: Scene, name: str, t: float) -> ParameterMoments:
-    constraint = next((c for c in problem.constraints if c.name == name), None)
-    if constraint is None:
-        raise InputError(f"no obstacle named '{name}'", Location(problem.file),
-                         "obstacles: " + ", ".join(o.name for o in problem.obstacles))
-    aug = Augmenter(problem)
-    expr = aug.rewrite(aug.sympify(constraint.p), "constraint", constraint.p)
-    aug.build_space()
-    q = aug.to_poly(expr, constraint.p)
-    n_aug = len(aug.aug_names)
-    known = {i: v for i, v in _known_at(aug, t).items()}
-
-    def split(poly: Poly):
-        poly = poly.substitute_constants(known)
-        exps = poly.exponents()
-        return exps[:, :n_aug], poly.coefs
-
-    mean = split(_expect_parameters(problem, aug, q))
-    second = split(_expect_parameters(problem, aug, q * q))
-    used = [p for p in problem.parameters if p in constraint.p.symbols]
-    by_parameter = None
-    if len(used) == 1:
-        col = aug.space.index(used[0])
-        q_t = q.substitute_constants(known)
-        exps = q_t.exponents()
-        by_parameter = {}
-        for power in np.unique(exps[:, col]):
-            rows = exps[:, col] == power
-            by_parameter[int(power)] = (exps[rows][:, :n_aug], q_t.coefs[rows])
-    return ParameterMoments(list(aug.aug_names), mean, second, by_parameter, used[0] if len(used) == 1 else None)
-
-
-def _known_at(aug: Augmenter, t: float) -> dict[int, float]:
-    from riskplan.spec.expressions import evaluate, symbols
-
-    values = {}
-    for name, tree in zip(aug.known_names, aug.known_trees):
-        if symbols(tree) <= {"t"}:  # controls and the reference cannot appear in an obstacle
-            values[aug.space.index(name)] = float(evaluate(tree, {"t": t}, np.sin, np.cos))
-    return values

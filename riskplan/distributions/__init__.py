@@ -9,15 +9,22 @@ Every distribution supplies
   function where it is known (normal, gamma, exponential, laplace, constant), otherwise
   Gauss quadrature matched to the density (Gauss-Legendre for uniform and truncated
   normal, Gauss-Jacobi for beta, Gauss-Hermite in log space for lognormal);
-- ``sample(rng, size)``: draws with a numpy Generator (no scipy.stats on that path).
+- ``sample(rng, size)``: draws with a numpy Generator (no scipy.stats on that path);
+- ``moment_limit``: the smallest p whose moment E[|w|^p] is infinite (Student t's df), or
+  None; a moment at or above it raises :class:`MomentUndefined`.
+
+A mixture's moments are its components' weighted sums; the Student t's trigonometric ones
+come from its normal scale-mixture form (riskplan.moments).
 
 Nothing here samples to compute a moment.
 """
 
 from riskplan.distributions.base import Distribution
 from riskplan.distributions.bounded import Beta, TruncNormal, Uniform
-from riskplan.distributions.unbounded import Constant, Exponential, Gamma, Laplace, LogNormal, Normal
-from riskplan.moments import LOGNORMAL_TOLERANCE, MomentAccuracyError, trig_moment
+from riskplan.distributions.mixture import Mixture
+from riskplan.distributions.unbounded import Constant, Exponential, Gamma, Laplace, LogNormal, Normal, StudentT
+from riskplan.moments import LOGNORMAL_TOLERANCE, MomentAccuracyError, MomentUndefined, trig_moment
 
 __all__ = ["LOGNORMAL_TOLERANCE", "Beta", "Constant", "Distribution", "Exponential", "Gamma", "Laplace",
-           "LogNormal", "MomentAccuracyError", "Normal", "TruncNormal", "Uniform", "trig_moment"]
+           "LogNormal", "Mixture", "MomentAccuracyError", "MomentUndefined", "Normal", "StudentT", "TruncNormal",
+           "Uniform", "trig_moment"]

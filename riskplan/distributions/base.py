@@ -19,6 +19,11 @@ class Distribution:
         """The interval that holds all the mass (or +-inf)."""
         return (-math.inf, math.inf)
 
+    @property
+    def moment_limit(self) -> int | None:
+        """The smallest p with E[|w|^p] infinite (None: every moment is finite)."""
+        return None
+
     def raw_moment(self, p: int) -> float:
         raise NotImplementedError
 

@@ -1,5 +1,5 @@
 """Distributions on a half-line or the whole line, and the constant: normal, gamma,
-exponential, laplace, lognormal."""
+exponential, laplace, lognormal, Student t."""
 
 from __future__ import annotations
 
@@ -11,11 +11,14 @@ import numpy as np
 from riskplan.distributions.base import MOMENT_ACCURACY, Distribution
 from riskplan.moments import (
     LOGNORMAL_TOLERANCE,
+    STUDENT_TOLERANCE,
+    MomentUndefined,
     _from_cumulants,
     _hermite,
     _lognormal_mixed,
     _shifted_mixed,
     _shifted_moment,
+    _student_mixed,
 )
 
 
@@ -187,6 +190,66 @@ class LogNormal(Distribution):
         x = np.asarray(x, dtype=float)
         with np.errstate(divide="ignore"):
             return np.where(x > 0, ndtr((np.log(np.maximum(x, 1e-300)) - self.mu) / self.sigma), 0.0)
+
+
+@dataclass(frozen=True, eq=True)
+class StudentT(Distribution):
+    """loc + scale T, T Student t with ``df`` degrees of freedom: heavy tails, whose moments
+    of order df and above are infinite (:attr:`moment_limit`); asking for one raises
+    :class:`~riskplan.moments.MomentUndefined`."""
+
+    df: float
+    loc: float = 0.0
+    scale: float = 1.0
+    name = "student_t"
+
+    @property
+    def moment_limit(self) -> int:
+        return math.ceil(self.df)
+
+    def _standard(self, j: int) -> float:
+        """E[T^j] = df^(j/2) prod_{i <= j/2} (2i - 1) / (df - 2i) for even j < df."""
+        if j >= self.df:
+            raise MomentUndefined(self, j)
+        if j % 2:
+            return 0.0
+        value = 1.0
+        for i in range(1, j // 2 + 1):
+            value *= self.df * (2 * i - 1) / (self.df - 2 * i)
+        return value
+
+    def raw_moment(self, p: int) -> float:
+        return _shifted_moment(p, self.loc, self.scale, [self._standard(j) for j in range(p + 1)])
+
+    @property
+    def mean(self) -> float:
+        return self.loc
+
+    @property
+    def std(self) -> float:
+        return self.scale * math.sqrt(self.df / (self.df - 2.0))
+
+    def _central(self, p: int) -> float:
+        return self.scale**p * self._standard(p)
+
+    def moment_accuracy(self, p: int, trigonometric: bool) -> float:
+        return STUDENT_TOLERANCE if trigonometric else MOMENT_ACCURACY
+
+    def _mixed(self, p: int, lam: float) -> complex:
+        if p >= self.df:
+            raise MomentUndefined(self, p)
+        return _shifted_mixed(p, lam, self.loc, self.scale, lambda j, b: _student_mixed(float(self.df), j, b))
+
+    def sample(self, rng, size):
+        z = rng.standard_t(self.df, size)
+        z *= self.scale
+        z += self.loc
+        return z
+
+    def cdf(self, x):
+        from scipy.special import stdtr
+
+        return stdtr(self.df, (np.asarray(x, dtype=float) - self.loc) / self.scale)
 
 
 @dataclass(frozen=True, eq=True)

@@ -10,7 +10,13 @@ from pydantic import ValidationError
 from riskplan.errors import InputError
 from riskplan.spec import expressions as ex
 from riskplan.spec.loader import Document, PathKey
-from riskplan.spec.schema import DISTRIBUTIONS, NO_MOMENTS, SUPPORTED_DISTRIBUTIONS, field_vocabulary
+from riskplan.spec.schema import (
+    DISTRIBUTION_ALIASES,
+    DISTRIBUTIONS,
+    NO_MOMENTS,
+    SUPPORTED_DISTRIBUTIONS,
+    field_vocabulary,
+)
 
 #: keys users write for the ones the schema knows
 SYNONYMS = {"variance": "std", "var": "std", "sigma": "std", "sd": "std", "stddev": "std", "stdev": "std",
@@ -45,7 +51,7 @@ def _unknown_key(path: PathKey, loc: tuple[Any, ...], vocabulary: Any) -> tuple[
     distribution, the words are that distribution's keys (``mean`` is a key of normal, not
     of laplace)."""
     key = str(path[-1]) if path else "?"
-    tag = next((str(part) for part in loc[:-1] if str(part) in DISTRIBUTIONS), None)
+    tag = next((str(part) for part in reversed(loc[:-1]) if str(part) in DISTRIBUTIONS), None)  # the innermost
     keys = [k for k in DISTRIBUTIONS[tag].model_fields if k != "dist"] if tag else vocabulary
     guess = SYNONYMS.get(key.lower()) if not tag or SYNONYMS.get(key.lower()) in keys else None
     if tag and "loc" in keys and key.lower() in ("mean", "mu", "location", "average"):
@@ -77,11 +83,19 @@ def pydantic_errors(exc: ValidationError, doc: Document) -> list[InputError]:
             msg = f"missing required key '{path[-1]}'" if path else "missing required key"
         elif kind == "union_tag_invalid":
             tag = str(err.get("ctx", {}).get("tag", "?"))
+            if tag == "mixture" and "components" in path:
+                errors.append(InputError("a mixture's components cannot be mixtures", doc.locate(path),
+                                         "list the inner mixture's components in the outer one, each weight "
+                                         "multiplied by the inner mixture's"))
+                continue
             if tag.lower() in NO_MOMENTS:
                 msg = f"distribution '{tag}' is not supported: {NO_MOMENTS[tag.lower()]}, so moment bounds do not exist"
             else:
                 msg = f"unknown distribution '{tag}'"
             hint = "supported: " + ", ".join(SUPPORTED_DISTRIBUTIONS)
+            alias = DISTRIBUTION_ALIASES.get(tag.lower()) or ex.did_you_mean(tag, list(SUPPORTED_DISTRIBUTIONS))
+            if alias and alias != tag:
+                hint = f"did you mean '{alias}'? " + hint
         elif kind == "union_tag_not_found":
             msg = "missing 'dist': name the distribution"
             hint = "supported: " + ", ".join(SUPPORTED_DISTRIBUTIONS)

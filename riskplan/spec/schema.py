@@ -264,6 +264,58 @@ class ConstantSpec(_Strict):
         return Constant(self.value)
 
 
+@_registered
+class StudentTSpec(_Strict):
+    dist: Literal["student_t"]
+    df: Annotated[Number, Field(description="degrees of freedom; moments of order df and above are infinite")]
+    loc: Number = 0.0
+    scale: Annotated[Number, Field(gt=0)] = 1.0
+
+    @model_validator(mode="after")
+    def _variance(self):
+        if not self.df > 2:
+            raise ValueError(f"student_t needs df > 2 (got df={self.df:g}): with df <= 2 its variance is "
+                             "infinite, and every bound needs E[q^2]")
+        return self
+
+    def build(self):
+        from riskplan.distributions import StudentT
+
+        return StudentT(self.df, self.loc, self.scale)
+
+
+if TYPE_CHECKING:
+    ComponentSpec = Any
+else:  # a mixture's components: any distribution but a mixture
+    ComponentSpec = Annotated[Union[tuple(DISTRIBUTIONS.values())], Field(discriminator="dist")]  # noqa: UP007
+
+#: how far a mixture's weights may sum from 1 (rounding of weights written to a few digits)
+WEIGHT_SUM_TOLERANCE = 1e-9
+
+
+@_registered
+class MixtureSpec(_Strict):
+    dist: Literal["mixture"]
+    weights: list[Annotated[Number, Field(gt=0)]] = Field(description="each component's probability; they sum to 1")
+    components: list[ComponentSpec] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _weights(self):
+        if len(self.weights) != len(self.components):
+            raise ValueError(f"mixture has {len(self.weights)} weights for {len(self.components)} components: "
+                             "give one weight per component")
+        total = math.fsum(self.weights)
+        if abs(total - 1.0) > WEIGHT_SUM_TOLERANCE:
+            raise ValueError(f"mixture weights must sum to 1 (got {total:.12g})")
+        return self
+
+    def build(self):
+        from riskplan.distributions import Mixture
+
+        total = math.fsum(self.weights)
+        return Mixture(tuple(float(w) / total for w in self.weights), tuple(c.build() for c in self.components))
+
+
 if TYPE_CHECKING:
     DistSpec = Any
 else:
@@ -274,8 +326,12 @@ NO_MOMENTS = {
     "cauchy": "it has no mean or variance",
     "levy": "it has no mean or variance",
     "pareto": "its higher moments may not exist",
-    "student": "its higher moments may not exist",
-    "t": "its higher moments may not exist",
+}
+#: names users write for a supported distribution
+DISTRIBUTION_ALIASES = {
+    "t": "student_t", "student": "student_t", "studentt": "student_t", "student-t": "student_t",
+    "students_t": "student_t", "gaussian": "normal", "gauss": "normal", "gmm": "mixture",
+    "gaussian_mixture": "mixture", "normal_mixture": "mixture",
 }
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from riskplan.bounds import risk_bound
 from riskplan.compile.model import ParameterMoments
-from riskplan.compile.system import parameter_moments
+from riskplan.compile.scene import parameter_moments
 from riskplan.errors import InputError, Location
 from riskplan.spec.expressions import evaluate
 from riskplan.spec.problem import Problem, Scene
