@@ -34,7 +34,10 @@ def check_file(path: str | Path, basis: bool = False) -> dict[str, Any]:
         v, g = program.size
         info[f"nlp_{transcription}"] = f"{v} variables, {g} constraints"
     info["transcription_auto"] = auto_transcription(system)
-    info["warnings"] = problem_warnings(problem)
+    orders = [f"{c.name} {c.order}" for c in system.constraints if c.bound == "moments"]
+    if orders:
+        info["moments_bound_order"] = ", ".join(orders)
+    info["warnings"] = problem_warnings(problem) + list(system.notes)
     if basis:
         info["basis"] = [system.monomial_name(i) for i in range(system.size)]
     info["parse_s"] = round(timings["parse"], 3)

@@ -82,6 +82,7 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
         unimodality = check_unimodality(problem, result.controls, binding_steps(result.bound_check))
         warnings = [r.warning() for r in unimodality if r.rejected]
         timings["unimodality"] = time.perf_counter() - checked
+    warnings += list(system.notes)
     if result.status is Status.SOLVED:
         from riskplan.solve.between import crossing_warnings
         from riskplan.solve.usable import lowered_warnings

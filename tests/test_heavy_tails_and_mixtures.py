@@ -106,6 +106,17 @@ def _order_of(text: str) -> dict[str, int]:
     return {c.name: c.order for c in system.constraints}
 
 
+def test_order_auto_says_which_moment_kept_it_lower(cli):
+    system = compile_problem(problem_from_text((MOMENTS / "heavy_gust.yaml").read_text()))
+    assert len(system.notes) == 1
+    assert system.notes[0].startswith("order auto took post 4, goal 4 moments of q: order 6 needs E[g")
+    assert "infinite for noise 'g" in system.notes[0] and "student_t(df=9" in system.notes[0]
+    result = cli("check", MOMENTS / "heavy_gust.yaml")
+    assert result.code == 0 and "warning: order auto took post 4, goal 4" in " ".join(result.stderr.split())
+    assert "post 4, goal 4" in result.stdout
+    assert not compile_problem(problem_from_text((MOMENTS / "bimodal_lane.yaml").read_text())).notes
+
+
 def test_order_auto_takes_the_highest_order_whose_moments_exist():
     """q is quadratic in the position, which is linear in the gusts: E[q^j] needs E[g^(2j)].
     With df 9 that is order 4 (E[g^8]); the same file with normal gusts takes order 8."""

@@ -72,6 +72,15 @@ def undefined_error(problem: Any, exc: MomentUndefined) -> InputError:
         f"moment system needs E[{name or 'w'}^{exc.power}]", location, hint)
 
 
+def order_note(problem: Any, exc: MomentUndefined, refused: int, orders: dict[str, int]) -> str:
+    """Why ``order: auto`` took fewer moments than it would with lighter tails."""
+    role, name = _owner(problem, exc.dist)
+    taken = ", ".join(f"{c.name} {orders[c.name]}" for c in problem.constraints
+                      if c.bound == "moments" and c.order == "auto")
+    return (f"order auto took {taken} moments of q: order {refused} needs E[{name}^{exc.power}], infinite for "
+            f"{ROLE_WORDS[role]} '{name}' ({exc.dist.describe()})")
+
+
 def _owner(problem: Any, dist: Any) -> tuple[str, str | None]:
     """The file's section and name of ``dist`` (or of the mixture it is a component of)."""
     for role in ("noise", "initial", "parameters"):

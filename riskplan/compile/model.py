@@ -93,6 +93,8 @@ class CompiledSystem:
     #: the controls move only the means: the central moments are the same for every control
     #: sequence (see riskplan.compile.spread)
     fixed_spread: bool = False
+    #: what the compiler chose for the user and why (order auto below an infinite moment)
+    notes: list[str] = field(default_factory=list)
     #: built CasADi functions, shared by every re-centred copy (they do not depend on r)
     functions: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
     #: the transition grouped by shared polynomials, made when compiled (see :meth:`shared`)

@@ -14,7 +14,7 @@ import numpy as np
 from riskplan.compile.augment import Augmenter, augment_dynamics, build_updates, centre, reference_inputs
 from riskplan.compile.centre import recentred, shift_pattern
 from riskplan.compile.closure import Closure, downward_closure, grevlex
-from riskplan.compile.finite import check_finite, parameters_allow, undefined_error
+from riskplan.compile.finite import check_finite, order_note, parameters_allow, undefined_error
 from riskplan.compile.groups import shared_polynomials
 from riskplan.compile.model import (
     FIXED_SPREAD_BUDGET,
@@ -113,6 +113,7 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
     at most ``MOMENT_BUDGET``."""
     has_auto = any(c.bound == "moments" and c.order == "auto" for c in problem.constraints)
     attempts = AUTO_ORDERS if has_auto else AUTO_ORDERS[:1]
+    infinite: tuple[int, MomentUndefined] | None = None   # the last order refused, if for one
     for i, auto in enumerate(attempts):
         orders = _orders(problem, auto)
         parsed = _parse(problem, pythagorean, extra_monomials, orders)
@@ -126,13 +127,16 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
         try:  # a basis over the budget, or an infinite moment: the next lower order
             closure = closer.run(parsed.seeds)
             check_finite(problem, parsed.aug.aug_names, closure[0], orders, parsed.parameter_degrees)
-        except (InputError, MomentUndefined):
+        except (InputError, MomentUndefined) as exc:
             if last:
                 raise
+            infinite = (auto, exc) if isinstance(exc, MomentUndefined) else None   # the order just above
             continue
         trig = _trig_power(parsed.aug.aug_names, closure[0])
         if trig <= MAX_TRIG_POWER or max(orders.values()) <= 2:
-            return parsed, _raised(problem, orders, parsed, closure[0]), closure, closer.moment_accuracy
+            raised = _raised(problem, orders, parsed, closure[0])
+            notes = [order_note(problem, infinite[1], infinite[0], raised)] if infinite else []
+            return parsed, raised, closure, closer.moment_accuracy, notes
         if last or not has_auto:
             raise InputError(
                 f"the moments bound of this order needs moments of sin/cos of an angle state up to power {trig}, "
@@ -178,7 +182,7 @@ def _trig_power(names: list[str], basis: list[Monomial]) -> int:
 def _compile(problem: Problem, max_basis: int, pythagorean: bool,
              extra_monomials: list[dict[str, int]] | None) -> CompiledSystem:
     started = time.perf_counter()
-    parsed, orders, closure, accuracy = _closed(problem, max_basis, pythagorean, extra_monomials)
+    parsed, orders, closure, accuracy, notes = _closed(problem, max_basis, pythagorean, extra_monomials)
     t_parsed = time.perf_counter()
     aug = parsed.aug
     basis, features, transition = _sorted(*closure)
@@ -219,6 +223,7 @@ def _compile(problem: Problem, max_basis: int, pythagorean: bool,
         moment_accuracy=accuracy,
         mission_risk=problem.mission_risk,
         fixed_spread=fixed_spread(aug, parsed.updates),
+        notes=notes,
         groups=groups,
     )
     return recentred(template, template.guess_controls())
