@@ -157,3 +157,42 @@ def test_the_bimodal_pedestrian_is_passed_between_its_modes_where_two_moments_se
     assert np.max(np.abs(path[:, 1])) < 0.1      # straight down the lane, between the two modes
     for bound in ("vp", "cantelli"):
         assert api.solve(problem, bound=bound).status.value == "infeasible"
+
+
+WALL = """
+name: wall
+horizon: {steps: 1, dt: 1}
+states: [x]
+controls: {u: {guess: 2}}
+initial: {x: {dist: constant, value: 0}}
+parameters: {w: DIST}
+risk: 0.01
+dynamics: {x: x + u}
+obstacles:
+  - {name: wall, p: x - w}
+cost: {stage: u**2}
+"""
+
+
+@pytest.mark.parametrize("dist,order", [
+    ("{dist: student_t, df: 3.5, scale: 0.1}", None),    # E[w^4] infinite: two moments
+    ("{dist: student_t, df: 5, scale: 0.1}", 4),
+    ("{dist: student_t, df: 30, scale: 0.1}", 8),
+    ("{dist: mixture, weights: [0.97, 0.03], components: [{dist: normal, std: 0.1}, "
+     "{dist: normal, mean: 1, std: 0.05}]}", 8),
+    ("{dist: mixture, weights: [0.5, 0.5], components: [{dist: uniform, low: -1, high: -0.8}, "
+     "{dist: uniform, low: 0.8, high: 1}]}", 8),
+    # two atoms: the Hankel matrix of E[q^j] is singular beyond two moments
+    ("{dist: mixture, weights: [0.995, 0.005], components: [{dist: constant, value: 0}, "
+     "{dist: constant, value: 1}]}", None),
+], ids=["t-df3.5", "t-df5", "t-df30", "rare-mode", "two-uniforms", "two-atoms"])
+def test_a_wall_behind_heavy_tailed_bimodal_or_discrete_uncertainty_is_certified_soundly(dist, order):
+    """x = u must stay clear of a wall at w: the true risk Prob(w >= u) is exact from w's
+    distribution function, so soundness is checked without sampling."""
+    problem = api.parse_problem(WALL.replace("DIST", dist), "wall.yaml")
+    solution = api.solve(problem)
+    assert solution.solved, solution.message
+    check = solution.document["bound_check"]["wall"]
+    assert check.get("order") == order and check["upper"] <= 0.01
+    true_risk = 1.0 - float(problem.parameters["w"].cdf(solution.controls[0, 0]))
+    assert true_risk <= 0.01
