@@ -101,6 +101,21 @@ def test_compiled_moments_with_student_and_mixture_noise_match_monte_carlo(tmp_p
     _check_against_monte_carlo(path, controls)
 
 
+def test_a_heading_with_student_and_mixture_noise_matches_monte_carlo(tmp_path):
+    """The compiler's test unicycle with a Student t turn rate inside cos/sin of the heading
+    (its polynomial-trigonometric moments E[w^p cos^a sin^b]) and a bimodal heading start."""
+    text = (ASSETS / "unicycle.yaml").read_text()
+    text = text.replace("wth: {dist: beta, a: 1, b: 3}", "wth: {dist: student_t, df: 30, loc: 0.3, scale: 0.4}")
+    text = text.replace("theta: {dist: uniform, low: pi/3 - 0.1, high: pi/3 + 0.1}",
+                        "theta: {dist: mixture, weights: [0.4, 0.6], components: "
+                        "[{dist: normal, mean: pi/3 - 0.2, std: 0.05}, {dist: normal, mean: pi/3 + 0.2, std: 0.05}]}")
+    assert "student_t" in text and "mixture" in text
+    path = tmp_path / "unicycle_heavy.yaml"
+    path.write_text(text)
+    controls = np.column_stack([np.linspace(1.0, -0.5, 6), np.linspace(0.5, -1.0, 6)])
+    _check_against_monte_carlo(path, controls)
+
+
 def _order_of(text: str) -> dict[str, int]:
     system = compile_problem(problem_from_text(text))
     return {c.name: c.order for c in system.constraints}

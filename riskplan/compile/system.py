@@ -340,10 +340,9 @@ def _stage_cost(parsed: _Parsed, index: dict[Monomial, int], features: dict[Mono
 
 def _state_moments(problem: Problem, aug: Augmenter, index: dict[Monomial, int]) -> dict[str, tuple[int, int]]:
     """Where each state's first and second moments sit in the basis."""
-    n_aug = len(aug.aug_names)
-
     def unit(state: str, power: int) -> Monomial:
-        return tuple(power if name == state else 0 for name in aug.aug_names[:n_aug])
+        return tuple(power if name == state else 0 for name in aug.aug_names)
+
     return {state: (index[unit(state, 1)], index[unit(state, 2)]) for state in problem.states}
 
 
