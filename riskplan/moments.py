@@ -107,8 +107,10 @@ def _lognormal_mixed(mu: float, sigma: float, p: int, lam: float) -> complex:
     return value
 
 
-#: relative accuracy (against E[|w|^p]) that the Student-t trigonometric moments must reach
-STUDENT_TOLERANCE = 1e-10
+#: relative accuracy (against E[|w|^p]) stated for the Student-t trigonometric moments:
+#: 40x the largest error measured against the characteristic function in closed form
+#: (2.4e-13 over df 2.2 to 1000, powers below min(df, 12), frequencies 1e-4 to 30)
+STUDENT_TOLERANCE = 1e-11
 
 
 class MomentUndefined(ArithmeticError):

@@ -45,7 +45,7 @@ def test_student_trigonometric_moments_match_the_characteristic_function(df, j, 
     """Also next to the tail order (j = df - 1/2, df - 1), where the density's algebraic tail
     made scipy's Fourier quadrature (QAWF) wrong by 1e-6 of E[|T|^j]."""
     value = _student_mixed(df, j, beta)
-    assert abs(value - _student_reference(df, j, beta)) <= STUDENT_TOLERANCE * student_absolute_moment(df, j) / 100
+    assert abs(value - _student_reference(df, j, beta)) <= STUDENT_TOLERANCE * student_absolute_moment(df, j) / 10
 
 
 def test_student_raw_moments_and_limit():
