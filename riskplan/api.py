@@ -54,6 +54,7 @@ class Solution:
     risk_bounds: dict[str, Any]           # {"obstacles": {name: [T bounds]}, "goal": bound}
     message: str = ""
     warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)   # what the compiler chose and why
     bound_check: dict[str, Any] | None = None
     starts: list[dict[str, Any]] = field(default_factory=list)   # every start: label, objective, certified...
     start: int = 0                        # the index of the start whose plan was kept
@@ -103,8 +104,9 @@ class Solution:
             status=Status(document.get("status", Status.SOLVED)), solver_status=str(document.get("solver_status", "")),
             objective=document.get("objective"), controls=controls, control_names=names,
             risk_bounds=document.get("risk_bounds") or {}, message=document.get("message") or "",
-            warnings=list(document.get("warnings") or []), bound_check=document.get("bound_check"),
-            starts=list(document.get("starts") or []), start=int(document.get("start", 0)), document=document,
+            warnings=list(document.get("warnings") or []), notes=list(document.get("notes") or []),
+            bound_check=document.get("bound_check"), starts=list(document.get("starts") or []),
+            start=int(document.get("start", 0)), document=document,
         )
 
     @classmethod

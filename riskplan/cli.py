@@ -146,12 +146,15 @@ def check(
 
     info = inspection.check_file(problem, basis=settings.verbose)
     warnings = info.pop("warnings")
+    notes = info.pop("notes")
     basis = info.pop("basis", None)
     if not settings.quiet:
         show(out, check_table(info))
         if basis is not None:
             out.print("moments carried: " + ", ".join(f"E[{m}]" for m in basis), markup=False)
         out.print("valid: compiles to an exact moment system")
+    for note in notes:
+        settings.say(f"note: {note}")
     for warning in warnings:
         settings.say(f"warning: {warning}")
 

@@ -109,6 +109,8 @@ def print_solve(run: Any, settings: Settings, output: str | None, csv: str | Non
             console.print(f"wrote {path}", markup=False)
     for note in run.notes:
         settings.say(note)
+    for note in run.document.get("notes", []):
+        settings.say(f"note: {note}")
     for warning in run.document.get("warnings", []):
         settings.say(f"warning: {warning}")
     solved = run.document["status"] == Status.SOLVED

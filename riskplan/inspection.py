@@ -37,7 +37,8 @@ def check_file(path: str | Path, basis: bool = False) -> dict[str, Any]:
     orders = [f"{c.name} {c.order}" for c in system.constraints if c.bound == "moments"]
     if orders:
         info["moments_bound_order"] = ", ".join(orders)
-    info["warnings"] = problem_warnings(problem) + list(system.notes)
+    info["warnings"] = problem_warnings(problem)
+    info["notes"] = list(system.notes)
     if basis:
         info["basis"] = [system.monomial_name(i) for i in range(system.size)]
     info["parse_s"] = round(timings["parse"], 3)

@@ -82,7 +82,6 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
         unimodality = check_unimodality(problem, result.controls, binding_steps(result.bound_check))
         warnings = [r.warning() for r in unimodality if r.rejected]
         timings["unimodality"] = time.perf_counter() - checked
-    warnings += list(system.notes)
     if result.status is Status.SOLVED:
         from riskplan.solve.between import crossing_warnings
         from riskplan.solve.usable import lowered_warnings
@@ -92,6 +91,7 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
     timings["total"] = time.perf_counter() - started
     document = solution_document(problem, system, result, timings)
     document["warnings"] = warnings
+    document["notes"] = list(system.notes)
     if unimodality:
         document["unimodality"] = [r.to_json() for r in unimodality]
     document["compile_cache"] = "hit" if cache_hit else ("miss" if use_cache else "off")

@@ -127,9 +127,22 @@ def test_order_auto_says_which_moment_kept_it_lower(cli):
     assert system.notes[0].startswith("order auto took post 4, goal 4 moments of q: order 6 needs E[g")
     assert "infinite for noise 'g" in system.notes[0] and "student_t(df=9" in system.notes[0]
     result = cli("check", MOMENTS / "heavy_gust.yaml")
-    assert result.code == 0 and "warning: order auto took post 4, goal 4" in " ".join(result.stderr.split())
-    assert "post 4, goal 4" in result.stdout
+    assert result.code == 0 and "note: order auto took post 4, goal 4" in " ".join(result.stderr.split())
+    assert "post 4, goal 4" in result.stdout and "warning" not in result.stderr
+    solution = api.solve(api.load_problem(MOMENTS / "heavy_gust.yaml"))
+    assert solution.notes == system.notes and solution.document["notes"] == system.notes
     assert not compile_problem(problem_from_text((MOMENTS / "bimodal_lane.yaml").read_text())).notes
+
+
+def test_order_auto_says_when_the_budget_kept_it_lower():
+    """A unicycle's order 4 needs more moments than order auto's budget: the note says so and
+    how to ask for them; asked for in the file, the order is taken and nothing is noted."""
+    text = (ASSETS / "homotopy" / "unicycle_ellipse.yaml").read_text()
+    system = compile_problem(problem_from_text(text))
+    assert system.notes == ["order auto took ellipse 2, goal 2 moments of q: order 4 needs more than 250 "
+                            "moments, order auto's budget (order: 4 in the file carries them)"]
+    four = compile_problem(problem_from_text(text.replace("risk: 0.05\n", "risk: 0.05\nbound: moments\norder: 4\n")))
+    assert {c.order for c in four.constraints} == {4} and not four.notes
 
 
 def test_order_auto_takes_the_highest_order_whose_moments_exist():

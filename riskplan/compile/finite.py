@@ -72,13 +72,15 @@ def undefined_error(problem: Any, exc: MomentUndefined) -> InputError:
         f"moment system needs E[{name or 'w'}^{exc.power}]", location, hint)
 
 
-def order_note(problem: Any, exc: MomentUndefined, refused: int, orders: dict[str, int]) -> str:
-    """Why ``order: auto`` took fewer moments than it would with lighter tails."""
-    role, name = _owner(problem, exc.dist)
+def order_note(problem: Any, refused: int, why: MomentUndefined | str, orders: dict[str, int]) -> str:
+    """Why ``order: auto`` took fewer moments of q: the next order up needed an infinite
+    moment, or more moments than its budget (``why`` says which)."""
     taken = ", ".join(f"{c.name} {orders[c.name]}" for c in problem.constraints
                       if c.bound == "moments" and c.order == "auto")
-    return (f"order auto took {taken} moments of q: order {refused} needs E[{name}^{exc.power}], infinite for "
-            f"{ROLE_WORDS[role]} '{name}' ({exc.dist.describe()})")
+    if isinstance(why, MomentUndefined):
+        role, name = _owner(problem, why.dist)
+        why = f"E[{name}^{why.power}], infinite for {ROLE_WORDS[role]} '{name}' ({why.dist.describe()})"
+    return f"order auto took {taken} moments of q: order {refused} needs {why}"
 
 
 def _owner(problem: Any, dist: Any) -> tuple[str, str | None]:

@@ -113,7 +113,7 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
     at most ``MOMENT_BUDGET``."""
     has_auto = any(c.bound == "moments" and c.order == "auto" for c in problem.constraints)
     attempts = AUTO_ORDERS if has_auto else AUTO_ORDERS[:1]
-    infinite: tuple[int, MomentUndefined] | None = None   # the last order refused, if for one
+    refused: tuple[int, MomentUndefined | str] | None = None   # the last order refused, and why
     for i, auto in enumerate(attempts):
         orders = _orders(problem, auto)
         parsed = _parse(problem, pythagorean, extra_monomials, orders)
@@ -121,6 +121,7 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
         budget = MOMENT_BUDGET
         if fixed_spread(parsed.aug, parsed.updates):
             if not last and moments_read(parsed.needs, orders) > MOMENT_BUDGET:
+                refused = (auto, f"its rows read more than {MOMENT_BUDGET} moments, order auto's budget")
                 continue
             budget = FIXED_SPREAD_BUDGET
         closer = Closure(parsed.aug, parsed.updates, max_basis if last else min(max_basis, budget))
@@ -130,13 +131,15 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
         except (InputError, MomentUndefined) as exc:
             if last:
                 raise
-            infinite = (auto, exc) if isinstance(exc, MomentUndefined) else None   # the order just above
+            refused = (auto, exc if isinstance(exc, MomentUndefined) else
+                       f"more than {budget} moments, order auto's budget (order: {auto} in the file carries them)")
             continue
         trig = _trig_power(parsed.aug.aug_names, closure[0])
         if trig <= MAX_TRIG_POWER or max(orders.values()) <= 2:
             raised = _raised(problem, orders, parsed, closure[0])
-            notes = [order_note(problem, infinite[1], infinite[0], raised)] if infinite else []
+            notes = [order_note(problem, refused[0], refused[1], raised)] if refused else []
             return parsed, raised, closure, closer.moment_accuracy, notes
+        refused = (auto, f"moments of sin/cos of an angle state to power {trig}, past {MAX_TRIG_POWER}")
         if last or not has_auto:
             raise InputError(
                 f"the moments bound of this order needs moments of sin/cos of an angle state up to power {trig}, "

@@ -130,6 +130,8 @@ class Solution(BaseModel):
     certified: bool = Field(False, description="whether every risk is certified for the true system")
     scenarios: int | None = Field(None, description="the scenario method's number of samples")
     warnings: list[str] = Field(default_factory=list, description="what the user should know about this plan")
+    notes: list[str] = Field(default_factory=list, description="what the compiler chose and why (the order "
+                             "order: auto took)")
     starts: list[StartOutcome] | None = Field(None, description="every start of the main solve")
     start: int | None = Field(None, description="the index of the start whose plan was kept")
     full_certificate: FullCertificate | None = Field(
