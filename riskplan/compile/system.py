@@ -121,7 +121,8 @@ def _closed(problem: Problem, max_basis: int, pythagorean: bool, extra_monomials
         budget = MOMENT_BUDGET
         if fixed_spread(parsed.aug, parsed.updates):
             if not last and moments_read(parsed.needs, orders) > MOMENT_BUDGET:
-                refused = (auto, f"its rows read more than {MOMENT_BUDGET} moments, order auto's budget")
+                refused = (auto, f"more than {MOMENT_BUDGET} moments read by its chance rows, order auto's budget "
+                                 f"(order: {auto} in the file carries them)")
                 continue
             budget = FIXED_SPREAD_BUDGET
         closer = Closure(parsed.aug, parsed.updates, max_basis if last else min(max_basis, budget))
