@@ -55,6 +55,11 @@ def recording() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
 
 
+def pending() -> bool:
+    """Whether Ctrl-C came since the last check (without forgetting it)."""
+    return bool(_seen)
+
+
 def check() -> None:
     """Raise KeyboardInterrupt if Ctrl-C came since the last check (and forget it)."""
     if _seen:

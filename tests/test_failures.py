@@ -190,3 +190,30 @@ def test_the_python_api_honours_a_ctrl_c_that_casadi_absorbed(monkeypatch):
     assert signal.getsignal(signal.SIGINT) is previous
     monkeypatch.setattr(planner, "build", build)
     assert api.solve(problem, jobs=1).solved  # the Ctrl-C that stopped the first is forgotten
+
+
+@pytest.mark.parametrize("landing", ["python", "conversion"])
+def test_a_ctrl_c_inside_the_progress_callback_stops_ipopt_without_a_traceback(capfd, landing):
+    """Ctrl-C can land while IPOPT's iteration callback runs (the status line's progress):
+    inside numpy's conversion of a CasADi matrix it surfaces as a SystemError, which CasADi
+    printed with its traceback before carrying on (seen once in CI). The callback instead stops
+    IPOPT, and the solve raises KeyboardInterrupt after it."""
+    from riskplan import api, interrupts
+
+    problem = api.load_problem(PROBLEMS / "underwater_feasible.yaml")
+    calls = []
+
+    def progress(message: str) -> None:
+        if "iteration" in message:
+            calls.append(message)
+            if landing == "python":
+                interrupts.handler(signal.SIGINT, None)   # the signal, raised in the callback
+            interrupts._seen.append(signal.SIGINT)
+            raise SystemError("<function DM.__array__> returned a result with an exception set")
+
+    with pytest.raises(KeyboardInterrupt):
+        api.solve(problem, starts=1, jobs=1, progress=progress, cache=False)
+    assert len(calls) == 1        # IPOPT stopped at the next iteration
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Error calling" not in err
+    assert not interrupts.pending()

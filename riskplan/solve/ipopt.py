@@ -159,6 +159,17 @@ class _Progress(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        """Returns 1 (IPOPT stops: User_Requested_Stop, which run_solver raises as
+        KeyboardInterrupt) once Ctrl-C came: also where it lands inside this call, which CasADi
+        would otherwise report with a traceback and carry on from."""
+        try:
+            return [1] if interrupts.pending() else self._report(arg)
+        except BaseException:   # KeyboardInterrupt, or a SystemError wrapping it in a conversion
+            if interrupts.pending():
+                return [1]
+            raise
+
+    def _report(self, arg):
         self.iteration += 1
         now = time.perf_counter()
         if now - self.last >= self.every:
