@@ -5,8 +5,10 @@ compiled kernels in ``native/``."""
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import pickle
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -49,3 +51,18 @@ def write_entry(path: Path, value: Any) -> bool:
     except (OSError, pickle.PicklingError):
         return False
     return True
+
+
+@lru_cache(maxsize=8)
+def source_hash(parts: tuple[str, ...] = (".",)) -> str:
+    """SHA-256 of riskplan's source files under ``parts`` (folders or files, relative to the
+    package; read once per process, a few milliseconds): a cache key part that changes with
+    the code an entry depends on."""
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for part in parts:
+        path = root / part
+        for file in sorted(path.rglob("*.py")) if path.is_dir() else [path]:
+            digest.update(str(file.relative_to(root)).encode())
+            digest.update(file.read_bytes())
+    return digest.hexdigest()

@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 
 from riskplan import __version__
-from riskplan.cachedir import cache_dir, read_entry, write_entry
+from riskplan.cachedir import cache_dir, read_entry, source_hash, write_entry
 from riskplan.compile.model import CompiledSystem
 
 FORMAT = 2
@@ -29,15 +29,7 @@ def compiler_hash() -> str:
     """SHA-256 of the compiler's source files (read once per process, about a millisecond)."""
     global _COMPILER_HASH
     if _COMPILER_HASH is None:
-        root = Path(__file__).resolve().parent.parent
-        digest = hashlib.sha256()
-        for entry in COMPILER_SOURCES:
-            path = root / entry
-            files = sorted(path.glob("*.py")) if path.is_dir() else [path]
-            for file in files:
-                digest.update(file.name.encode())
-                digest.update(file.read_bytes())
-        _COMPILER_HASH = digest.hexdigest()
+        _COMPILER_HASH = source_hash(COMPILER_SOURCES)
     return _COMPILER_HASH
 
 

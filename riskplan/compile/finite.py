@@ -37,20 +37,24 @@ def check_finite(problem: Any, aug_names: list[str], basis: list[tuple[int, ...]
         if power >= dist.moment_limit:
             raise MomentUndefined(dist, power)
     for c in problem.constraints:
-        for name, degree in parameter_degrees[c.name].items():
-            dist = problem.parameters[name]
-            power = parameter_power(degree, orders[c.name])
-            if dist.moment_limit is not None and power >= dist.moment_limit:
-                raise MomentUndefined(dist, power)
+        missing = _infinite_parameter_moment(problem, parameter_degrees[c.name], orders[c.name])
+        if missing is not None:
+            raise missing
 
 
 def parameters_allow(problem: Any, parameter_degrees: dict[str, int], order: int) -> bool:
     """Whether every parameter of a constraint (its degrees in q) has the moments ``order`` needs."""
+    return _infinite_parameter_moment(problem, parameter_degrees, order) is None
+
+
+def _infinite_parameter_moment(problem: Any, parameter_degrees: dict[str, int], order: int) -> MomentUndefined | None:
+    """The first infinite moment of a parameter that a constraint (its parameters' degrees in q)
+    needs at ``order``, or None."""
     for name, degree in parameter_degrees.items():
-        limit = problem.parameters[name].moment_limit
-        if limit is not None and parameter_power(degree, order) >= limit:
-            return False
-    return True
+        dist, power = problem.parameters[name], parameter_power(degree, order)
+        if dist.moment_limit is not None and power >= dist.moment_limit:
+            return MomentUndefined(dist, power)
+    return None
 
 
 def undefined_error(problem: Any, exc: MomentUndefined) -> InputError:

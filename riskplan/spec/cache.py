@@ -15,33 +15,18 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
-from riskplan.cachedir import cache_dir, read_entry, write_entry
+from riskplan.cachedir import cache_dir, read_entry, source_hash, write_entry
 
 #: entries kept (a few kilobytes each)
 KEEP = 256
 FORMAT = 1
-
-_SOURCE_HASH: str | None = None
-
-
-def _source_hash() -> str:
-    """SHA-256 of riskplan's source files (read once per process, a few milliseconds)."""
-    global _SOURCE_HASH
-    if _SOURCE_HASH is None:
-        root = Path(__file__).resolve().parent.parent
-        digest = hashlib.sha256()
-        for file in sorted(root.rglob("*.py")):
-            digest.update(str(file.relative_to(root)).encode())
-            digest.update(file.read_bytes())
-        _SOURCE_HASH = digest.hexdigest()
-    return _SOURCE_HASH
 
 
 def _entry(path: str | Path, sha256: str) -> Path:
     """Where the entry of the file at ``path`` whose text has the SHA-256 ``sha256`` is."""
     from riskplan import __version__
 
-    key = hashlib.sha256(f"{FORMAT}|{__version__}|{_source_hash()}|{path}|{sha256}".encode()).hexdigest()[:32]
+    key = hashlib.sha256(f"{FORMAT}|{__version__}|{source_hash()}|{path}|{sha256}".encode()).hexdigest()[:32]
     return cache_dir() / "problems" / f"{key}.pkl"
 
 
