@@ -190,3 +190,108 @@ def _times_exponentials(terms: dict[float, complex], freq: float, plus: complex,
             key = round(lam + shift, 12) + 0.0
             out[key] = out.get(key, 0j) + coef * factor
     return out
+
+
+# --- small trigonometric moments without cancellation ------------------------------------
+
+#: the most powers of w - E[w] a series moment sums (beyond the polynomial's own degree)
+SERIES_TERMS = 80
+UNIT = 2.0**-53
+
+
+def trig_moment_with_error(dist: Any, power: int, trig: Sequence[tuple[float, int, int]]) -> tuple[float, float]:
+    """E[w^power prod_f cos(f w)^a sin(f w)^b] and a bound on its absolute error.
+
+    The sum of exponentials of :func:`trig_moment` is accurate against E[|w|^power] (the
+    distribution's stated accuracy), not against the moment: where f w is small, E[sin(f w)^8]
+    is a sum of O(1) terms that cancel to 1e-24 (measured: uniform noise of half-width 0.1 at
+    f = 0.015, 3e7 times the moment). Where the distribution's central moments allow, the
+    moment is also summed as the power series of the integrand about the mean; of the two, the
+    one with the smaller error bound is returned."""
+    value = trig_moment(dist, power, trig)
+    trigonometric = any(a or b for _, a, b in trig)
+    error = dist.moment_accuracy(power, trigonometric) * absolute_moment_bound(dist, power)
+    if not trigonometric:   # a raw moment in closed form: nothing cancels that a series would save
+        return value, error
+    series = _series_moment(dist, power, trig)
+    if series is not None and series[1] < error:
+        return series
+    return value, error
+
+
+def absolute_moment_bound(dist: Any, p: int) -> float:
+    """An upper bound on E[|w|^p]: E[w^p] for even p or w >= 0, else sqrt(E[w^(p-1)] E[w^(p+1)])
+    (Cauchy-Schwarz), or Minkowski's bound from the central moments where E[w^(p+1)] is
+    infinite."""
+    if p % 2 == 0 or dist.support[0] >= 0:
+        return abs(dist.raw_moment(p))
+    limit = dist.moment_limit
+    if limit is None or p + 1 < limit:
+        return math.sqrt(abs(dist.raw_moment(p - 1)) * abs(dist.raw_moment(p + 1)))
+    spread = abs(dist.central_moment(p - 1)) ** (1.0 / (p - 1)) if p > 1 else 0.0
+    return (abs(dist.mean) + 2.0 * spread) ** p
+
+
+def _taylor(freq: float, cos_phase: float, sin_phase: float, terms: int) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients in e of cos(phase + freq e), and bounds on their rounding errors: the n-th
+    derivative cycles through cos, -sin, -cos, sin of the phase (exact zeros where the phase
+    is 0), times freq^n / n! by a recurrence of n roundings."""
+    cycle = np.array([cos_phase, -sin_phase, -cos_phase, sin_phase])
+    powers = np.ones(terms)
+    for n in range(1, terms):
+        powers[n] = powers[n - 1] * freq / n
+    coefs = cycle[np.arange(terms) % 4] * powers
+    exact_phase = cos_phase in (0.0, 1.0, -1.0) and sin_phase in (0.0, 1.0, -1.0)
+    errors = np.abs(coefs) * (np.arange(terms) + (0.0 if exact_phase else 2.0)) * 1.01 * UNIT
+    return coefs, errors
+
+
+def _times(g: np.ndarray, g_err: np.ndarray, h: np.ndarray, h_err: np.ndarray,
+           size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The truncated product of two series with a running bound on its error: the factors'
+    errors carried, and each coefficient's products and sums rounded (n + 1 terms)."""
+    product = np.convolve(g, h)[:size]
+    magnitude = np.convolve(np.abs(g), np.abs(h))[:size]
+    carried = (np.convolve(np.abs(g), h_err) + np.convolve(g_err, np.abs(h)) + np.convolve(g_err, h_err))[:size]
+    return product, carried + (np.arange(size) + 1.0) * 1.01 * UNIT * magnitude
+
+
+def _series_moment(dist: Any, power: int, trig: Sequence[tuple[float, int, int]]) -> tuple[float, float] | None:
+    """The moment as sum_n g_n E[e^n], e = w - E[w], g the Taylor coefficients of the
+    integrand about the mean, with its error bound (each g_n's rounding, carried through the
+    products, and each central moment's stated accuracy); None where the central moments run
+    out (heavy tails) or the terms do not fall below 1e-17 of their sum within SERIES_TERMS
+    powers."""
+    mu = float(dist.mean)
+    size = power + SERIES_TERMS + 1
+    g, g_err = np.zeros(size), np.zeros(size)
+    for j in range(power + 1):   # (mu + e)^power
+        g[j] = math.comb(power, j) * mu ** (power - j)
+        g_err[j] = abs(g[j]) * (power - j + 1) * 1.01 * UNIT if mu else 0.0
+    for f, a, b in trig:
+        c, s = math.cos(f * mu), math.sin(f * mu)
+        for (cos_phase, sin_phase), count in (((c, s), a), ((s, -c), b)):   # sin x = cos(x - pi/2)
+            factor, factor_err = _taylor(f, cos_phase, sin_phase, size)
+            for _ in range(count):
+                g, g_err = _times(g, g_err, factor, factor_err, size)
+    nonzero = np.flatnonzero((g != 0.0) | (g_err != 0.0))
+    last = int(nonzero[-1]) if len(nonzero) else -1   # a polynomial integrand ends here
+    total, magnitude, error, tail, count = 0.0, 0.0, 0.0, math.inf, 0
+    for n in nonzero.tolist():
+        try:
+            central = dist.central_moment(n)
+            bound = (abs(central) if n % 2 == 0
+                     else math.sqrt(abs(dist.central_moment(n - 1) * dist.central_moment(n + 1))))
+        except ArithmeticError:
+            return None
+        term = abs(g[n]) * bound
+        total += g[n] * central
+        magnitude += term
+        count += 1
+        error += term * dist.central_accuracy(n) + g_err[n] * bound * (1 + dist.central_accuracy(n))
+        if n == last:
+            return total, error + count * 1.01 * UNIT * magnitude
+        if n > power + 8 and term < 1e-17 * magnitude and tail < 1e-17 * magnitude:
+            return total, error + count * 1.01 * UNIT * magnitude + 4.0 * term
+        tail = term
+    return None

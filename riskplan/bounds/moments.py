@@ -246,13 +246,22 @@ class Moments(Cantelli):
     ratio_is_necessary = False
 
 
-__all__ = ["ORDERS", "Certificate", "Moments", "best_bound", "certificate", "one_square_coefficients", "recheck"]
+__all__ = ["ORDERS", "Certificate", "Moments", "best_bound", "certificate", "one_square_coefficients", "recheck",
+           "shifted_coefficients"]
+
+
+def shifted_coefficients(g: np.ndarray, about: float) -> np.ndarray:
+    """h with sum_j g_j q^j = sum_i h_i (q - about)^i (Taylor's coefficients at ``about``)."""
+    n = len(g)
+    return np.array([sum(math.comb(j, i) * about ** (j - i) * g[j] for j in range(i, n)) for i in range(n)])
 
 
 def recheck(entry: dict) -> str | None:
     """Recompute one exported certificate (``g``, ``moments``, ``moment_error``, ``bound``):
-    None if g >= 0, g >= 1 on q <= 0 and sum_j g_j E[q^j] + sum_j |g_j| error_j is within the
-    stated bound, else what fails."""
+    None if g >= 0, g >= 1 on q <= 0 and E[g(q)] plus the moments' error is within the stated
+    bound, else what fails. With ``centred`` (``about`` = c, ``h``, and the moments of q - c
+    with their errors), E[g(q)] is sum_i h_i E[(q - c)^i] + sum_i |h_i| error_i, where h must be
+    g in powers of q - c and those moments must agree with E[q^j] within both errors."""
     g = np.asarray(entry["g"], dtype=float)
     moments = np.asarray(entry["moments"], dtype=float)[: len(g)]
     errors = np.asarray(entry.get("moment_error") or np.zeros(len(g)), dtype=float)[: len(g)]
@@ -260,6 +269,31 @@ def recheck(entry: dict) -> str | None:
     if margins is None or margins[0] < -1e-12 * max(1.0, float(np.max(np.abs(g)))) or margins[1] < 1 - 1e-9:
         return "g is not >= 0 everywhere and >= 1 on q <= 0"
     value = float(np.dot(g, moments) + np.dot(np.abs(g), errors))
+    centred = entry.get("centred")
+    if centred is not None:
+        why = _recheck_centred(g, moments, errors, centred)
+        if why is not None:
+            return why
+        h, y, ey = (np.asarray(centred[k], dtype=float) for k in ("h", "moments", "moment_error"))
+        value = min(value, float(np.dot(h, y) + np.dot(np.abs(h), ey)))
     if not value <= float(entry["bound"]) * (1 + 1e-9) + 1e-15:
         return f"E[g(q)] = {value:.6g} exceeds the stated bound {float(entry['bound']):.6g}"
+    return None
+
+
+def _recheck_centred(g: np.ndarray, moments: np.ndarray, errors: np.ndarray, centred: dict) -> str | None:
+    about = float(centred["about"])
+    h, y, ey = (np.asarray(centred[k], dtype=float) for k in ("h", "moments", "moment_error"))
+    if not len(h) == len(y) == len(ey) == len(g):
+        return "the centred certificate's lengths differ from g's"
+    parts = np.array([sum(math.comb(j, i) * abs(about) ** (j - i) * abs(g[j]) for j in range(i, len(g)))
+                      for i in range(len(g))])
+    if np.any(np.abs(h - shifted_coefficients(g, about)) > 1e-12 * parts + 1e-300):
+        return "h is not g in powers of q - about"
+    for j in range(len(g)):
+        weights = np.array([math.comb(j, i) * (-about) ** (j - i) for i in range(j + 1)])
+        raw = float(np.dot(weights, moments[: j + 1]))
+        slack = float(np.dot(np.abs(weights), errors[: j + 1] + 1e-15 * np.abs(moments[: j + 1]))) + ey[j]
+        if abs(raw - y[j]) > slack:
+            return f"the moments of q - about disagree with those of q at power {j}"
     return None

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from riskplan.compile.poly import BatchPoly, Space
-from riskplan.distributions import trig_moment
+from riskplan.moments import trig_moment_with_error
 from riskplan.spec.expressions import evaluate
 
 
@@ -119,7 +119,9 @@ def initial_moments(system: Any, r0: np.ndarray) -> np.ndarray:
         if s in system.angle_states:
             c, si = system.aug_vars.index(f"cos({s})"), system.aug_vars.index(f"sin({s})")
             keys = {tuple(row) for row in basis[:, [col, c, si]].tolist()}
-            table = {key: trig_moment(dist, key[0], [(1.0, key[1], key[2])]) for key in keys}
+            # summed as a series where the angle's spread is small (E[sin^8] of a heading with
+            # spread 0.02 is 2e-16, which a sum of exponentials gets only to within 1e-16)
+            table = {key: trig_moment_with_error(dist, key[0], [(1.0, key[1], key[2])])[0] for key in keys}
             m0 *= np.array([table[tuple(row)] for row in basis[:, [col, c, si]].tolist()])
             continue
         powers = basis[:, col]

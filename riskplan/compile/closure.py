@@ -12,9 +12,9 @@ import numpy as np
 from riskplan.compile.augment import Augmenter, _noise_atom
 from riskplan.compile.model import Monomial
 from riskplan.compile.poly import Poly, reduce_pythagorean, unique_exponent_rows
-from riskplan.distributions import trig_moment
 from riskplan.distributions.base import MOMENT_ACCURACY
 from riskplan.errors import InputError, Location
+from riskplan.moments import trig_moment_with_error
 
 MAX_ORDER = 60
 
@@ -45,6 +45,8 @@ class _Transition:
     feats: list[np.ndarray] = field(default_factory=list)
     coefs: list[np.ndarray] = field(default_factory=list)
     mags: list[np.ndarray] = field(default_factory=list)   # sum of |contributions| of each coefficient
+    errs: list[np.ndarray] = field(default_factory=list)   # sum of the error bounds of its noise moments' parts
+    parts: list[np.ndarray] = field(default_factory=list)  # sum of |parts| (without the rounding history)
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         def joined(parts: list[np.ndarray], dtype) -> np.ndarray:
@@ -52,7 +54,8 @@ class _Transition:
 
         return {"rows": joined(self.rows, np.int64), "cols": joined(self.cols, np.int64),
                 "feats": joined(self.feats, np.int64), "coefs": joined(self.coefs, float),
-                "mags": joined(self.mags, float)}
+                "mags": joined(self.mags, float), "errs": joined(self.errs, float),
+                "parts": joined(self.parts, float)}
 
 
 class Closure:
@@ -69,7 +72,7 @@ class Closure:
         self.max_basis = max_basis
         self.noise_cols = list(range(self.n_aug + self.n_known, self.n_aug + self.n_known + len(aug.noise_names)))
         self.noise_groups = self._noise_groups()
-        self.noise_cache: dict[Monomial, float] = {}
+        self.noise_cache: dict[Monomial, tuple[float, float]] = {}
         #: the largest relative accuracy stated for a noise moment used (see Distribution.moment_accuracy)
         self.moment_accuracy = MOMENT_ACCURACY
         self.basis: list[Monomial] = []
@@ -102,21 +105,28 @@ class Closure:
         memo[alpha] = poly
         return poly
 
-    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(exponents without the noise, coefficients, their sums of |contributions|)."""
+    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(exponents without the noise, coefficients, their sums of |contributions|, the
+        bounds on the error their noise moments carry, |coefficients|)."""
         exps = poly.exponents()
         coefs, mags = poly.coefs.copy(), poly.mags.copy()
+        errs = np.zeros(len(coefs))
         if self.noise_cols:
             patterns, inverse = unique_exponent_rows(exps[:, self.noise_cols])
-            values = np.array([self._noise_value(tuple(int(v) for v in row), row) for row in patterns])
-            coefs = coefs * values[inverse]
-            mags = mags * np.abs(values[inverse])
-        return exps[:, : self.n_aug + self.n_known], coefs, mags
+            moments = np.array([self._noise_value(tuple(int(v) for v in row), row) for row in patterns]).reshape(-1, 2)
+            values, errors = moments[inverse, 0], moments[inverse, 1]
+            # the noise moments' error bounds (the coefficient's own rounding is in mags)
+            errs = np.abs(coefs) * errors
+            coefs = coefs * values
+            mags = mags * np.abs(values)
+        return exps[:, : self.n_aug + self.n_known], coefs, mags, errs, np.abs(coefs)
 
-    def _noise_value(self, key: Monomial, row: np.ndarray) -> float:
+    def _noise_value(self, key: Monomial, row: np.ndarray) -> tuple[float, float]:
+        """E over the noise of the monomial ``row`` (independent noises: a product of 1-D
+        moments) and a bound on its absolute error (:func:`trig_moment_with_error`)."""
         if key in self.noise_cache:
             return self.noise_cache[key]
-        value = 1.0
+        value, upper = 1.0, 1.0   # the product of the moments and of (|moment| + its error)
         base = self.n_aug + self.n_known
         for dist, cols in self.noise_groups:
             power = int(row[cols["power"] - base])
@@ -124,10 +134,12 @@ class Closure:
             trigonometric = any(a or b for _, a, b in trig)
             if power == 0 and not trigonometric:
                 continue
-            value *= trig_moment(dist, power, trig)
+            moment, error = trig_moment_with_error(dist, power, trig)
+            value *= moment
+            upper *= abs(moment) + error
             self.moment_accuracy = max(self.moment_accuracy, dist.moment_accuracy(power, trigonometric))
-        self.noise_cache[key] = value
-        return value
+        self.noise_cache[key] = (value, upper - abs(value))
+        return self.noise_cache[key]
 
     def add(self, m: Monomial) -> None:
         """Adds ``m`` to the basis, with every lower power of the shifted states, so that
@@ -197,15 +209,15 @@ class Closure:
             self.add(m)
         self.increments = increments
         self.increment_memo: dict[Monomial, Poly] = {(0,) * self.n_aug: Poly.constant(self.space, 1.0)}
-        moments: dict[Monomial, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        moments: dict[Monomial, tuple[np.ndarray, ...]] = {}
         transition = _Transition()
         for alpha in self.basis:
-            cols, feats, coefs, mags = [], [], [], []
+            cols, feats, coefs, mags, errs, parts = [], [], [], [], [], []
             for beta in itertools.product(*[range(e + 1) for e in alpha]):
                 gamma = tuple(a - b for a, b in zip(alpha, beta))
                 if gamma not in moments:
                     moments[gamma] = self._increment_moment(gamma)
-                features, values, sizes = moments[gamma]
+                features, values, sizes, errors, absolute = moments[gamma]
                 if not len(values):
                     continue
                 weight = float(np.prod([math.comb(a, b) for a, b in zip(alpha, beta)]))
@@ -213,29 +225,36 @@ class Closure:
                 feats.append(features)
                 coefs.append(weight * values)
                 mags.append(weight * sizes)
+                errs.append(weight * errors)
+                parts.append(weight * absolute)
             if coefs:
                 transition.rows.append(np.full(sum(len(c) for c in coefs), self.index[alpha], dtype=np.int64))
                 transition.cols.append(np.concatenate(cols))
                 transition.feats.append(np.concatenate(feats))
                 transition.coefs.append(np.concatenate(coefs))
                 transition.mags.append(np.concatenate(mags))
+                transition.errs.append(np.concatenate(errs))
+                transition.parts.append(np.concatenate(parts))
         return self.basis, self.features, transition.as_arrays()
 
-    def _increment_moment(self, gamma: Monomial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """E over the noise of d^gamma: (feature indices, coefficients, their |contributions|)."""
+    def _increment_moment(self, gamma: Monomial) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """E over the noise of d^gamma: (feature indices, coefficients, their |contributions|,
+        their noise moments' error bounds, the sums of |parts|)."""
         try:
             poly = self._power(gamma, self.increments, self.increment_memo)
         except OverflowError:
             raise self._no_closure() from None
-        exps, values, mags = self.expect_noise(poly)
+        exps, values, mags, errs, parts = self.expect_noise(poly)
         known = exps[:, self.n_aug:]
         unique, inverse = unique_exponent_rows(known)
         values = np.bincount(inverse, weights=values, minlength=len(unique))
         mags = np.bincount(inverse, weights=mags, minlength=len(unique))
+        errs = np.bincount(inverse, weights=errs, minlength=len(unique))
+        parts = np.bincount(inverse, weights=parts, minlength=len(unique))
         keep = np.abs(values) > 0
         features = np.array([self.features.setdefault(tuple(int(e) for e in row), len(self.features))
                              for row in unique[keep]], dtype=np.int64)
-        return features, values[keep], mags[keep]
+        return features, values[keep], mags[keep], errs[keep], parts[keep]
 
     def _expand(self, alpha: Monomial, transition: _Transition) -> None:
         """One row of the transition: E[alpha(next state)] in this step's moments and known inputs."""
@@ -243,13 +262,15 @@ class Closure:
             poly = self.product(alpha)
         except OverflowError:
             raise self._no_closure() from None
-        exps, values, mags = self.expect_noise(poly)
+        exps, values, mags, errs, parts = self.expect_noise(poly)
         # terms that differed only in their noise factors now coincide: add them up
         combined, inverse = unique_exponent_rows(exps)
         values = np.bincount(inverse, weights=values, minlength=len(combined))
         mags = np.bincount(inverse, weights=mags, minlength=len(combined))
+        errs = np.bincount(inverse, weights=errs, minlength=len(combined))
+        parts = np.bincount(inverse, weights=parts, minlength=len(combined))
         keep = np.abs(values) > 0
-        combined, values, mags = combined[keep], values[keep], mags[keep]
+        combined, values, mags, errs, parts = combined[keep], values[keep], mags[keep], errs[keep], parts[keep]
         states_u, states_inv = unique_exponent_rows(combined[:, : self.n_aug])
         known_u, known_inv = unique_exponent_rows(combined[:, self.n_aug:])
         state_index = np.empty(len(states_u), dtype=np.int64)
@@ -266,6 +287,8 @@ class Closure:
         transition.feats.append(feature_index[known_inv.ravel()])
         transition.coefs.append(values)
         transition.mags.append(mags)
+        transition.errs.append(errs)
+        transition.parts.append(parts)
 
     def _no_closure(self) -> InputError:
         arr = np.array(self.basis)

@@ -11,6 +11,14 @@ import numpy as np
 MOMENT_ACCURACY = 1e-14
 
 
+def closed_form_accuracy(p: int) -> float:
+    """The relative accuracy stated for a central moment in closed form (a power times an
+    integer product): p + 4 units of rounding (E[w^0] = 1 is exact); measured against 60-digit
+    arithmetic for the uniform, normal and Laplace central moments, p <= 100, spreads 1e-3
+    to 17: at most 0.145 (p + 4) units."""
+    return (p + 4) * 2.0**-53 if p else 0.0
+
+
 class Distribution:
     name: str = ""
 
@@ -32,6 +40,11 @@ class Distribution:
         or without cos/sin factors of w: what the certification perturbs the transition's
         coefficients by (:func:`riskplan.compile.groups.coefficient_accuracy`)."""
         return MOMENT_ACCURACY
+
+    def central_accuracy(self, p: int) -> float:
+        """The relative accuracy stated for E[(w - E[w])^p] (the series of
+        :func:`riskplan.moments.trig_moment_with_error` sums them)."""
+        return self.moment_accuracy(p, False)
 
     def mixed_moment(self, p: int, lam: float) -> complex:
         if lam == 0.0:

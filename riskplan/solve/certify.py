@@ -23,6 +23,7 @@ Anything else certifies nothing at that step (bound 1), with the reason.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from math import comb
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,7 @@ class ConstraintCertificate:
     order: int = 2
     certificates: list[Any] | None = None   # moments bound: per step, the polynomial g (or None)
     moment_errors: np.ndarray | None = None  # moments bound: (steps, order + 1) errors of E[q^j]
+    centred: list[dict[str, Any] | None] | None = None  # moments bound: per step, g about E[q] (see _centred)
 
     @property
     def well_conditioned(self) -> bool:
@@ -156,6 +158,8 @@ class Certification:
                 if cert is not None:
                     steps[str(k)] = {**cert.to_json(), "moment_error": [float(v) for v in c.moment_errors[r]],
                                      "bound": float(c.upper[r])}
+                    if c.centred is not None and c.centred[r] is not None:
+                        steps[str(k)]["centred"] = c.centred[r]
             out[c.name] = {"order": c.order, "risk": c.risk, "steps": steps}
         return out
 
@@ -291,30 +295,35 @@ def _certify_in(system: CompiledSystem, controls: np.ndarray) -> Certification:
 def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCertificate:
     """The moments bound at every step: ``values`` is the best bound from E[q^j], j <= order
     (Chebyshev-Markov-Stieltjes), ``upper`` what a certificate polynomial g proves with the
-    moments' errors: E[g(q)] + sum_j |g_j| err(E[q^j]). Nothing is certified where the
-    moments are not finite or their Hankel matrix is not positive definite within their
-    errors (not the moments of a distribution)."""
+    moments' errors. Both the check that the moments are moments of a distribution (their
+    Hankel matrix positive definite within their errors) and the proof are made in q - E[q]
+    (:func:`_centred`): the same polynomial, its coefficients g(q) = sum_i h_i (q - c)^i, and
+    E[g(q)] + sum_i |h_i| err(E[(q - c)^i]). Nothing is certified where the moments are not
+    finite or not the moments of a distribution."""
     from riskplan.bounds import moments as mb
 
     columns = [_row_values(c.powers[:, j, :], c.powers_mag[:, j, :] if c.powers_mag is not None else None,
                            m, e, c.steps) for j in range(c.order + 1)]
     E = np.stack([v for v, _ in columns], axis=1)
     err = np.stack([x for _, x in columns], axis=1)
+    about = np.where(np.isfinite(E[:, 1]), E[:, 1], 0.0)
+    EY, errY = _centred(c, about, m, e)
     R = len(c.steps)
     values, upper = np.ones(R), np.ones(R)
     reasons: dict[int, str] = {}
     certificates: list[Any] = [None] * R
+    centred: list[dict[str, Any] | None] = [None] * R
     for r in range(R):
-        moments, errors = E[r], err[r]
-        if not (np.all(np.isfinite(moments)) and np.all(np.isfinite(errors))):
+        moments = E[r]
+        if not (np.all(np.isfinite(moments)) and np.all(np.isfinite(EY[r])) and np.all(np.isfinite(errY[r]))):
             reasons[c.steps[r]] = "moments are not finite"
             continue
-        used = _usable_moments(moments, errors)
+        used = _usable_moments(EY[r], errY[r])
         if used is None:
             reasons[c.steps[r]] = ("the Hankel matrix of the moments of q is not positive definite within their "
                                    "error: not the moments of a distribution")
             continue
-        moments, errors = moments[:used], errors[:used]
+        moments = moments[:used]
         values[r] = mb.best_bound(moments)
         if values[r] >= 1.0 and moments[1] <= 0:
             reasons[c.steps[r]] = ("E[q] <= 0, where no bound from these moments is below 1: the mean of q is on "
@@ -325,11 +334,39 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
             reasons[c.steps[r]] = "no certificate polynomial found at these moments"
             continue
         certificates[r] = cert
-        g = cert.g
-        rounding = (len(g) + 2) * UNIT * float(np.dot(np.abs(g), np.abs(moments[: len(g)])))
-        upper[r] = min(cert.value(moments) + float(np.dot(np.abs(g), errors[: len(g)])) + rounding, 1.0)
+        h = mb.shifted_coefficients(cert.g, float(about[r]))
+        y, ey = EY[r][: len(h)], errY[r][: len(h)]
+        rounding = (len(h) + 2) * UNIT * float(np.dot(np.abs(h), np.abs(y)))
+        upper[r] = min(float(np.dot(h, y) + np.dot(np.abs(h), ey)) + rounding, 1.0)
+        centred[r] = {"about": float(about[r]), "h": [float(v) for v in h], "moments": [float(v) for v in y],
+                      "moment_error": [float(v) for v in ey]}
     return ConstraintCertificate(c.name, c.kind, c.bound, c.risk, list(c.steps), values, upper, err[:, 1],
-                                 err[:, 2], reasons, E[:, 1], E[:, 2], c.order, certificates, err)
+                                 err[:, 2], reasons, E[:, 1], E[:, 2], c.order, certificates, err, centred)
+
+
+def _centred(c: Any, about: np.ndarray, m: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """E[(q - about)^j] and their errors, j <= order, at every step, from rows combined
+    before the state moments are multiplied in. For q far from 0 against its spread (a tiny
+    risk) the raw moments' errors are those of q - E[q] times powers of E[q] and move
+    together; bounded one by one they fill the raw Hankel matrix, whose smallest eigenvalue
+    is of the order (sd / E[q])^(order), while about E[q] it is of order 1."""
+    R, order = len(c.steps), c.order
+    ms, es = m[c.steps], e[c.steps]
+    EY, errY = np.zeros((R, order + 1)), np.zeros((R, order + 1))
+    for j in range(order + 1):
+        weights = np.array([[comb(j, i) * (-a) ** (j - i) for i in range(j + 1)] for a in about])  # (R, j + 1)
+        rows = np.einsum("ri,rin->rn", weights, c.powers[:, : j + 1, :])
+        # forming the rows rounds each by the sum of its parts; the parts' own rounding bounds
+        parts = np.einsum("ri,rin->rn", np.abs(weights), np.abs(c.powers[:, : j + 1, :]))
+        mags = (j + 2) * UNIT * parts
+        if c.powers_mag is not None:
+            mags = mags + np.einsum("ri,rin->rn", np.abs(weights), c.powers_mag[:, : j + 1, :])
+        with np.errstate(all="ignore"):
+            EY[:, j] = np.einsum("rn,rn->r", rows, ms)
+            absolute = np.einsum("rn,rn->r", np.abs(rows), np.abs(ms))
+            errY[:, j] = (np.einsum("rn,rn->r", np.abs(rows), es) + (rows.shape[1] + 2) * UNIT * absolute
+                          + np.einsum("rn,rn->r", mags, np.abs(ms)))
+    return EY, errY
 
 
 def _usable_moments(moments: np.ndarray, errors: np.ndarray) -> int | None:

@@ -108,6 +108,10 @@ def _first_converged(tries: list[tuple[Callable[[], Any], str | None]]) -> tuple
 #: the warm re-solve's margin: at least this many times the one the plan missed by its error,
 #: and its iterations (a few Newton steps where it works)
 WARM_FLOOR, WARM_ITERATIONS = 2.0, 100
+#: the margins tried, as multiples of the one that covers the error, until one converges:
+#: IPOPT's convergence from the plan's multipliers is erratic in the margin (gusty_posts, from
+#: one iterate: widen 8.4 converged in 45 iterations, 8.4307 and 12.65 not in 100, 10 in 23)
+WARM_WIDER = (1.0, 1.2, 1.5, 2.0)
 
 
 def missed_by_error(cert: Certification) -> bool:
@@ -129,18 +133,23 @@ def widened_warm(system: CompiledSystem, transcription: str, program: Program, a
     about ``system`` in ``variables``. (None, None) where the program cannot take them."""
     if program.guess is None or attempt.x is None or attempt.lam_g is None or attempt.lam_x is None:
         return None, None
-    started = time.perf_counter()
-    widened = build(system, transcription, program.guess, widen=cert.widen_to_cover(WARM_FLOOR), variables=variables)
-    if len(widened.x0) != len(attempt.x) or len(widened.lbg) != len(attempt.lam_g):
-        return None, None
-    solver, _ = make_solver(widened, verbose, WARM_ITERATIONS, hessian="exact", warm=True)
-    timings["nlp_build"] += time.perf_counter() - started
-    again = run_solver(solver, widened, attempt.x, attempt.lam_x, attempt.lam_g)
-    timings["solve"] += again.seconds
-    again.iterations += attempt.iterations
-    if STATUS_MAP.get(again.solver_status) is not Status.SOLVED:
-        return again, None
-    return again, certified(system, again, timings)
+    again: Attempt | None = None
+    spent = attempt.iterations
+    for factor in WARM_WIDER:
+        started = time.perf_counter()
+        widen = factor * cert.widen_to_cover(WARM_FLOOR)
+        widened = build(system, transcription, program.guess, widen=widen, variables=variables)
+        if len(widened.x0) != len(attempt.x) or len(widened.lbg) != len(attempt.lam_g):
+            return None, None
+        solver, _ = make_solver(widened, verbose, WARM_ITERATIONS, hessian="exact", warm=True)
+        timings["nlp_build"] += time.perf_counter() - started
+        again = run_solver(solver, widened, attempt.x, attempt.lam_x, attempt.lam_g)
+        timings["solve"] += again.seconds
+        spent += again.iterations
+        again.iterations = spent
+        if STATUS_MAP.get(again.solver_status) is Status.SOLVED:
+            return again, certified(system, again, timings)
+    return again, None
 
 
 #: IPOPT statuses after which a start is solved once more from where it stopped

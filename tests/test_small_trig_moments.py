@@ -1,0 +1,188 @@
+"""Small trigonometric moments to their own accuracy, and error bounds that cover them.
+
+E[sin(f w)^8] of a noise with f w small is a sum of O(1) exponentials that cancels to 1e-24;
+as such it was 3e7 times off. The series about the mean gets it to its own rounding, and
+every moment the compiler uses comes with an error bound (the certification perturbs the
+transition's coefficients by those bounds). Reference values: 50-digit quadrature."""
+
+from __future__ import annotations
+
+import math
+
+import mpmath as mp
+import numpy as np
+import pytest
+
+from riskplan import distributions as d
+from riskplan.api import parse_problem
+from riskplan.compile import compile_problem
+from riskplan.compile.groups import coefficient_accuracy
+from riskplan.distributions.base import MOMENT_ACCURACY
+from riskplan.moments import absolute_moment_bound, trig_moment_with_error
+
+HALF_PI = 1.5707963267948966
+
+#: (distribution, its density in mpmath, the points the quadrature splits at)
+CASES = [
+    (d.Uniform(-0.1, 0.1), lambda w: mp.mpf(5), [-0.1, 0, 0.1]),
+    (d.Uniform(0.2, 0.4), lambda w: mp.mpf(5), [0.2, 0.3, 0.4]),
+    (d.Normal(0.0, 0.1), lambda w: mp.npdf(w, 0, 0.1), [-mp.inf, 0, mp.inf]),
+    (d.Normal(HALF_PI, 0.02), lambda w: mp.npdf(w, HALF_PI, 0.02), [-mp.inf, HALF_PI, mp.inf]),
+    (d.Laplace(0.0, 0.05), lambda w: mp.exp(-abs(w) / 0.05) / 0.1, [-mp.inf, 0, mp.inf]),
+    (d.Beta(2, 3, -0.05, 0.1), lambda w: 12 * ((w + 0.05) / 0.15) * (1 - (w + 0.05) / 0.15) ** 2 / 0.15,
+     [-0.05, 0.0, 0.1]),
+    (d.Mixture((0.4, 0.6), (d.Normal(-0.03, 0.01), d.Normal(0.05, 0.02))),
+     lambda w: 0.4 * mp.npdf(w, -0.03, 0.01) + 0.6 * mp.npdf(w, 0.05, 0.02), [-mp.inf, 0, mp.inf]),
+]
+TERMS = [(0, 0, 2), (0, 0, 8), (1, 2, 6), (0, 8, 0), (2, 3, 5), (1, 0, 1), (3, 0, 0)]
+
+
+def _reference(density, points, f, power, a, b):
+    with mp.workdps(50):
+        return mp.quad(lambda w: w**power * mp.cos(f * w) ** a * mp.sin(f * w) ** b * density(w), points)
+
+
+@pytest.mark.parametrize("case", range(len(CASES)), ids=[c[0].describe() for c in CASES])
+def test_every_moment_is_within_its_error_bound(case):
+    dist, density, points = CASES[case]
+    for f in (0.015, 0.15, 1.0, 3.0):
+        for power, a, b in TERMS:
+            value, error = trig_moment_with_error(dist, power, [(f, a, b)])
+            exact = _reference(density, points, f, power, a, b)
+            assert abs(value - exact) <= error, (f, power, a, b, value, float(exact), error)
+            # and the bound is no more than the stated accuracy against E[|w|^p]
+            stated = dist.moment_accuracy(power, bool(a or b)) * absolute_moment_bound(dist, power)
+            assert error <= stated * (1 + 1e-12)
+
+
+def test_a_small_moment_is_accurate_against_itself():
+    """E[sin(0.015 w)^8] for w uniform on +-0.1: 2.8e-24, which the sum of exponentials alone
+    missed by 9e-17; E[cos(theta)^8 ...] about a heading near pi/2 likewise."""
+    dist, density, points = CASES[0]
+    value, error = trig_moment_with_error(dist, 0, [(0.015, 0, 8)])
+    exact = _reference(density, points, 0.015, 0, 0, 8)
+    assert abs(value / float(exact) - 1) < 1e-12
+    assert error < 1e-12 * float(exact)
+    dist, density, points = CASES[3]
+    value, _ = trig_moment_with_error(dist, 0, [(1.0, 8, 0)])
+    exact = _reference(density, points, 1.0, 0, 8, 0)
+    assert abs(value / float(exact) - 1) < 1e-12
+
+
+@pytest.mark.parametrize("dist", [d.StudentT(7.0, 0.0, 0.1), d.LogNormal(0.5, 0.8)], ids=lambda x: x.describe())
+def test_where_no_series_converges_the_stated_accuracy_is_the_bound(dist):
+    """A Student t has no moments past its degrees of freedom and a lognormal's series
+    diverges: the sum of exponentials, with the stated accuracy against E[|w|^p]."""
+    value, error = trig_moment_with_error(dist, 1, [(0.3, 2, 2)])
+    assert error == pytest.approx(dist.moment_accuracy(1, True) * absolute_moment_bound(dist, 1))
+    assert math.isfinite(value)
+
+
+def test_closed_form_central_moments_within_their_stated_accuracy():
+    for dist in (d.Uniform(4.9, 5.1), d.Normal(1.0, 0.013), d.Laplace(-2.0, 3.0)):
+        half = mp.mpf(5.1) - mp.mpf(4.9)
+        for p in range(2, 101, 2):
+            with mp.workdps(60):
+                if isinstance(dist, d.Uniform):
+                    exact = (half / 2) ** p / (p + 1)
+                elif isinstance(dist, d.Normal):
+                    exact = mp.mpf(0.013) ** p * mp.fac2(p - 1)
+                else:
+                    exact = mp.factorial(p) * mp.mpf(3.0) ** p
+                assert abs(dist.central_moment(p) / exact - 1) <= dist.central_accuracy(p)
+    # centred at 0, the raw moments are those and state the same accuracy
+    for dist, exact in ((d.Uniform(-0.3, 0.3), lambda p: mp.mpf(0.3) ** p / (p + 1)),
+                        (d.Normal(0.0, 0.013), lambda p: mp.mpf(0.013) ** p * mp.fac2(p - 1)),
+                        (d.Laplace(0.0, 3.0), lambda p: mp.factorial(p) * mp.mpf(3.0) ** p)):
+        for p in range(2, 101, 2):
+            with mp.workdps(60):
+                assert abs(dist.raw_moment(p) / exact(p) - 1) <= dist.moment_accuracy(p, False)
+            assert dist.moment_accuracy(p, False) < 1e-13
+        assert dist.moment_accuracy(2, True) == MOMENT_ACCURACY   # with cos/sin: the sum of exponentials'
+
+
+UNICYCLE = """
+name: small-heading
+horizon: {steps: 4, dt: 0.15}
+states: [x, y, theta]
+controls:
+  v: {low: 0, high: 2, guess: 0.8}
+  omega: {low: -2, high: 2, guess: 0.1}
+noise:
+  wv: {dist: laplace, loc: 0, scale: 0.05}
+  wom: {dist: uniform, low: -0.1, high: 0.1}
+dynamics:
+  x: x + dt*(v + wv)*cos(theta)
+  y: y + dt*(v + wv)*sin(theta)
+  theta: theta + dt*(omega + wom)
+initial:
+  x: {dist: normal, mean: 0, std: 0.02}
+  y: {dist: normal, mean: 0, std: 0.02}
+  theta: {dist: normal, mean: 0, std: 0.02}
+obstacles:
+  - {name: post, p: (x - 1.2)**2 + y**2 - 0.2**2, risk: 0.01}
+goal: {p: (x - 2.4)**2 + y**2 - 0.3**2, risk: 0.1}
+bound: moments
+order: 4
+cost: {stage: v**2 + 0.5*omega**2}
+"""
+
+
+def test_initial_heading_moments_accurate_against_themselves():
+    """The compiled initial moments of a heading with spread 0.02 (its powers, cos and sin:
+    the basis keeps sin to the power 0 or 1), each to 1e-12 of itself."""
+    system = compile_problem(parse_problem(UNICYCLE, "small_heading.yaml"))
+    names = system.aug_vars
+    t, c, s = names.index("theta"), names.index("cos(theta)"), names.index("sin(theta)")
+    others = [i for i in range(len(names)) if i not in (t, c, s)]
+    density = lambda w: mp.npdf(w, 0, 0.02)  # noqa: E731
+    checked = 0
+    for row, mono in enumerate(system.basis):
+        if any(mono[i] for i in others) or not (mono[t] + mono[s]) % 2 == 0 or sum(mono) < 2:
+            continue   # odd in theta: 0 by symmetry
+        exact = _reference(density, [-mp.inf, 0, mp.inf], 1.0, mono[t], mono[c], mono[s])
+        assert abs(system.m0[row] / float(exact) - 1) < 1e-12, (mono, system.m0[row], float(exact))
+        checked += 1
+    assert checked >= 6
+
+
+def test_the_transition_error_bounds_cover_its_noise_moments(monkeypatch):
+    """Compiled once with the noise moments as computed and once with them to 50 digits
+    (rounded once): every transition coefficient moves by less than its error bound."""
+    import riskplan.compile.closure as closure
+    from riskplan.compile.system import _closed
+
+    problem = parse_problem(UNICYCLE, "small_heading.yaml")
+    _, _, (basis, _, computed), _, _ = _closed(problem, 10**6, True, None)
+    densities = {"wv": (lambda w: mp.exp(-abs(w) / 0.05) / 0.1, [-mp.inf, 0, mp.inf]),
+                 "wom": (lambda w: mp.mpf(5), [-0.1, 0, 0.1])}
+    names = {id(dist): name for name, dist in problem.noise.items()}
+
+    def exact(dist, power, trig):
+        density, points = densities[names[id(dist)]]
+        with mp.workdps(50):
+            value = mp.quad(lambda w: w**power * mp.fprod(mp.cos(f * w) ** a * mp.sin(f * w) ** b
+                                                         for f, a, b in trig) * density(w), points)
+        return float(value), 0.0
+
+    accuracy = coefficient_accuracy(computed, MOMENT_ACCURACY) * np.abs(computed["coefs"])
+    monkeypatch.setattr(closure, "trig_moment_with_error", exact)
+    _, _, (basis2, _, reference), _, _ = _closed(problem, 10**6, True, None)
+    assert basis2 == basis and np.array_equal(computed["rows"], reference["rows"])
+    moved = np.abs(computed["coefs"] - reference["coefs"])
+    assert np.all(moved <= accuracy), float(np.max(moved / accuracy))
+    assert np.any(computed["errs"] > 0) and np.all(computed["parts"] >= np.abs(computed["coefs"]) * (1 - 1e-12))
+
+
+def test_a_moment_known_only_against_e_w_p_adds_its_error():
+    """A Student t's small trigonometric moment (no series: its moments end at df) is accurate
+    against E[|w|^p] only; a coefficient made of it is granted more than the stated relative
+    accuracy, and one made of a series moment is not."""
+    t, uniform = d.StudentT(9.0, 0.0, 0.1), d.Uniform(-0.1, 0.1)
+    (vt, et), (vu, eu) = (trig_moment_with_error(x, 0, [(0.015, 0, 6)]) for x in (t, uniform))
+    assert et > 1e3 * MOMENT_ACCURACY * abs(vt) and eu < MOMENT_ACCURACY * abs(vu)
+    transition = {"coefs": np.array([2 * vt, 2 * vu]), "mags": np.abs([2 * vt, 2 * vu]),
+                  "errs": np.array([2 * et, 2 * eu]), "parts": np.abs([2 * vt, 2 * vu])}
+    accuracy = coefficient_accuracy(transition, MOMENT_ACCURACY)
+    assert accuracy[0] * abs(2 * vt) >= 2 * et
+    assert accuracy[1] == pytest.approx(MOMENT_ACCURACY)
