@@ -246,6 +246,22 @@ def _taylor(freq: float, cos_phase: float, sin_phase: float, terms: int) -> tupl
     return coefs, errors
 
 
+@lru_cache(maxsize=1024)
+def _factor_power(freq: float, cos_phase: float, sin_phase: float, count: int,
+                  size: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos(phase + freq e)^count as a series in e, with its error bounds (shared by every
+    moment with that factor)."""
+    if count == 0:
+        one = np.zeros(size)
+        one[0] = 1.0
+        return one, np.zeros(size)
+    factor, factor_err = _taylor(freq, cos_phase, sin_phase, size)
+    g, g_err = factor, factor_err
+    for _ in range(count - 1):
+        g, g_err = _times(g, g_err, factor, factor_err, size)
+    return g, g_err
+
+
 def _times(g: np.ndarray, g_err: np.ndarray, h: np.ndarray, h_err: np.ndarray,
            size: int) -> tuple[np.ndarray, np.ndarray]:
     """The truncated product of two series with a running bound on its error: the factors'
@@ -262,8 +278,15 @@ def _series_moment(dist: Any, power: int, trig: Sequence[tuple[float, int, int]]
     products, and each central moment's stated accuracy); None where the central moments run
     out (heavy tails) or the terms do not fall below 1e-17 of their sum within SERIES_TERMS
     powers."""
+    for extra in (SERIES_TERMS // 3, SERIES_TERMS):   # most series end within the first few dozen powers
+        out = _series_sum(dist, power, trig, power + extra + 1)
+        if out is not None or extra == SERIES_TERMS:
+            return out
+    return None
+
+
+def _series_sum(dist: Any, power: int, trig: Sequence[tuple[float, int, int]], size: int) -> tuple[float, float] | None:
     mu = float(dist.mean)
-    size = power + SERIES_TERMS + 1
     g, g_err = np.zeros(size), np.zeros(size)
     for j in range(power + 1):   # (mu + e)^power
         g[j] = math.comb(power, j) * mu ** (power - j)
@@ -271,11 +294,12 @@ def _series_moment(dist: Any, power: int, trig: Sequence[tuple[float, int, int]]
     for f, a, b in trig:
         c, s = math.cos(f * mu), math.sin(f * mu)
         for (cos_phase, sin_phase), count in (((c, s), a), ((s, -c), b)):   # sin x = cos(x - pi/2)
-            factor, factor_err = _taylor(f, cos_phase, sin_phase, size)
-            for _ in range(count):
+            if count:
+                factor, factor_err = _factor_power(f, cos_phase, sin_phase, count, size)
                 g, g_err = _times(g, g_err, factor, factor_err, size)
     nonzero = np.flatnonzero((g != 0.0) | (g_err != 0.0))
-    last = int(nonzero[-1]) if len(nonzero) else -1   # a polynomial integrand ends here
+    # a polynomial integrand (no cos/sin factor) ends at its degree; a series is only cut
+    last = int(nonzero[-1]) if len(nonzero) and not any(a or b for _, a, b in trig) else -1
     total, magnitude, error, tail, count = 0.0, 0.0, 0.0, math.inf, 0
     for n in nonzero.tolist():
         try:
