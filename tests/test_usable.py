@@ -86,7 +86,7 @@ def test_a_heading_at_risk_0001_is_certified_with_the_goal_at_two_moments_and_co
     plans whose certified bound (two moments) misses 0.1 (exit 3 without solving again with
     the goal at two moments). The same plan in UTM coordinates and at the origin (to 1%: the
     margin below each risk is twice the error estimate where it fell short, which is not the
-    same in both; measured 13.2032 and 13.1589), and Monte Carlo confirms both."""
+    same in both; measured 13.3163 and 13.3100), and Monte Carlo confirms both."""
     objectives = []
     for problem in (load_problem(HEADING), api.parse_problem(_at_the_origin(), "heading_origin.yaml")):
         solution = api.solve(problem)
