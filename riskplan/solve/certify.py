@@ -23,7 +23,6 @@ Anything else certifies nothing at that step (bound 1), with the reason.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from math import comb
 from typing import Any
 
 import numpy as np
@@ -31,8 +30,7 @@ import numpy as np
 from riskplan import bounds
 from riskplan.compile.centre import recentred
 from riskplan.compile.model import CompiledSystem
-
-UNIT = 2.0**-53
+from riskplan.solve.rows import UNIT, centred_moments, row_values
 
 
 @dataclass
@@ -281,8 +279,8 @@ def _certify_in(system: CompiledSystem, controls: np.ndarray) -> Certification:
         if c.order > 2:
             out.append(_moments_certificate(c, m, e))
             continue
-        mean, mean_err = _row_values(c.mean, c.mean_mag, m, e, c.steps)
-        second, second_err = _row_values(c.second, c.second_mag, m, e, c.steps)
+        mean, mean_err = row_values(c.mean, c.mean_mag, m, e, c.steps)
+        second, second_err = row_values(c.second, c.second_mag, m, e, c.steps)
         values = np.asarray(bounds.risk_bound(mean, second, c.bound), dtype=float)
         upper, reasons = worst_case_bound(mean, second, mean_err, second_err, c.bound)
         out.append(ConstraintCertificate(
@@ -302,12 +300,12 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
     finite or not the moments of a distribution."""
     from riskplan.bounds import moments as mb
 
-    columns = [_row_values(c.powers[:, j, :], c.powers_mag[:, j, :] if c.powers_mag is not None else None,
+    columns = [row_values(c.powers[:, j, :], c.powers_mag[:, j, :] if c.powers_mag is not None else None,
                            m, e, c.steps) for j in range(c.order + 1)]
     E = np.stack([v for v, _ in columns], axis=1)
     err = np.stack([x for _, x in columns], axis=1)
     about = np.where(np.isfinite(E[:, 1]), E[:, 1], 0.0)
-    EY, errY = _centred(c, about, m, e)
+    EY, errY = centred_moments(c, about, m, e)
     R = len(c.steps)
     values, upper = np.ones(R), np.ones(R)
     reasons: dict[int, str] = {}
@@ -344,31 +342,6 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
                                  err[:, 2], reasons, E[:, 1], E[:, 2], c.order, certificates, err, centred)
 
 
-def _centred(c: Any, about: np.ndarray, m: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """E[(q - about)^j] and their errors, j <= order, at every step, from rows combined
-    before the state moments are multiplied in. For q far from 0 against its spread (a tiny
-    risk) the raw moments' errors are those of q - E[q] times powers of E[q] and move
-    together; bounded one by one they fill the raw Hankel matrix, whose smallest eigenvalue
-    is of the order (sd / E[q])^(order), while about E[q] it is of order 1."""
-    R, order = len(c.steps), c.order
-    ms, es = m[c.steps], e[c.steps]
-    EY, errY = np.zeros((R, order + 1)), np.zeros((R, order + 1))
-    for j in range(order + 1):
-        weights = np.array([[comb(j, i) * (-a) ** (j - i) for i in range(j + 1)] for a in about])  # (R, j + 1)
-        rows = np.einsum("ri,rin->rn", weights, c.powers[:, : j + 1, :])
-        # forming the rows rounds each by the sum of its parts; the parts' own rounding bounds
-        parts = np.einsum("ri,rin->rn", np.abs(weights), np.abs(c.powers[:, : j + 1, :]))
-        mags = (j + 2) * UNIT * parts
-        if c.powers_mag is not None:
-            mags = mags + np.einsum("ri,rin->rn", np.abs(weights), c.powers_mag[:, : j + 1, :])
-        with np.errstate(all="ignore"):
-            EY[:, j] = np.einsum("rn,rn->r", rows, ms)
-            absolute = np.einsum("rn,rn->r", np.abs(rows), np.abs(ms))
-            errY[:, j] = (np.einsum("rn,rn->r", np.abs(rows), es) + (rows.shape[1] + 2) * UNIT * absolute
-                          + np.einsum("rn,rn->r", mags, np.abs(ms)))
-    return EY, errY
-
-
 def _usable_moments(moments: np.ndarray, errors: np.ndarray) -> int | None:
     """How many of E[q^0..q^order] to use: the most (an odd count, down to E[q^2]) whose Hankel
     matrix of normalized moments is positive definite by more than the norm of their errors.
@@ -384,17 +357,6 @@ def _usable_moments(moments: np.ndarray, errors: np.ndarray) -> int | None:
         if mb.smallest_hankel_eigenvalue(mu) > spread:
             return count
     return None
-
-
-def _row_values(rows: np.ndarray, mags: np.ndarray | None, m: np.ndarray, e: np.ndarray,
-                steps: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    ms, es = m[steps], e[steps]
-    with np.errstate(all="ignore"):
-        value = np.einsum("rn,rn->r", rows, ms)
-        absolute = np.einsum("rn,rn->r", np.abs(rows), np.abs(ms))
-        error = (np.einsum("rn,rn->r", np.abs(rows), es) + (rows.shape[1] + 2) * UNIT * absolute
-                 + (np.einsum("rn,rn->r", mags, np.abs(ms)) if mags is not None else 0.0))
-    return value, error
 
 
 def worst_case_bound(mean: np.ndarray, second: np.ndarray, mean_err: np.ndarray, second_err: np.ndarray,
