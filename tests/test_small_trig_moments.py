@@ -186,3 +186,14 @@ def test_a_moment_known_only_against_e_w_p_adds_its_error():
     accuracy = coefficient_accuracy(transition, MOMENT_ACCURACY)
     assert accuracy[0] * abs(2 * vt) >= 2 * et
     assert accuracy[1] == pytest.approx(MOMENT_ACCURACY)
+
+
+def test_a_narrow_uniform_far_from_zero_keeps_its_raw_moments():
+    """(b^(p+1) - a^(p+1)) / ((p+1)(b-a)) on [1000, 1000.1] lost 7e-14 of E[w^2], past the
+    stated 1e-14; from the mean and half-width nothing cancels."""
+    for low, high in ((1000.0, 1000.1), (-1000.1, -1000.0), (0.9, 1.1), (-0.3, 0.5)):
+        dist = d.Uniform(low, high)
+        for p in range(13):
+            with mp.workdps(50):
+                exact = (mp.mpf(high) ** (p + 1) - mp.mpf(low) ** (p + 1)) / ((p + 1) * (mp.mpf(high) - mp.mpf(low)))
+            assert abs(dist.raw_moment(p) - float(exact)) <= dist.moment_accuracy(p, False) * abs(float(exact))

@@ -30,8 +30,11 @@ class Uniform(Distribution):
         return (self.low, self.high)
 
     def raw_moment(self, p: int) -> float:
-        a, b = self.low, self.high
-        return (b ** (p + 1) - a ** (p + 1)) / ((p + 1) * (b - a))
+        # E[(m + h U)^p], U uniform on [-1, 1]: only even powers of U, so every term has the
+        # sign of m^p and nothing cancels ((b^(p+1) - a^(p+1)) / ((p+1)(b-a)) lost 7e-14 of
+        # E[w^2] on [1000, 1000.1])
+        m, h = self.mean, 0.5 * (self.high - self.low)
+        return float(sum(math.comb(p, j) * m ** (p - j) * h**j / (j + 1) for j in range(0, p + 1, 2)))
 
     @property
     def mean(self) -> float:
