@@ -18,6 +18,21 @@ def _shifted_moment(p: int, loc: float, scale: float, base: Sequence[float]) -> 
     return float(sum(math.comb(p, j) * loc ** (p - j) * scale**j * base[j] for j in range(p + 1)))
 
 
+def exact_shifted_moment(p: int, loc: float, scale: Any, ratio) -> float:
+    """E[(loc + scale Z)^p] in rational arithmetic, rounded once: ``ratio(r)`` is the exact
+    E[Z^(r+1)] / E[Z^r] as a Fraction (the floats are exact binary fractions). Where loc and
+    scale Z differ in sign the binomial sum cancels (a beta on [-0.05, 0.1]: 3e-13 of
+    E[|w|^12] in floating point); fractions do not."""
+    from fractions import Fraction
+
+    lo, sc = Fraction(loc), Fraction(scale)
+    total, base = Fraction(0), Fraction(1)
+    for k in range(p + 1):
+        total += math.comb(p, k) * lo ** (p - k) * sc**k * base
+        base *= ratio(k)
+    return float(total)
+
+
 def _shifted_mixed(p: int, lam: float, loc: float, scale: float, base_mixed) -> complex:
     """E[(loc + scale Z)^p e^{i lam (loc + scale Z)}] from E[Z^j e^{i beta Z}], beta = lam*scale."""
     beta = lam * scale

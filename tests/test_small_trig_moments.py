@@ -197,3 +197,18 @@ def test_a_narrow_uniform_far_from_zero_keeps_its_raw_moments():
             with mp.workdps(50):
                 exact = (mp.mpf(high) ** (p + 1) - mp.mpf(low) ** (p + 1)) / ((p + 1) * (mp.mpf(high) - mp.mpf(low)))
             assert abs(dist.raw_moment(p) - float(exact)) <= dist.moment_accuracy(p, False) * abs(float(exact))
+
+
+def test_raw_moments_across_zero_within_their_stated_accuracy():
+    """A beta on [-0.05, 0.1] and a gamma shifted to -1: the binomial sum from the lower end
+    cancels (3.3e-13 of E[|w|^12] for the beta in floating point, 33 times the stated
+    accuracy); summed in fractions it is rounded once."""
+    with mp.workdps(50):
+        beta, lo, width = d.Beta(2, 3, -0.05, 0.1), mp.mpf(-0.05), mp.mpf(0.1) - mp.mpf(-0.05)
+        gamma, loc, scale = d.Gamma(2.5, 0.3, -1.0), mp.mpf(-1.0), mp.mpf(0.3)
+        for p in range(1, 16):
+            exact_beta = mp.fsum(mp.binomial(p, k) * lo ** (p - k) * width**k * mp.beta(2 + k, 3) / mp.beta(2, 3)
+                                 for k in range(p + 1))
+            exact_gamma = mp.fsum(mp.binomial(p, k) * loc ** (p - k) * scale**k * mp.rf(2.5, k) for k in range(p + 1))
+            for dist, exact in ((beta, exact_beta), (gamma, exact_gamma)):
+                assert abs(dist.raw_moment(p) - exact) <= 4 * 2.0**-53 * abs(exact), (dist.describe(), p)

@@ -3,6 +3,7 @@ recursions where no characteristic function is at hand)."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -16,6 +17,7 @@ from riskplan.moments import (
     _quadrature_mixed,
     _shifted_mixed,
     _shifted_moment,
+    exact_shifted_moment,
 )
 
 
@@ -83,10 +85,7 @@ class Beta(Distribution):
         return (self.low, self.high)
 
     def raw_moment(self, p: int) -> float:
-        base = [1.0]
-        for r in range(p):
-            base.append(base[-1] * (self.a + r) / (self.a + self.b + r))
-        return _shifted_moment(p, self.low, self.high - self.low, base)
+        return _beta_raw(self.a, self.b, self.low, self.high, p)
 
     def _central(self, p: int) -> float:
         # in exact rational arithmetic (the floats a, b are exact binary fractions): the
@@ -223,3 +222,11 @@ class TruncNormal(Distribution):
             f"truncnormal(mean={self.mean_:g}, std={self.std_:g}, "
             f"low={self.low:g}, high={self.high:g})"
         )
+
+
+@functools.lru_cache(maxsize=4096)
+def _beta_raw(a: float, b: float, low: float, high: float, p: int) -> float:
+    from fractions import Fraction
+
+    fa, fb = Fraction(a), Fraction(b)
+    return exact_shifted_moment(p, low, Fraction(high) - Fraction(low), lambda r: (fa + r) / (fa + fb + r))

@@ -3,6 +3,7 @@ exponential, laplace, lognormal, Student t."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -19,6 +20,7 @@ from riskplan.moments import (
     _shifted_mixed,
     _shifted_moment,
     _student_mixed,
+    exact_shifted_moment,
 )
 
 
@@ -82,10 +84,7 @@ class Gamma(Distribution):
         return (self.loc, math.inf)
 
     def raw_moment(self, p: int) -> float:
-        base = [1.0]
-        for r in range(p):
-            base.append(base[-1] * (self.shape + r))
-        return _shifted_moment(p, self.loc, self.scale, base)
+        return _gamma_raw(self.shape, self.scale, self.loc, p)
 
     def _central(self, p: int) -> float:
         # cumulants of a gamma: kappa_n = shape * scale^n * (n-1)!
@@ -289,3 +288,11 @@ class Constant(Distribution):
 
     def cdf(self, x):
         return (np.asarray(x) >= self.value).astype(float)
+
+
+@functools.lru_cache(maxsize=4096)
+def _gamma_raw(shape: float, scale: float, loc: float, p: int) -> float:
+    from fractions import Fraction
+
+    k = Fraction(shape)
+    return exact_shifted_moment(p, loc, scale, lambda r: k + r)
