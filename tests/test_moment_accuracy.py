@@ -160,7 +160,9 @@ def test_centring_far_away_keeps_every_digit():
     """x ~ uniform(30000 +- 0.05): raw moments cancel catastrophically, central ones do not."""
     d = Uniform(29999.95, 30000.05)
     raw_variance = d.raw_moment(2) - d.raw_moment(1) ** 2
-    assert abs(raw_variance - 0.1**2 / 12) > 1e-5  # the raw route loses it
+    # the raw route loses it: each raw moment is right to its last bit (9e8 to 1e-7), their
+    # difference (8.3e-4) only to 1e-4 of itself
+    assert abs(raw_variance / (0.1**2 / 12) - 1) > 1e-5
     assert d.central_moment(2) == pytest.approx(0.1**2 / 12, rel=1e-9)
     assert np.isclose(d.mean, 30000.0, rtol=0, atol=1e-11)
 

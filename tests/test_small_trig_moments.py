@@ -212,3 +212,23 @@ def test_raw_moments_across_zero_within_their_stated_accuracy():
             exact_gamma = mp.fsum(mp.binomial(p, k) * loc ** (p - k) * scale**k * mp.rf(2.5, k) for k in range(p + 1))
             for dist, exact in ((beta, exact_beta), (gamma, exact_gamma)):
                 assert abs(dist.raw_moment(p) - exact) <= 4 * 2.0**-53 * abs(exact), (dist.describe(), p)
+
+
+@pytest.mark.parametrize("params", [(0.0, 1.0, -0.5, 2.0), (0.02, 0.05, -0.1, 0.2), (-0.3, 0.2, -1.0, 0.1)])
+def test_truncated_normal_moments_within_their_stated_accuracy(params):
+    """The standard moments' recurrence cancels in floating point (2.7 times the stated
+    accuracy at E[w^12] on [-0.5, 2]); from 40 digits, rounded once."""
+    mean, std, low, high = params
+    dist = d.TruncNormal(mean, std, low, high)
+    density = lambda w: mp.npdf(w, mean, std)  # noqa: E731
+    points = [low, 0.0, high] if low < 0 < high else [low, high]
+    with mp.workdps(40):
+        mass = mp.ncdf(high, mean, std) - mp.ncdf(low, mean, std)
+        centre = mp.quad(lambda w: w * density(w), points) / mass
+        for p in range(1, 13):
+            raw = mp.quad(lambda w: w**p * density(w), points) / mass
+            size = mp.quad(lambda w: abs(w) ** p * density(w), points) / mass
+            central = mp.quad(lambda w: (w - centre) ** p * density(w), points) / mass
+            spread = mp.quad(lambda w: abs(w - centre) ** p * density(w), points) / mass
+            assert abs(dist.raw_moment(p) - raw) <= dist.moment_accuracy(p, False) * size
+            assert abs(dist.central_moment(p) - central) <= dist.central_accuracy(p) * spread

@@ -167,11 +167,12 @@ def test_raw_coordinates_far_away_certify_nothing():
     raw = bind(system, np.zeros((2, 1)))
     cert = certify(raw, np.array([[0.72]]))  # certify re-centres: the verdict holds
     assert cert.constraints[0].upper[0] == pytest.approx(0.1002, abs=1e-3)
-    from riskplan.solve.certify import _row_values, propagate_with_error
+    from riskplan.solve.certify import propagate_with_error
+    from riskplan.solve.rows import row_values
 
     m, e = propagate_with_error(raw, np.array([[0.72]]))
     c = raw.constraints[0]
-    second, second_err = _row_values(c.second, c.second_mag, m, e, c.steps)
+    second, second_err = row_values(c.second, c.second_mag, m, e, c.steps)
     assert second_err[0] > abs(second[0])  # the error estimate exposes the lost digits
 
 

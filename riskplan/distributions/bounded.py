@@ -16,7 +16,6 @@ from riskplan.moments import (
     _nodes_needed,
     _quadrature_mixed,
     _shifted_mixed,
-    _shifted_moment,
     exact_shifted_moment,
 )
 
@@ -165,21 +164,7 @@ class TruncNormal(Distribution):
         return self._standard_bounds()[2]
 
     def raw_moment(self, p: int) -> float:
-        # standard truncated normal: m_j = (j-1) m_{j-2} - [b^{j-1} phi(b) - a^{j-1} phi(a)] / Z
-        alpha, beta, mass = self._standard_bounds()
-
-        def phi(z: float) -> float:
-            return math.exp(-z * z / 2) / math.sqrt(2 * math.pi) if math.isfinite(z) else 0.0
-
-        def power(z: float, j: int) -> float:
-            return 0.0 if not math.isfinite(z) else z**j
-
-        base = [1.0]
-        for j in range(1, p + 1):
-            prev2 = base[j - 2] if j >= 2 else 0.0
-            edge = power(beta, j - 1) * phi(beta) - power(alpha, j - 1) * phi(alpha)
-            base.append((j - 1) * prev2 - edge / mass)
-        return _shifted_moment(p, self.mean_, self.std_, base)
+        return _truncnormal_moments(self.mean_, self.std_, self.low, self.high, p)[0]
 
     def _rule(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Gauss-Legendre nodes on the support (clipped at 12 std) weighted by the density."""
@@ -191,9 +176,7 @@ class TruncNormal(Distribution):
         return nodes, weights / weights.sum()
 
     def _central(self, p: int) -> float:
-        nodes, weights = self._rule(128 + p)
-        centre = float(np.sum(weights * nodes))
-        return float(np.sum(weights * (nodes - centre) ** p))
+        return _truncnormal_moments(self.mean_, self.std_, self.low, self.high, p)[1]
 
     def _mixed(self, p: int, lam: float) -> complex:
         lo = max(self.low, self.mean_ - 12 * self.std_)
@@ -230,3 +213,28 @@ def _beta_raw(a: float, b: float, low: float, high: float, p: int) -> float:
 
     fa, fb = Fraction(a), Fraction(b)
     return exact_shifted_moment(p, low, Fraction(high) - Fraction(low), lambda r: (fa + r) / (fa + fb + r))
+
+
+@functools.lru_cache(maxsize=4096)
+def _truncnormal_moments(mean: float, std: float, low: float, high: float, p: int) -> tuple[float, float]:
+    """(E[w^p], E[(w - E[w])^p]) of a truncated normal, each rounded once from 40 digits: the
+    standard moments' recurrence m_j = (j-1) m_{j-2} - [b^(j-1) phi(b) - a^(j-1) phi(a)] / Z
+    and both binomial sums cancel in floating point (2.7 times the stated accuracy at E[w^12]
+    on [-0.5, 2]; a Gauss rule of 128 nodes, 3.4 times)."""
+    import mpmath as mp
+
+    with mp.workdps(40):
+        m, s = mp.mpf(mean), mp.mpf(std)
+        alpha, beta = (mp.mpf(low) - m) / s, (mp.mpf(high) - m) / s
+        mass = mp.ncdf(beta) - mp.ncdf(alpha)
+
+        def edge(z, j):
+            return 0 if mp.isinf(z) else z ** (j - 1) * mp.npdf(z)
+
+        base = [mp.mpf(1)]
+        for j in range(1, max(p, 1) + 1):
+            base.append((j - 1) * (base[j - 2] if j >= 2 else 0) - (edge(beta, j) - edge(alpha, j)) / mass)
+        raw = mp.fsum(math.comb(p, j) * m ** (p - j) * s**j * base[j] for j in range(p + 1))
+        centre = base[1]
+        central = s**p * mp.fsum(math.comb(p, j) * (-centre) ** (p - j) * base[j] for j in range(p + 1))
+        return float(raw), float(central)
