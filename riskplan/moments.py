@@ -236,15 +236,16 @@ def trig_moment_with_error(dist: Any, power: int, trig: Sequence[tuple[float, in
 
 def absolute_moment_bound(dist: Any, p: int) -> float:
     """An upper bound on E[|w|^p]: E[w^p] for even p or w >= 0, else sqrt(E[w^(p-1)] E[w^(p+1)])
-    (Cauchy-Schwarz), or Minkowski's bound from the central moments where E[w^(p+1)] is
-    infinite."""
+    (Cauchy-Schwarz); a Student t's by Minkowski from its own absolute moment, a mixture's
+    as the weighted sum of its components'."""
+    components = getattr(dist, "components", None)
+    if components is not None:
+        return float(sum(w * absolute_moment_bound(c, p) for w, c in zip(dist.weights, components)))
+    if getattr(dist, "df", None) is not None:   # Student t: E[|T|^(p+1)] may be infinite
+        return (abs(dist.loc) + dist.scale * student_absolute_moment(float(dist.df), p) ** (1.0 / p)) ** p if p else 1.0
     if p % 2 == 0 or dist.support[0] >= 0:
         return abs(dist.raw_moment(p))
-    limit = dist.moment_limit
-    if limit is None or p + 1 < limit:
-        return math.sqrt(abs(dist.raw_moment(p - 1)) * abs(dist.raw_moment(p + 1)))
-    spread = abs(dist.central_moment(p - 1)) ** (1.0 / (p - 1)) if p > 1 else 0.0
-    return (abs(dist.mean) + 2.0 * spread) ** p
+    return math.sqrt(abs(dist.raw_moment(p - 1)) * abs(dist.raw_moment(p + 1)))
 
 
 def _taylor(freq: float, cos_phase: float, sin_phase: float, terms: int) -> tuple[np.ndarray, np.ndarray]:

@@ -232,3 +232,19 @@ def test_truncated_normal_moments_within_their_stated_accuracy(params):
             spread = mp.quad(lambda w: abs(w - centre) ** p * density(w), points) / mass
             assert abs(dist.raw_moment(p) - raw) <= dist.moment_accuracy(p, False) * size
             assert abs(dist.central_moment(p) - central) <= dist.central_accuracy(p) * spread
+
+
+def test_the_absolute_moment_bound_bounds():
+    """E[|w|^p] bounded from above, odd p included: a Student t next to its tail (Cauchy-Schwarz
+    would need the infinite E[|w|^(p+1)]), a mixture, a normal off 0."""
+    t_density = lambda x: (mp.gamma(2.75) / (mp.sqrt(4.5 * mp.pi) * mp.gamma(2.25))  # noqa: E731
+                           * (1 + ((x - 0.3) / 0.2) ** 2 / 4.5) ** -2.75 / 0.2)
+    cases = [(d.StudentT(4.5, 0.3, 0.2), t_density, [-mp.inf, 0, 0.3, mp.inf]),
+             (d.Mixture((0.4, 0.6), (d.Normal(-1.0, 0.1), d.Uniform(0.5, 1.0))),
+              lambda x: 0.4 * mp.npdf(x, -1.0, 0.1) + (1.2 if 0.5 <= x <= 1.0 else 0), [-mp.inf, -1, 0.5, 1, mp.inf]),
+             (d.Normal(0.2, 0.3), lambda x: mp.npdf(x, 0.2, 0.3), [-mp.inf, 0, 0.2, mp.inf])]
+    for dist, density, points in cases:
+        for p in range(1, 5):
+            with mp.workdps(30):
+                exact = mp.quad(lambda x: abs(x) ** p * density(x), points)
+            assert absolute_moment_bound(dist, p) >= float(exact) * (1 - 1e-9), (dist.describe(), p)
