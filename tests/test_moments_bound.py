@@ -105,6 +105,15 @@ def test_a_bad_certificate_is_caught_when_rechecked():
     shifted = np.array(entry["g"])
     shifted[0] -= 0.5
     assert "g is not" in mb.recheck({**entry, "g": shifted.tolist()})
+    # the centred form: h is g about c, the moments of q - c those of q
+    c = float(moments[1])
+    centred_moments = [sum(math.comb(j, i) * (-c) ** (j - i) * moments[i] for i in range(j + 1)) for j in range(5)]
+    centred = {"about": c, "h": mb.shifted_coefficients(cert.g, c).tolist(), "moments": centred_moments,
+               "moment_error": [1e-12] * 5}
+    assert mb.recheck({**entry, "centred": centred}) is None
+    assert "h is not" in mb.recheck({**entry, "centred": {**centred, "h": [v * 1.01 for v in centred["h"]]}})
+    lowered = [v - 1e-3 * abs(v) for v in centred_moments]
+    assert "disagree" in mb.recheck({**entry, "centred": {**centred, "moments": lowered}})
 
 
 def test_exact_moments_of_q_agree_with_monte_carlo():

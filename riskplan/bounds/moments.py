@@ -247,13 +247,20 @@ class Moments(Cantelli):
 
 
 __all__ = ["ORDERS", "Certificate", "Moments", "best_bound", "certificate", "one_square_coefficients", "recheck",
-           "shifted_coefficients"]
+           "shift_magnitudes", "shifted_coefficients"]
 
 
 def shifted_coefficients(g: np.ndarray, about: float) -> np.ndarray:
     """h with sum_j g_j q^j = sum_i h_i (q - about)^i (Taylor's coefficients at ``about``)."""
     n = len(g)
     return np.array([sum(math.comb(j, i) * about ** (j - i) * g[j] for j in range(i, n)) for i in range(n)])
+
+
+def shift_magnitudes(g: np.ndarray, about: float) -> np.ndarray:
+    """sum_j C(j, i) |about|^(j-i) |g_j|: what each h_i is summed from (its rounding is a few
+    units of it)."""
+    n = len(g)
+    return np.array([sum(math.comb(j, i) * abs(about) ** (j - i) * abs(g[j]) for j in range(i, n)) for i in range(n)])
 
 
 def recheck(entry: dict) -> str | None:
@@ -286,8 +293,7 @@ def _recheck_centred(g: np.ndarray, moments: np.ndarray, errors: np.ndarray, cen
     h, y, ey = (np.asarray(centred[k], dtype=float) for k in ("h", "moments", "moment_error"))
     if not len(h) == len(y) == len(ey) == len(g):
         return "the centred certificate's lengths differ from g's"
-    parts = np.array([sum(math.comb(j, i) * abs(about) ** (j - i) * abs(g[j]) for j in range(i, len(g)))
-                      for i in range(len(g))])
+    parts = shift_magnitudes(g, about)
     if np.any(np.abs(h - shifted_coefficients(g, about)) > 1e-12 * parts + 1e-300):
         return "h is not g in powers of q - about"
     for j in range(len(g)):

@@ -50,7 +50,7 @@ class ConstraintCertificate:
     order: int = 2
     certificates: list[Any] | None = None   # moments bound: per step, the polynomial g (or None)
     moment_errors: np.ndarray | None = None  # moments bound: (steps, order + 1) errors of E[q^j]
-    centred: list[dict[str, Any] | None] | None = None  # moments bound: per step, g about E[q] (see _centred)
+    centred: list[dict[str, Any] | None] | None = None  # moments bound: per step, g about E[q] (rows.centred_moments)
 
     @property
     def well_conditioned(self) -> bool:
@@ -295,7 +295,7 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
     (Chebyshev-Markov-Stieltjes), ``upper`` what a certificate polynomial g proves with the
     moments' errors. Both the check that the moments are moments of a distribution (their
     Hankel matrix positive definite within their errors) and the proof are made in q - E[q]
-    (:func:`_centred`): the same polynomial, its coefficients g(q) = sum_i h_i (q - c)^i, and
+    (:func:`riskplan.solve.rows.centred_moments`): the same polynomial, its coefficients g(q) = sum_i h_i (q - c)^i, and
     E[g(q)] + sum_i |h_i| err(E[(q - c)^i]). Nothing is certified where the moments are not
     finite or not the moments of a distribution."""
     from riskplan.bounds import moments as mb
@@ -334,7 +334,9 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
         certificates[r] = cert
         h = mb.shifted_coefficients(cert.g, float(about[r]))
         y, ey = EY[r][: len(h)], errY[r][: len(h)]
-        rounding = (len(h) + 2) * UNIT * float(np.dot(np.abs(h), np.abs(y)))
+        # the sum's rounding, and h's own (a few units of what each h_i is summed from)
+        rounding = (len(h) + 2) * UNIT * float(np.dot(np.abs(h), np.abs(y))
+                                               + np.dot(mb.shift_magnitudes(cert.g, float(about[r])), np.abs(y) + ey))
         upper[r] = min(float(np.dot(h, y) + np.dot(np.abs(h), ey)) + rounding, 1.0)
         centred[r] = {"about": float(about[r]), "h": [float(v) for v in h], "moments": [float(v) for v in y],
                       "moment_error": [float(v) for v in ey]}
