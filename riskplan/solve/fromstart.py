@@ -129,11 +129,15 @@ def widened_warm(system: CompiledSystem, transcription: str, program: Program, a
     out) converged at 17.0318 with the posts 0.1% over with their errors; from the plan alone,
     with no multipliers, IPOPT's first Newton step left the feasible region (objective 5.1,
     violation 0.77) and never came back, at the widened margin and at the margin of the plan
-    itself; from its multipliers, certified at 17.0807 in 12 iterations. ``program`` was built
-    about ``system`` in ``variables``. (None, None) where the program cannot take them."""
+    itself; from its multipliers, certified at 17.0807 in 12 iterations. Where IPOPT does not
+    converge there, or converges short of a certificate, the next of WARM_WIDER's margins is
+    tried. ``program`` was built about ``system`` in ``variables``. (None, None) where the
+    program cannot take them; (the first converged attempt, its certification) where none
+    certifies."""
     if program.guess is None or attempt.x is None or attempt.lam_g is None or attempt.lam_x is None:
         return None, None
     again: Attempt | None = None
+    kept: tuple[Attempt | None, Certification | None] = (None, None)
     spent = attempt.iterations
     for factor in WARM_WIDER:
         started = time.perf_counter()
@@ -148,8 +152,11 @@ def widened_warm(system: CompiledSystem, transcription: str, program: Program, a
         spent += again.iterations
         again.iterations = spent
         if STATUS_MAP.get(again.solver_status) is Status.SOLVED:
-            return again, certified(system, again, timings)
-    return again, None
+            checked = certified(system, again, timings)
+            if checked is not None and checked.certified:
+                return again, checked
+            kept = kept if kept[1] is not None else (again, checked)
+    return kept if kept[1] is not None else (again, None)
 
 
 #: IPOPT statuses after which a start is solved once more from where it stopped
