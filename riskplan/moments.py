@@ -223,15 +223,13 @@ def trig_moment_with_error(dist: Any, power: int, trig: Sequence[tuple[float, in
     f = 0.015, 3e7 times the moment). Where the distribution's central moments allow, the
     moment is also summed as the power series of the integrand about the mean; of the two, the
     one with the smaller error bound is returned."""
-    value = trig_moment(dist, power, trig)
     trigonometric = any(a or b for _, a, b in trig)
     error = dist.moment_accuracy(power, trigonometric) * absolute_moment_bound(dist, power)
-    if not trigonometric:   # a raw moment in closed form: nothing cancels that a series would save
-        return value, error
-    series = _series_moment(dist, power, trig)
+    # a raw moment in closed form: nothing cancels that a series would save
+    series = _series_moment(dist, power, trig) if trigonometric else None
     if series is not None and series[1] < error:
         return series
-    return value, error
+    return trig_moment(dist, power, trig), error
 
 
 def absolute_moment_bound(dist: Any, p: int) -> float:

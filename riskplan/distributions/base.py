@@ -21,6 +21,9 @@ def closed_form_accuracy(p: int) -> float:
 
 class Distribution:
     name: str = ""
+    #: central moments in closed form (a power times an integer product), within
+    #: closed_form_accuracy; then raw moments too where the mean is 0
+    closed_form: bool = False
 
     @property
     def support(self) -> tuple[float, float]:
@@ -38,13 +41,16 @@ class Distribution:
     def moment_accuracy(self, p: int, trigonometric: bool) -> float:
         """The relative accuracy (against E[|w|^p]) stated for E[w^p ...] with (``trigonometric``)
         or without cos/sin factors of w: what the certification perturbs the transition's
-        coefficients by (:func:`riskplan.compile.groups.coefficient_accuracy`)."""
+        coefficients by (:func:`riskplan.compile.groups.coefficient_accuracy`). Centred at 0, a
+        closed-form distribution's raw moment is its central one."""
+        if self.closed_form and not trigonometric and self.mean == 0.0:
+            return closed_form_accuracy(p)
         return MOMENT_ACCURACY
 
     def central_accuracy(self, p: int) -> float:
         """The relative accuracy stated for E[(w - E[w])^p] (the series of
         :func:`riskplan.moments.trig_moment_with_error` sums them)."""
-        return self.moment_accuracy(p, False)
+        return closed_form_accuracy(p) if self.closed_form else self.moment_accuracy(p, False)
 
     def mixed_moment(self, p: int, lam: float) -> complex:
         if lam == 0.0:

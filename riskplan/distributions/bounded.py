@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from riskplan.distributions.base import MOMENT_ACCURACY, Distribution, closed_form_accuracy
+from riskplan.distributions.base import Distribution
 from riskplan.moments import (
     _jacobi,
     _legendre,
@@ -25,6 +25,7 @@ class Uniform(Distribution):
     low: float
     high: float
     name = "uniform"
+    closed_form = True
 
     @property
     def support(self):
@@ -45,13 +46,6 @@ class Uniform(Distribution):
     def _central(self, p: int) -> float:
         half = 0.5 * (self.high - self.low)
         return half**p / (p + 1) if p % 2 == 0 else 0.0
-
-    def central_accuracy(self, p: int) -> float:
-        return closed_form_accuracy(p)
-
-    def moment_accuracy(self, p: int, trigonometric: bool) -> float:
-        """Centred at 0, a raw moment is the central one in closed form."""
-        return closed_form_accuracy(p) if not trigonometric and self.low == -self.high else MOMENT_ACCURACY
 
     def _mixed(self, p: int, lam: float) -> complex:
         a, b = self.low, self.high

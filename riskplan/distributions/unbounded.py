@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from riskplan.distributions.base import MOMENT_ACCURACY, Distribution, closed_form_accuracy
+from riskplan.distributions.base import MOMENT_ACCURACY, Distribution
 from riskplan.moments import (
     LOGNORMAL_TOLERANCE,
     STUDENT_TOLERANCE,
@@ -29,6 +29,7 @@ class Normal(Distribution):
     mean_: float
     std_: float
     name = "normal"
+    closed_form = True
 
     def raw_moment(self, p: int) -> float:
         # E[Z^j] = (j-1)!! for even j
@@ -39,13 +40,6 @@ class Normal(Distribution):
 
     def _central(self, p: int) -> float:
         return float(self.std_**p * math.prod(range(p - 1, 0, -2))) if p % 2 == 0 else 0.0
-
-    def central_accuracy(self, p: int) -> float:
-        return closed_form_accuracy(p)
-
-    def moment_accuracy(self, p: int, trigonometric: bool) -> float:
-        """Centred at 0, a raw moment is the central one in closed form."""
-        return closed_form_accuracy(p) if not trigonometric and self.mean_ == 0.0 else MOMENT_ACCURACY
 
     def _mixed(self, p: int, lam: float) -> complex:
         # E[Z^j e^{i b Z}] = i^j He_j(b) e^{-b^2/2}  (probabilists' Hermite polynomials)
@@ -130,6 +124,7 @@ class Laplace(Distribution):
     loc: float
     scale: float
     name = "laplace"
+    closed_form = True
 
     def raw_moment(self, p: int) -> float:
         base = [float(math.factorial(j)) if j % 2 == 0 else 0.0 for j in range(p + 1)]
@@ -137,13 +132,6 @@ class Laplace(Distribution):
 
     def _central(self, p: int) -> float:
         return float(math.factorial(p) * self.scale**p) if p % 2 == 0 else 0.0
-
-    def central_accuracy(self, p: int) -> float:
-        return closed_form_accuracy(p)
-
-    def moment_accuracy(self, p: int, trigonometric: bool) -> float:
-        """Centred at 0, a raw moment is the central one in closed form."""
-        return closed_form_accuracy(p) if not trigonometric and self.loc == 0.0 else MOMENT_ACCURACY
 
     def _mixed(self, p: int, lam: float) -> complex:
         def base(j: int, b: float) -> complex:

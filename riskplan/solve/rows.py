@@ -32,7 +32,6 @@ def centred_moments(c: Any, about: np.ndarray, m: np.ndarray, e: np.ndarray) -> 
     together; bounded one by one they fill the raw Hankel matrix, whose smallest eigenvalue
     is of the order (sd / E[q])^(order), while about E[q] it is of order 1."""
     R, order = len(c.steps), c.order
-    ms, es = m[c.steps], e[c.steps]
     EY, errY = np.zeros((R, order + 1)), np.zeros((R, order + 1))
     for j in range(order + 1):
         weights = np.array([[comb(j, i) * (-a) ** (j - i) for i in range(j + 1)] for a in about])  # (R, j + 1)
@@ -42,9 +41,5 @@ def centred_moments(c: Any, about: np.ndarray, m: np.ndarray, e: np.ndarray) -> 
         mags = (j + 2) * UNIT * parts
         if c.powers_mag is not None:
             mags = mags + np.einsum("ri,rin->rn", np.abs(weights), c.powers_mag[:, : j + 1, :])
-        with np.errstate(all="ignore"):
-            EY[:, j] = np.einsum("rn,rn->r", rows, ms)
-            absolute = np.einsum("rn,rn->r", np.abs(rows), np.abs(ms))
-            errY[:, j] = (np.einsum("rn,rn->r", np.abs(rows), es) + (rows.shape[1] + 2) * UNIT * absolute
-                          + np.einsum("rn,rn->r", mags, np.abs(ms)))
+        EY[:, j], errY[:, j] = row_values(rows, mags, m, e, c.steps)
     return EY, errY
