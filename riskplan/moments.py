@@ -236,6 +236,9 @@ def absolute_moment_bound(dist: Any, p: int) -> float:
     """An upper bound on E[|w|^p]: E[w^p] for even p or w >= 0, else sqrt(E[w^(p-1)] E[w^(p+1)])
     (Cauchy-Schwarz); a Student t's by Minkowski from its own absolute moment, a mixture's
     as the weighted sum of its components'."""
+    limit = dist.moment_limit
+    if limit is not None and p >= limit:
+        raise MomentUndefined(dist, p)
     components = getattr(dist, "components", None)
     if components is not None:
         return float(sum(w * absolute_moment_bound(c, p) for w, c in zip(dist.weights, components)))
