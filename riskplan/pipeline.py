@@ -183,15 +183,14 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
             progress: Callable[[str], None] | None, handed_over: bool = False):
     """The planner's result, on a long horizon from a coarse plan (see
     :mod:`riskplan.solve.coarse`; from the ordinary starts when there is none or the solve from
-    it is not certified); with moments bounds above two moments of which a start failed, the
-    plan at order 4 (or 2) is one more start (see :mod:`riskplan.solve.loworder`). In
+    it is not certified); with moments bounds above two moments, the plan at order 4 (or 2)
+    where a start failed, or first where the full orders are large (see
+    :mod:`riskplan.solve.loworder`). In
     multiple shooting, ``handed_over`` (the problem with fewer moments of q was) goes to
     single shooting's starts at once (see :mod:`riskplan.solve.handover`)."""
     from riskplan.solve import solve
     from riskplan.solve.coarse import applies, coarse_start
     from riskplan.solve.handover import hand_over
-    from riskplan.solve.loworder import BESIDE_CERTIFIED, low_order_start, lowered
-    from riskplan.solve.planner import START_ITERATIONS
 
     def run(system: Any, guess: Any = None, transcription: str = options.transcription, label: str = "coarse plan",
             max_iter: int = options.max_iter, going_on: bool = True):
@@ -217,28 +216,62 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
             return result, coarse, low
         coarse.used = False
         say("the plan from the coarse horizon's start is not certified: solving from the usual starts")
-    (result, handover), capped = usual(system), lowered(problem, system)
+    result, low = _with_lower_orders(problem, system, options, use_cache, progress, run,
+                                     lambda: usual(system), say)
+    return result, coarse, low
+
+
+def _with_lower_orders(problem: Problem, system: Any, options: SolveOptions, use_cache: bool,
+                       progress: Callable[[str], None] | None, run: Callable[..., Any], usual: Any,
+                       say: Callable[[str], None]):
+    """The usual starts' (result, handover) -- a thunk, called only where needed -- and, with
+    moments bounds above two moments, the plan at the lower orders (see
+    :mod:`riskplan.solve.loworder`): solved first where the full orders are large
+    (``lower_first``), else where a usual start failed, and one more start at the full orders.
+    Returns (result, the lower orders' start or None)."""
+    from riskplan.solve.loworder import BESIDE_CERTIFIED, low_order_start, lower_first, lowered
+    from riskplan.solve.planner import START_ITERATIONS
+
+    def solve_low(lower: Problem, handed_over: bool) -> Any:
+        return _solved(lower, _compiled(lower, options, use_cache)[0], options, use_cache, progress,
+                       handed_over=handed_over)[0]
+
+    capped = lowered(problem, system)
+    low, again = None, None
+    if capped is not None and options.transcription != "multiple" and lower_first(system, capped[1]):
+        low = low_order_start(capped, lambda p: solve_low(p, False), say, first=True)
+        if low.controls is not None:
+            # a start's share, as where it is one more start (tests/assets/moments/tiny_risk_far:
+            # with the whole 1000 multiple shooting converged elsewhere, to a plan it could not certify)
+            again = run(system, low.controls, label=low.label, max_iter=min(options.max_iter, START_ITERATIONS))
+            if again.status is Status.SOLVED:
+                low.used = True
+                return low.kept_as_is(system, again) or again, low
+            say(f"the plan from order {capped[1]} is not certified at the full orders: solving from the usual starts")
+    (result, handover) = usual()
     result.handover = handover
     # after a handover, the starts that decide are single shooting's (from the same places)
-    if capped is None or (handover.every_start if handover is not None else
-                          all(s["certified"] for s in result.starts)):
-        return result, coarse, low
-    say(f"a start failed at the full orders of the moments bound: one more from the plan at order {capped[1]}")
-    # the lower orders solved as any problem is, so that from order 6 or 8 the plan at order 4
-    # has had its own order-2 start where one of its starts failed
-    low = low_order_start(capped, lambda p: _solved(p, _compiled(p, options, use_cache)[0], options, use_cache,
-                                                    progress, handed_over=handover is not None)[0], say)
+    if capped is None or (again is None and (handover.every_start if handover is not None else
+                                             all(s["certified"] for s in result.starts))):
+        return result, low
+    if low is None:
+        say(f"a start failed at the full orders of the moments bound: one more from the plan at order {capped[1]}")
+        # the lower orders solved as any problem is, so that from order 6 or 8 the plan at
+        # order 4 has had its own order-2 start where one of its starts failed
+        low = low_order_start(capped, lambda p: solve_low(p, handover is not None), say)
     if low.controls is not None:
-        # one more start: a start's share of the iterations (less where a usual start is certified)
-        share = min(options.max_iter, START_ITERATIONS if not any(s["certified"] for s in result.starts)
-                    else BESIDE_CERTIFIED)
-        # after a handover in single shooting too (multiple shooting from a plan took 783 s on
-        # scaled_thrust's 8,362 variables for single shooting's 9 s)
-        within = "single" if handover is not None else options.transcription
-        result = low.combined(result, run(system, low.controls, label=low.label, max_iter=share, transcription=within))
+        if again is None:
+            # one more start: a start's share of the iterations (less where a usual start is certified)
+            share = min(options.max_iter, START_ITERATIONS if not any(s["certified"] for s in result.starts)
+                        else BESIDE_CERTIFIED)
+            # after a handover in single shooting too (multiple shooting from a plan took 783 s
+            # on scaled_thrust's 8,362 variables for single shooting's 9 s)
+            within = "single" if handover is not None else options.transcription
+            again = run(system, low.controls, label=low.label, max_iter=share, transcription=within)
+        result = low.combined(result, again)
         result = low.kept_as_is(system, result) or result
         result.handover = handover
-    return result, coarse, low
+    return result, low
 
 
 def _coarse_solver(options: SolveOptions, use_cache: bool, progress: Callable[[str], None] | None):

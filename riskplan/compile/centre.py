@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from riskplan.compile.poly import BatchPoly, Space
+from riskplan.compile.powers import expected_powers, integrated
 from riskplan.moments import trig_moment_with_error
 from riskplan.spec.expressions import evaluate
 
@@ -171,19 +172,18 @@ class _Evaluator:
             value = BatchPoly.constant(self.space, np.full(len(steps), float(value)))
         return value * sign
 
+    def _expected(self, poly: BatchPoly) -> BatchPoly:
+        """E over the parameters: a polynomial in the state alone."""
+        return integrated(poly, self.n_aug, lambda j, order: self._central(self.params[j], order))
+
     def _expected_rows(self, poly: BatchPoly) -> tuple[np.ndarray, np.ndarray]:
         """E over the parameters as rows over the basis (one per point), and a bound on the
         rounding error of each row coefficient."""
-        exps = poly.exponents()
+        poly = self._expected(poly)
         coefs, errors = poly.coefs, poly.errors
-        for j, p in enumerate(self.params):
-            powers = exps[:, self.n_aug + j]
-            if powers.any():
-                moments = self._central(p, int(powers.max()))[powers][:, None]
-                coefs = coefs * moments
-                errors = errors * np.abs(moments) + 4 * BatchPoly.UNIT * np.abs(coefs)
         errors = errors + len(coefs) * BatchPoly.UNIT * np.abs(coefs)  # the sums below
         n = len(self.system.basis)
+        exps = poly.exponents()
         cols = np.array([self.index[m] for m in map(tuple, exps[:, : self.n_aug].tolist())], dtype=np.int64)
         order = np.argsort(cols, kind="stable")
         starts = np.flatnonzero(np.r_[True, np.diff(cols[order]) != 0])
@@ -212,9 +212,7 @@ class _Evaluator:
         one = zero.copy()
         one[:, self.index[(0,) * self.n_aug]] = 1.0
         rows, mags = [one, mean, second], [zero, mean_mag, second_mag]
-        power = square
-        for _ in range(3, c.order + 1):
-            power = power * q
+        for power in expected_powers(q, c.order, self._expected)[3:]:
             row, mag = self._expected_rows(power)
             rows.append(row)
             mags.append(mag)

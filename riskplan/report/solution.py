@@ -72,6 +72,8 @@ class LowOrderPlan(BaseModel):
     used: bool = Field(description="whether the plan kept at the full orders came from its plan, one more start")
     as_is: bool = Field(False, description="whether the plan kept is its plan itself, which the full orders certify "
                         "as it is: IPOPT converged there from no start, or only to costlier plans")
+    first: bool = Field(False, description="whether it was solved before the full orders' usual starts (full orders "
+                        "carrying more than 500 moments), which then ran only where its plan was not certified there")
 
 
 class MoreMoments(BaseModel):

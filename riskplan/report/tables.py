@@ -86,6 +86,8 @@ def coarse_summary(coarse: dict[str, Any]) -> str:
 def low_order_summary(low: dict[str, Any]) -> str:
     objective = f" at {low['objective']:.6g}" if low["objective"] is not None else ""
     line = f"{low['status']}{objective} from {len(low['starts'])} start(s) in {low['seconds']:.2f} s"
+    if low.get("first"):
+        line = "first: " + line
     if low.get("as_is"):
         return line + "; its plan is the one kept, certified at the full orders as it is"
     return line + ("; its plan, one more start, gave the plan kept" if low["used"] else "")

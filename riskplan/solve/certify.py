@@ -323,7 +323,7 @@ def _moments_certificate(c: Any, m: np.ndarray, e: np.ndarray) -> ConstraintCert
             continue
         moments = moments[:used]
         values[r] = mb.best_bound(moments)
-        if values[r] >= 1.0 and moments[1] <= 0:
+        if values[r] >= 1.0 - 1e-12 and moments[1] <= 0:  # 1 within the bound's own rounding
             reasons[c.steps[r]] = ("E[q] <= 0, where no bound from these moments is below 1: the mean of q is on "
                                    "the wrong side of 0 (for a goal region, the state's spread may exceed it)")
             continue

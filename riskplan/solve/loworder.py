@@ -50,6 +50,23 @@ BESIDE_CERTIFIED = 150
 #: whose rows are Cantelli's)
 FIRST_ORDER = 4
 
+#: where the full orders (above ``FIRST_ORDER``) carry more moments than this, the problem is
+#: solved at order 4 first and the full orders from that plan; the usual starts at the full
+#: orders only where it is not certified there. aerial.yaml at ``--order 8`` (833 moments):
+#: of its four steered starts two ran out of 300 iterations, two took 261 and 345 (0.13 s an
+#: iteration), 238 s in all; from the order-4 plan (its four starts 2.7 s) the full orders
+#: converged in 65 iterations to the same plan, 135.885. underwater_feasible at ``--order 8``
+#: (861 moments): the same plan, 19.248, from its one usual start (44 iterations) or from the
+#: order-4 plan (49). Below it the usual starts go first: there a start at the full orders is
+#: cheap, and each explores its own way round at the orders that certify the plan
+FIRST_LOWER_ABOVE = 500
+
+
+def lower_first(system: Any, cap: int) -> bool:
+    """Whether the lower orders (capped at ``cap``) are solved before the full orders' usual
+    starts: a cap of four below orders carrying more than ``FIRST_LOWER_ABOVE`` moments."""
+    return cap == FIRST_ORDER and system.size > FIRST_LOWER_ABOVE
+
 
 @dataclass
 class LowOrderStart:
@@ -60,6 +77,7 @@ class LowOrderStart:
     controls: np.ndarray | None   # the plan (T, n_controls); None if not solved
     starts: list[dict[str, Any]] = field(default_factory=list)
     used: bool = False            # the plan kept at the full orders came from this start
+    first: bool = False           # solved before the full orders' usual starts (``lower_first``)
     as_is: bool = False           # ... and is this plan itself, certified at the full orders
     solver_status: str = ""       # IPOPT's, of the solve that found this plan
 
@@ -116,7 +134,8 @@ class LowOrderStart:
     def to_json(self) -> dict[str, Any]:
         return {"order": self.order, "status": str(self.status),
                 "objective": float(self.objective) if np.isfinite(self.objective) else None,
-                "seconds": self.seconds, "starts": self.starts, "used": self.used, "as_is": self.as_is}
+                "seconds": self.seconds, "starts": self.starts, "used": self.used, "as_is": self.as_is,
+                "first": self.first}
 
 
 def lowered(problem: Any, system: Any) -> tuple[Any, int] | None:
@@ -135,17 +154,18 @@ def lowered(problem: Any, system: Any) -> tuple[Any, int] | None:
 
 
 def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
-                    say: Callable[[str], None]) -> LowOrderStart:
-    """Solve the ``lowered`` problem with ``solve_low`` (problem -> planner result). Unless
-    that plan is certified, the returned start has no controls."""
+                    say: Callable[[str], None], first: bool = False) -> LowOrderStart:
+    """Solve the ``lowered`` problem with ``solve_low`` (problem -> planner result), ``first``
+    (before the full orders' usual starts) or not. Unless that plan is certified, the
+    returned start has no controls."""
     problem, cap = lower
-    say(f"moments bound: planning with at most {cap} moments")
+    say(f"moments bound: planning with at most {cap} moments" + (" first" if first else ""))
     started = time.perf_counter()
     result = solve_low(problem)
     solved = result.status is Status.SOLVED
     return LowOrderStart(cap, result.status, result.objective, time.perf_counter() - started,
                          np.array(result.controls, dtype=float) if solved else None, list(result.starts or []),
-                         solver_status=result.solver_status)
+                         solver_status=result.solver_status, first=first)
 
 
 #: where order auto's moments of q certify no plan, the next order is tried if the closure
