@@ -218,6 +218,8 @@ def test_multiword_keys_are_made_unique_the_same_by_one_integer_or_by_their_byte
         assert (poly._one_word(keys) is None) == (top == 200)
         assert np.array_equal(unique[inverse], keys)   # every key maps to its own
         assert len(unique) == len({tuple(row) for row in keys.tolist()})
+        unpacked = space.unpack(keys)
+        assert all(np.array_equal(space.column(keys, i), unpacked[:, i]) for i in range(27))
 
 
 def test_exponent_rows_are_made_unique_as_numpy_makes_them():

@@ -58,6 +58,10 @@ class Space:
             out[:, i] = (keys[:, i // PER_WORD] >> (BITS * (i % PER_WORD))) & MAX_DEGREE
         return out
 
+    def column(self, keys: np.ndarray, i: int) -> np.ndarray:
+        """The exponents of variable ``i`` in ``keys``: one column of :meth:`unpack`."""
+        return (keys[:, i // PER_WORD] >> (BITS * (i % PER_WORD))) & MAX_DEGREE
+
     def unit(self, i: int, power: int = 1) -> np.ndarray:
         row = np.zeros(self.size, dtype=np.int64)
         row[i] = power
@@ -352,8 +356,7 @@ def reduce_pythagorean(poly: Poly, pairs: Sequence[tuple[int, int]]) -> Poly:
         two_s = space.unit(si, 2)
         two_c = space.unit(ci, 2)
         while True:
-            exps = space.unpack(poly.keys)
-            mask = exps[:, si] >= 2
+            mask = space.column(poly.keys, si) >= 2
             if not mask.any():
                 break
             keep = ~mask
