@@ -46,17 +46,21 @@ def _stats(values: list[float]) -> dict[str, float]:
     return {"median": statistics.median(values), "min": min(values), "max": max(values)}
 
 
-def nlp_sizes(problem_path: str) -> dict[str, Any]:
+def nlp_sizes(problem_path: str, bound: str | None = None, order: int | str | None = None) -> dict[str, Any]:
     """Variables, constraints and non-zeros of the constraint Jacobian and of the exact
-    Hessian of the Lagrangian, for both transcriptions."""
+    Hessian of the Lagrangian, for both transcriptions (with ``bound`` and ``order`` in place
+    of the file's, as ``solve --bound --order``)."""
     import casadi as ca
 
     from riskplan.compile.cache import compiled
     from riskplan.nlp.transcription import build
+    from riskplan.options import SolveOptions
+    from riskplan.pipeline import with_options
     from riskplan.solve import initial_guess
     from riskplan.spec import load_problem
 
-    system, _ = compiled(load_problem(problem_path), use_cache=False)
+    problem = with_options(load_problem(problem_path), SolveOptions(bound=bound, order=order))
+    system, _ = compiled(problem, use_cache=False)
     guess = initial_guess(system)
     out: dict[str, Any] = {"moments": system.size}
     for transcription in ("single", "multiple"):
@@ -72,8 +76,12 @@ def nlp_sizes(problem_path: str) -> dict[str, Any]:
     return out
 
 
-def bench_problem(path: Path, repeat: int, samples: int, work: Path) -> dict[str, Any]:
+def bench_problem(path: Path, repeat: int, samples: int, work: Path, bound: str | None = None,
+                  order: int | str | None = None) -> dict[str, Any]:
+    """One problem's cold and warm solve processes, its verify processes and NLP sizes; with
+    ``bound`` and ``order``, every solve is ``solve --bound --order``."""
     name = path.stem
+    flags = (["--bound", bound] if bound is not None else []) + (["--order", str(order)] if order is not None else [])
     result: dict[str, Any] = {"problem": name, "file": str(path)}
     peaks: list[int] = []
     stages: dict[str, list[float]] = {}
@@ -83,7 +91,7 @@ def bench_problem(path: Path, repeat: int, samples: int, work: Path) -> dict[str
     def solves(kind: str, cache_of_run) -> tuple[list[float], dict, int]:
         walls, doc, code = [], {}, 0
         for _ in range(repeat):
-            wall, code, peak = _run(["solve", str(path), "-o", str(solution), "-q"], cache_of_run())
+            wall, code, peak = _run(["solve", str(path), "-o", str(solution), "-q", *flags], cache_of_run())
             walls.append(wall)
             peaks.append(peak)
             doc = json.loads(solution.read_text())
@@ -92,7 +100,7 @@ def bench_problem(path: Path, repeat: int, samples: int, work: Path) -> dict[str
         return walls, doc, code
 
     cold, _, _ = solves("cold", lambda: tempfile.mkdtemp(dir=work, prefix="cold-"))
-    _run(["solve", str(path), "-o", str(solution), "-q"], cache)  # fill the cache
+    _run(["solve", str(path), "-o", str(solution), "-q", *flags], cache)  # fill the cache
     warm, doc, code = solves("warm", lambda: cache)
     result["status"] = doc["status"]
     result["exit_code"] = code
@@ -118,7 +126,7 @@ def bench_problem(path: Path, repeat: int, samples: int, work: Path) -> dict[str
             "goal_reach": data["goal"]["reach"] if data["goal"] else None,
         }
         result["peak_memory_mib"] = max(peaks) / 1024
-    result["nlp"] = nlp_sizes(str(path))
+    result["nlp"] = nlp_sizes(str(path), bound, order)
     paper = PAPER_SECONDS.get(name)
     if paper:
         result["paper_s"] = paper
@@ -179,7 +187,7 @@ def _horizon_run(problem: Path, steps: int, transcription: str, work: Path) -> d
 
 
 def run(problems: list[Path], repeat: int, samples: int, output: Path, horizon: Path | None,
-        say=print) -> dict[str, Any]:
+        say=print, bound: str | None = None, order: int | str | None = None) -> dict[str, Any]:
     from riskplan import __version__
 
     results = []
@@ -187,9 +195,9 @@ def run(problems: list[Path], repeat: int, samples: int, output: Path, horizon: 
         work = Path(tmp)
         for path in problems:
             say(f"benchmarking {path.name}")
-            results.append(bench_problem(path, repeat, samples, work))
+            results.append(bench_problem(path, repeat, samples, work, bound, order))
     data: dict[str, Any] = {
-        "riskplan_version": __version__, "repeat": repeat, "samples": samples,
+        "riskplan_version": __version__, "repeat": repeat, "samples": samples, "bound": bound, "order": order,
         "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
         "problems": results,
     }
@@ -206,7 +214,9 @@ def run(problems: list[Path], repeat: int, samples: int, output: Path, horizon: 
 def table(data: dict[str, Any]):
     from rich.table import Table
 
-    t = Table(title=f"riskplan bench (median of {data['repeat']}; min-max)", title_justify="left")
+    asked = " ".join(f"--{key} {data[key]}" for key in ("bound", "order") if data.get(key) is not None)
+    title = f"riskplan bench{' ' + asked if asked else ''} (median of {data['repeat']}; min-max)"
+    t = Table(title=title, title_justify="left")
     for col in ("problem", "status", "solve cold s", "solve warm s", "compile s", "NLP build s", "IPOPT s",
                 f"verify {data['samples']:,} s", "NLP (auto)", "iters", "peak MiB", "vs paper"):
         t.add_column(col, justify="left" if col in ("problem", "status") else "right")

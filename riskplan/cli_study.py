@@ -28,6 +28,11 @@ def bench(
                       "riskplan-bench-<date>-<time>.json here, a new file each run].", show_default=False)] = None,
     horizon: Annotated[Path | None, typer.Option("--horizon", help="Problem for the horizon series.")] = None,
     no_horizon: Annotated[bool, typer.Option("--no-horizon", help="Skip the horizon series.")] = False,
+    bound: Annotated[str | None, typer.Option("--bound", help="Solve with this bound (vp | cantelli | moments) "
+                     "instead of each file's, as solve --bound (not the horizon series).",
+                     show_default=False)] = None,
+    order: Annotated[str | None, typer.Option("--order", help="The moments bound's order (4 | 6 | 8 | auto), "
+                     "as solve --order.", show_default=False)] = None,
     quiet: Quiet = False,
     verbose: Verbose = False,
     debug: Debug = False,
@@ -47,12 +52,29 @@ def bench(
     for path in problems:
         if not path.exists():
             raise InputError("file not found", Location(str(path)))
+    from riskplan.arguments import order as parse_order
+    from riskplan.options import SolveOptions
+
+    ordered = parse_order(order)
+    if bound is not None or ordered is not None:  # refused before anything runs, as solve refuses them
+        from riskplan.pipeline import with_options
+        from riskplan.spec import load_problem
+
+        options = SolveOptions(bound=bound, order=ordered)
+        for path in problems:
+            try:
+                with_options(load_problem(path), options)
+            except InputError as error:
+                if error.location is not None:
+                    raise
+                raise InputError(error.message, Location(str(path)), error.hint) from None
     series = None if no_horizon else (horizon or problems[0])
     if output is None:
         import time as clock
 
         output = Path(f"riskplan-bench-{clock.strftime('%Y%m%d-%H%M%S')}.json")
-    data = bench_module.run(list(problems), repeat, samples, output, series, say=settings.say)
+    data = bench_module.run(list(problems), repeat, samples, output, series, say=settings.say, bound=bound,
+                            order=ordered)
     if not settings.quiet:
         show(out, bench_module.table(data), 190)
         if "horizon" in data:

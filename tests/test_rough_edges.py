@@ -232,7 +232,7 @@ def test_bench_and_plot_defaults_do_not_overwrite_tracked_files(cli, monkeypatch
     bench = importlib.import_module("riskplan.bench")
     seen = {}
 
-    def fake_run(problems, repeat, samples, output, series, say):
+    def fake_run(problems, repeat, samples, output, series, say, bound=None, order=None):
         seen["output"] = output
         return {"problems": [], "horizon": None}
 

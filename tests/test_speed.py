@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import PROBLEMS
+from conftest import ASSETS, PROBLEMS
 
 
 def test_compile_cache_hit_miss_and_bypass(cli, tmp_path, monkeypatch):
@@ -77,6 +77,30 @@ def test_bench_command(cli, tmp_path):
     assert row["nlp"]["multiple"]["hessian_nnz"] > 0
     assert row["speedup_vs_paper"]["cold"] == pytest.approx(row["paper_s"] / row["solve_process_s"]["cold"]["median"])
     assert "riskplan bench" in result.stdout
+
+
+@pytest.mark.slow
+def test_bench_solves_with_the_bound_and_order_asked(cli, tmp_path):
+    """`bench --bound --order` times `solve --bound --order` (the NLP sizes too); one that solve
+    would refuse is refused first, naming the file."""
+    out = tmp_path / "results.json"
+    path = ASSETS / "moments" / "point_bimodal.yaml"   # order auto takes 8 here
+    result = cli("bench", path, "--bound", "moments", "--order", "4", "--repeat", "1", "-n", "2000",
+                 "--no-horizon", "-o", out)
+    assert result.code == 0, result.stderr
+    data = json.loads(out.read_text())
+    row = data["problems"][0]
+    assert (data["bound"], data["order"]) == ("moments", 4)
+    assert row["status"] == "solved" and row["verify"]["passed"]
+    solved = cli("solve", path, "--bound", "moments", "--order", "4", "-o", tmp_path / "s.json", "-q")
+    assert solved.code == 0
+    solution = json.loads((tmp_path / "s.json").read_text())
+    assert row["objective"] == pytest.approx(solution["objective"], rel=1e-9)
+    assert row["nlp"]["moments"] == solution["nlp"]["moments"]
+    assert "--bound moments --order 4" in result.stdout
+    assert {v["order"] for v in solution["bound_check"].values()} == {4}
+    refused = cli("bench", PROBLEMS / "ground_vehicle.yaml", "--order", "8", "--no-horizon", "-o", out)
+    assert refused.code == 2 and "ground_vehicle.yaml" in refused.stderr and "--bound moments" in refused.stderr
 
 
 def test_horizon_series_fits_an_exponent(tmp_path):
