@@ -248,7 +248,7 @@ def _with_lower_orders(problem: Problem, system: Any, options: SolveOptions, use
                 low.used = True
                 return low.kept_as_is(system, again) or again, low
             say(f"the plan from order {capped[1]} is not certified at the full orders: solving from the usual starts")
-    (result, handover) = usual()
+    result, handover = usual()
     result.handover = handover
     # after a handover, the starts that decide are single shooting's (from the same places)
     if capped is None or (again is None and (handover.every_start if handover is not None else

@@ -140,7 +140,7 @@ def test_powers_by_parts_match_the_expansion_and_exact_arithmetic(build, pieces,
 
 
 def test_only_large_expansions_go_by_parts():
-    """The expansion where q^order has few monomials (its rows stay bit for bit as they
+    """The expansion where q^order has few monomials (its rows' values stay bit for bit as they
     were), the parts where it has many (a ball in 3D with four parameters at order 8)."""
     q = _ball(_batch_variable, _batch_constant)
     assert expansion_size(q, 4) <= EXPAND_UP_TO < expansion_size(q, 8)

@@ -55,7 +55,7 @@ class Space:
     def unpack(self, keys: np.ndarray) -> np.ndarray:
         out = np.empty((keys.shape[0], self.size), dtype=np.int64)
         for i in range(self.size):
-            out[:, i] = (keys[:, i // PER_WORD] >> (BITS * (i % PER_WORD))) & MAX_DEGREE
+            out[:, i] = self.column(keys, i)
         return out
 
     def column(self, keys: np.ndarray, i: int) -> np.ndarray:

@@ -71,8 +71,8 @@ def integrated(poly: BatchPoly, first: int, central: Callable[[int, int], np.nda
 
 
 #: q^order is expanded where it has at most this many monomials (the count of degree up to
-#: order * deg(q) in q's variables): there the expansion is cheap, and its rows, as they
-#: always were, keep every plan as it was (IPOPT's path on some problems turns on the last
+#: order * deg(q) in q's variables): there the expansion is cheap, and the rows' values stay
+#: bit for bit as they were (IPOPT's path on some problems turns on the last
 #: bit of a row: tests/assets/moments/gusty_posts certifies no start with the rows summed by
 #: parts). aerial's balls: 6,435 at order 4 (expanded), 50,388 at 6 and 245,157 at 8 (by parts)
 EXPAND_UP_TO = 20_000
@@ -91,26 +91,21 @@ def expected_powers(q: BatchPoly, order: int, expect: Callable[[BatchPoly], Batc
     """E_P[q^j] for j = 0..order as polynomials without the parameters, ``expect`` taking
     the expectation of one polynomial over its parameters (independent of each other): by
     parts where the expansion of q^order has more than ``expand_up_to`` monomials."""
-    one = BatchPoly.constant(q.space, np.ones(q.points))
     pieces = parts(q) if expansion_size(q, order) > expand_up_to else [q]
-    if len(pieces) == 1:
-        out, power = [one], one
-        for _ in range(order):
-            power = power * q
-            out.append(expect(power))
-        return out
-    total: list[BatchPoly] | None = None
-    for piece in pieces:
-        powers, power = [one], one
-        for _ in range(order):
-            power = power * piece
-            powers.append(expect(power))
-        if total is None:
-            total = powers
-            continue
+    total = _powers_of(pieces[0], order, expect)
+    for piece in pieces[1:]:
+        powers = _powers_of(piece, order, expect)
         total = [_convolved(total, powers, m) for m in range(order + 1)]
-    assert total is not None
     return total
+
+
+def _powers_of(piece: BatchPoly, order: int, expect: Callable[[BatchPoly], BatchPoly]) -> list[BatchPoly]:
+    """E_P[piece^m], m = 0..order: each power one product more than the last."""
+    out, power = [BatchPoly.constant(piece.space, np.ones(piece.points)), expect(piece)], piece
+    for _ in range(2, order + 1):
+        power = power * piece
+        out.append(expect(power))
+    return out[: order + 1]
 
 
 def _convolved(left: list[BatchPoly], right: list[BatchPoly], m: int) -> BatchPoly:
