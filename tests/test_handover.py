@@ -107,12 +107,13 @@ def test_the_handover_runs_where_multiple_shooting_certifies_no_start(monkeypatc
 def test_multiple_shooting_plans_the_unicycle_single_shooting_plans(tmp_path):
     """tests/assets/unicycle.yaml (unbounded controls, a plan that turns 3.4 rad in a step):
     multiple shooting converges from no start (it exited 4 after 236 s with 1000 iterations),
-    single shooting plans it (189 iterations from one start; 105-112 from each before the small
-    trigonometric moments were summed as series: IPOPT's path here moves with the last
-    digits): certified, exit 0, not refuted by Monte Carlo, the handover in the JSON."""
+    single shooting plans it (395 iterations from one start, its 300 and 95 more; 189 before the
+    heading noise's powers were kept in sines, 105-112 before the small trigonometric moments
+    were summed as series: IPOPT's path here moves with the last digits): certified, exit 0,
+    not refuted by Monte Carlo, the handover in the JSON."""
     path = ROOT / "tests" / "assets" / "unicycle.yaml"
     out = tmp_path / "s.json"
-    result = CliRunner().invoke(app, ["solve", str(path), "--transcription", "multiple", "--max-iter", "200", "-o",
+    result = CliRunner().invoke(app, ["solve", str(path), "--transcription", "multiple", "--max-iter", "500", "-o",
                                       str(out), "-q"])
     assert result.exit_code == 0, result.output
     doc = json.loads(out.read_text())

@@ -248,3 +248,64 @@ def test_the_absolute_moment_bound_bounds():
             with mp.workdps(30):
                 exact = mp.quad(lambda x: abs(x) ** p * density(x), points)
             assert absolute_moment_bound(dist, p) >= float(exact) * (1 - 1e-9), (dist.describe(), p)
+
+
+
+SMALL_ANGLE_NOISE = """
+name: small-angle-noise
+horizon: {steps: 3, dt: 0.1}
+states: [x, y]
+controls:
+  v: {guess: 1.0}
+  th: {guess: 0.3}
+noise:
+  wth: {dist: uniform, low: -0.1, high: 0.1}
+dynamics:
+  x: x + dt*v*cos(th + wth)
+  y: y + dt*v*sin(th + wth)
+initial:
+  x: {dist: constant, value: 0}
+  y: {dist: constant, value: 0}
+goal: {p: x**2 + y**2 - 4, risk: 0.1}
+bound: moments
+order: 8
+cost: {stage: v**2}
+"""
+
+
+def _central_moments_of_y() -> dict[int, float]:
+    """E[(y_3 - E y_3)^j] from the compiled moments (order 8 carries degree 16)."""
+    system = compile_problem(parse_problem(SMALL_ANGLE_NOISE, "small_angle_noise.yaml"))
+    m = system.propagate(system.guess_controls())[system.steps]
+    mean = m[system.basis_index[(0, 1)]]
+    return {j: sum(math.comb(j, i) * m[system.basis_index[(0, i)]] * (-mean) ** (j - i) for i in range(j + 1))
+            for j in (4, 8, 12, 16)}
+
+
+def test_moments_through_a_small_noise_angle_agree_with_monte_carlo(monkeypatch):
+    """y' = y + dt v sin(th + w), w uniform on +-0.1, at order 8: its central moments up to 16
+    come out of the noise's E[cos(w)^i sin(w)^j]. Written through cosines (sin^2 = 1 - cos^2)
+    those are sums of O(1) terms that cancel to (0.1)^16, and E[(y - E y)^16] came out
+    -5.5e-26, negative and 200 times its size (2.4e-28); with sin's powers kept, within Monte
+    Carlo's reach of it (4e6 samples, fixed seed). The old orientation is checked to fail."""
+    import riskplan.compile.augment as augment
+
+    w = np.random.default_rng(0).uniform(-0.1, 0.1, size=(3, 4_000_000))
+    y = (0.1 * np.sin(0.3 + w)).sum(axis=0)
+    sampled = {j: float(np.mean((y - y.mean()) ** j)) for j in (4, 8, 12, 16)}
+    compiled = _central_moments_of_y()
+    for j, value in compiled.items():
+        assert value == pytest.approx(sampled[j], rel=0.02 if j <= 12 else 0.25), (j, value, sampled[j])
+    monkeypatch.setattr(augment, "_sine_is_larger", lambda dist, freq: True)
+    old = _central_moments_of_y()
+    assert old[16] < 0 or abs(old[16] / sampled[16] - 1) > 1, old[16]
+
+
+def test_the_reduced_atom_is_the_larger_one():
+    """Noise about 0 keeps sin's powers, noise about pi/2 keeps cos's (sin near 1 there)."""
+    from riskplan.compile.augment import _sine_is_larger
+
+    assert not _sine_is_larger(d.Uniform(-0.1, 0.1), 1.0)
+    assert not _sine_is_larger(d.Normal(0.0, 0.3), 2.0)
+    assert _sine_is_larger(d.Normal(HALF_PI, 0.02), 1.0)
+    assert _sine_is_larger(d.Uniform(1.4, 1.8), 1.0)

@@ -80,25 +80,33 @@ def _at_the_origin() -> str:
 
 
 @pytest.mark.slow
-def test_a_heading_at_risk_0001_is_certified_with_the_goal_at_two_moments_and_confirmed():
-    """Order auto takes two moments (no plan), then four: there the goal's E[q^4] has an
-    error estimate that its Hankel matrix cannot absorb, so the NLP's order-4 goal row ends at
-    plans whose certified bound (two moments) misses 0.1 (exit 3 without solving again with
-    the goal at two moments). The same plan in UTM coordinates and at the origin (to 1%: the
-    margin below each risk is twice the error estimate where it fell short, which is not the
-    same in both; measured 13.3163 and 13.3100), and Monte Carlo confirms both."""
-    objectives = []
-    for problem in (load_problem(HEADING), api.parse_problem(_at_the_origin(), "heading_origin.yaml")):
+def test_a_heading_at_risk_0001_is_certified_with_its_four_moments_and_confirmed():
+    """Order auto takes two moments (no plan), then four, and both the post and the goal are
+    certified with their four (the goal fell back to two while the heading noise's powers
+    were written through cosines: its E[q^4] then carried an error that its Hankel matrix
+    could not absorb), in UTM coordinates and at the origin, and Monte Carlo confirms both.
+    The certification does not depend on the frame: each plan is certified in the other.
+    (IPOPT's starts end at different local optima in the two frames, 13.747 and 13.315, and
+    a certified 12.86-12.92 exists; the search is not translation invariant here.)"""
+    from riskplan.compile.centre import recentred
+    from riskplan.options import SolveOptions
+    from riskplan.pipeline import with_options
+    from riskplan.solve.certify import certify
+
+    problems = (load_problem(HEADING), api.parse_problem(_at_the_origin(), "heading_origin.yaml"))
+    plans = []
+    for problem in problems:
         solution = api.solve(problem)
         assert solution.solved, solution.message
         checks = solution.document["bound_check"]
-        assert checks["post"]["order"] == 4 and "order" not in checks["goal"]
+        assert checks["post"]["order"] == 4 and checks["goal"]["order"] == 4
         assert checks["post"]["upper"] <= 0.001 and checks["goal"]["upper"] <= 0.1
-        assert any(w.startswith("goal: certified with 2 moments of q, not the 4 asked")
-                   for w in solution.document["warnings"])
+        assert not any("moments of q, not the" in w for w in solution.document["warnings"])
         assert_confirmed(problem, solution.controls, samples=100_000)
-        objectives.append(solution.objective)
-    assert objectives[0] == pytest.approx(objectives[1], rel=1e-2)
+        plans.append(solution.controls)
+    for problem, controls in zip(problems, reversed(plans)):
+        system = compile_problem(with_options(problem, SolveOptions(order=4)))
+        assert certify(recentred(system, controls), controls).certified
 
 
 def test_a_plan_the_bound_certifies_is_solved_whatever_ipopt_said():

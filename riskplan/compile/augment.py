@@ -22,6 +22,7 @@ from typing import Any
 import sympy as sp
 
 from riskplan.compile.poly import Poly, Space, reduce_pythagorean
+from riskplan.moments import trig_moment
 from riskplan.spec import expressions as ex
 from riskplan.spec.problem import Expression, Problem, Scene
 
@@ -195,19 +196,20 @@ class Augmenter:
             self.pairs_known.append((c, s))
             self.known_trig_names[g] = (c, s)
         noise: list[str] = []
+        # (free, reduced): reduced^2 is rewritten as 1 - free^2 (reduce_pythagorean)
         self.pairs_noise: list[tuple[str, str]] = []
-        for w in self.problem.noise:
+        for w, dist in self.problem.noise.items():
             noise.append(w)
             for f in self.atoms.noise_freqs[w]:
                 c, s = _noise_atom("cos", w, f), _noise_atom("sin", w, f)
                 noise += [c, s]
-                self.pairs_noise.append((c, s))
+                self.pairs_noise.append((c, s) if _sine_is_larger(dist, f) else (s, c))
         self.aug_names = aug
         self.known_names = known
         self.noise_names = noise
         self.space = Space(tuple(aug + known + noise + list(self.problem.parameters)))
         index = self.space.index
-        self.pairs = [(index(c), index(s)) for c, s in
+        self.pairs = [(index(free), index(reduced)) for free, reduced in
                       self.pairs_state + self.pairs_known + self.pairs_noise]
         self._trig_cache: dict[sp.Symbol, Poly] = {}
 
@@ -295,6 +297,16 @@ def centre(aug: Augmenter, expr: Any) -> Any:
 
 def _noise_atom(func: str, noise: str, freq: float) -> str:
     return f"{func}({noise})" if freq == 1.0 else f"{func}({freq:g}*{noise})"
+
+
+def _sine_is_larger(dist: Any, freq: float) -> bool:
+    """Whether E[sin(f w)^2] > E[cos(f w)^2], i.e. E[cos(2 f w)] < 0. The Pythagorean identity
+    rewrites the square of the larger atom through the smaller one, whose powers are then
+    kept: for noise of small f w, sin(f w)^8 stays a moment of size (f w)^8, where written
+    through cosines it is a sum of O(1) terms that cancel to it (measured on aerial.yaml at
+    order 8: transition coefficients known to 1e-6 of themselves and worse, E[(q - E q)^8]
+    of a ball 4x its own value in error; kept in sines, to 1e-14)."""
+    return trig_moment(dist, 0, [(2.0 * freq, 1, 0)]) < 0.0
 
 
 def augment_dynamics(aug: Augmenter) -> dict[str, dict]:
