@@ -188,6 +188,25 @@ def test_a_moment_known_only_against_e_w_p_adds_its_error():
     assert accuracy[1] == pytest.approx(MOMENT_ACCURACY)
 
 
+def test_the_parts_noise_errors_count_where_they_cancel():
+    """A coefficient summed from parts that cancel (1e-6 from parts of size 1) is known only to
+    the noise moments' errors in those parts plus the sums' rounding; it was granted the
+    stated accuracy of the coefficient itself and the rounding alone (1.8e-15 where the parts
+    carry 1e-14). On a compiled heading every coefficient's bound covers its parts' errors."""
+    from riskplan.compile.groups import COEFFICIENT_ROUNDING
+    from riskplan.compile.system import _closed
+
+    transition = {"coefs": np.array([1e-6, 0.5]), "mags": np.array([1.0, 0.5]),
+                  "errs": np.array([MOMENT_ACCURACY, 0.5 * MOMENT_ACCURACY]), "parts": np.array([1.0, 0.5])}
+    accuracy = coefficient_accuracy(transition, MOMENT_ACCURACY) * transition["coefs"]
+    assert accuracy[0] >= MOMENT_ACCURACY + COEFFICIENT_ROUNDING
+    assert accuracy[1] == pytest.approx(0.5 * MOMENT_ACCURACY + COEFFICIENT_ROUNDING * 0.5)
+    problem = parse_problem(UNICYCLE, "small_heading.yaml")
+    _, _, (_, _, computed), _, _ = _closed(problem, 10**6, True, None)
+    bound = coefficient_accuracy(computed, MOMENT_ACCURACY) * np.abs(computed["coefs"])
+    assert np.all(bound >= (computed["errs"] + COEFFICIENT_ROUNDING * computed["mags"]) * (1 - 1e-12))
+
+
 def test_a_narrow_uniform_far_from_zero_keeps_its_raw_moments():
     """(b^(p+1) - a^(p+1)) / ((p+1)(b-a)) on [1000, 1000.1] lost 7e-14 of E[w^2], past the
     stated 1e-14; from the mean and half-width nothing cancels."""

@@ -63,25 +63,26 @@ class SharedPolynomials:
 
 
 def coefficient_accuracy(transition: dict[str, np.ndarray], moment_accuracy: float) -> np.ndarray:
-    """Each transition coefficient's relative accuracy: the noise moments' stated accuracy,
-    or the rounding of the compiler's sums where they cancelled more (sin^2 = 1 - cos^2 at
-    high powers of an angle state: coefficients 1e9 times smaller than their parts), plus
-    the error bounds of the noise moments (``errs``) beyond that accuracy of their parts
-    (``parts``): a small trigonometric moment that only a sum of exponentials gives is
-    accurate against E[|w|^p], not against itself (riskplan.moments.trig_moment_with_error)."""
+    """Each transition coefficient's relative accuracy: at least the noise moments' stated
+    accuracy; where the compiler's sums cancelled (sin^2 = 1 - cos^2 at high powers of an
+    angle state: coefficients 1e9 times smaller than their parts), their rounding plus the
+    error bounds of the noise moments in every part (``errs``), which add up over the parts
+    however much the parts cancel: a small trigonometric moment that only a sum of
+    exponentials gives is accurate against E[|w|^p], not against itself
+    (riskplan.moments.trig_moment_with_error), and every moment only to its stated accuracy
+    of its own part. (Granting the parts' errors only beyond the stated accuracy of the
+    coefficient undercounted them where the parts cancel: on tests/assets/unicycle.yaml at
+    order 4, 75% of the coefficients by up to 5x.)"""
     coefs = np.abs(transition["coefs"])
     mags = transition.get("mags")
     if mags is None or len(mags) != len(coefs):
         return np.full(len(coefs), moment_accuracy)
-    errs, parts = transition.get("errs"), transition.get("parts")
+    errs = transition.get("errs")
     with np.errstate(divide="ignore", invalid="ignore"):
-        cancellation = np.where(coefs > 0, COEFFICIENT_ROUNDING * mags / coefs, 0.0)
-        accuracy = np.maximum(moment_accuracy, cancellation)
-        if errs is not None and parts is not None and len(errs) == len(coefs):
-            # what the stated accuracy does not already grant the parts
-            beyond = np.maximum(errs - moment_accuracy * parts, 0.0)
-            accuracy = accuracy + np.where(coefs > 0, beyond / coefs, 0.0)
-    return accuracy
+        absolute = COEFFICIENT_ROUNDING * mags
+        if errs is not None and len(errs) == len(coefs):
+            absolute = absolute + errs
+        return np.maximum(moment_accuracy, np.where(coefs > 0, absolute / coefs, 0.0))
 
 
 def _mixed(values: np.ndarray) -> np.ndarray:
