@@ -171,7 +171,7 @@ def test_the_transition_error_bounds_cover_its_noise_moments(monkeypatch):
     assert basis2 == basis and np.array_equal(computed["rows"], reference["rows"])
     moved = np.abs(computed["coefs"] - reference["coefs"])
     assert np.all(moved <= accuracy), float(np.max(moved / accuracy))
-    assert np.any(computed["errs"] > 0) and np.all(computed["parts"] >= np.abs(computed["coefs"]) * (1 - 1e-12))
+    assert np.any(computed["errs"] > 0) and np.all(computed["mags"] >= np.abs(computed["coefs"]) * (1 - 1e-12))
 
 
 def test_a_moment_known_only_against_e_w_p_adds_its_error():
@@ -182,7 +182,7 @@ def test_a_moment_known_only_against_e_w_p_adds_its_error():
     (vt, et), (vu, eu) = (trig_moment_with_error(x, 0, [(0.015, 0, 6)]) for x in (t, uniform))
     assert et > 1e3 * MOMENT_ACCURACY * abs(vt) and eu < MOMENT_ACCURACY * abs(vu)
     transition = {"coefs": np.array([2 * vt, 2 * vu]), "mags": np.abs([2 * vt, 2 * vu]),
-                  "errs": np.array([2 * et, 2 * eu]), "parts": np.abs([2 * vt, 2 * vu])}
+                  "errs": np.array([2 * et, 2 * eu])}
     accuracy = coefficient_accuracy(transition, MOMENT_ACCURACY)
     assert accuracy[0] * abs(2 * vt) >= 2 * et
     assert accuracy[1] == pytest.approx(MOMENT_ACCURACY)
@@ -197,7 +197,7 @@ def test_the_parts_noise_errors_count_where_they_cancel():
     from riskplan.compile.system import _closed
 
     transition = {"coefs": np.array([1e-6, 0.5]), "mags": np.array([1.0, 0.5]),
-                  "errs": np.array([MOMENT_ACCURACY, 0.5 * MOMENT_ACCURACY]), "parts": np.array([1.0, 0.5])}
+                  "errs": np.array([MOMENT_ACCURACY, 0.5 * MOMENT_ACCURACY])}
     accuracy = coefficient_accuracy(transition, MOMENT_ACCURACY) * transition["coefs"]
     assert accuracy[0] >= MOMENT_ACCURACY + COEFFICIENT_ROUNDING
     assert accuracy[1] == pytest.approx(0.5 * MOMENT_ACCURACY + COEFFICIENT_ROUNDING * 0.5)

@@ -46,7 +46,6 @@ class _Transition:
     coefs: list[np.ndarray] = field(default_factory=list)
     mags: list[np.ndarray] = field(default_factory=list)   # sum of |contributions| of each coefficient
     errs: list[np.ndarray] = field(default_factory=list)   # sum of the error bounds of its noise moments' parts
-    parts: list[np.ndarray] = field(default_factory=list)  # sum of |parts| (without the rounding history)
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         def joined(parts: list[np.ndarray], dtype) -> np.ndarray:
@@ -54,8 +53,7 @@ class _Transition:
 
         return {"rows": joined(self.rows, np.int64), "cols": joined(self.cols, np.int64),
                 "feats": joined(self.feats, np.int64), "coefs": joined(self.coefs, float),
-                "mags": joined(self.mags, float), "errs": joined(self.errs, float),
-                "parts": joined(self.parts, float)}
+                "mags": joined(self.mags, float), "errs": joined(self.errs, float)}
 
 
 class Closure:
@@ -105,9 +103,9 @@ class Closure:
         memo[alpha] = poly
         return poly
 
-    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def expect_noise(self, poly: Poly) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(exponents without the noise, coefficients, their sums of |contributions|, the
-        bounds on the error their noise moments carry, |coefficients|)."""
+        bounds on the error their noise moments carry)."""
         exps = poly.exponents()
         coefs, mags = poly.coefs.copy(), poly.mags.copy()
         errs = np.zeros(len(coefs))
@@ -119,7 +117,7 @@ class Closure:
             errs = np.abs(coefs) * errors
             coefs = coefs * values
             mags = mags * np.abs(values)
-        return exps[:, : self.n_aug + self.n_known], coefs, mags, errs, np.abs(coefs)
+        return exps[:, : self.n_aug + self.n_known], coefs, mags, errs
 
     def _noise_value(self, key: Monomial, row: np.ndarray) -> tuple[float, float]:
         """E over the noise of the monomial ``row`` (independent noises: a product of 1-D
@@ -212,12 +210,12 @@ class Closure:
         moments: dict[Monomial, tuple[np.ndarray, ...]] = {}
         transition = _Transition()
         for alpha in self.basis:
-            cols, feats, coefs, mags, errs, parts = [], [], [], [], [], []
+            cols, feats, coefs, mags, errs = [], [], [], [], []
             for beta in itertools.product(*[range(e + 1) for e in alpha]):
                 gamma = tuple(a - b for a, b in zip(alpha, beta))
                 if gamma not in moments:
                     moments[gamma] = self._increment_moment(gamma)
-                features, values, sizes, errors, absolute = moments[gamma]
+                features, values, sizes, errors = moments[gamma]
                 if not len(values):
                     continue
                 weight = float(np.prod([math.comb(a, b) for a, b in zip(alpha, beta)]))
@@ -226,7 +224,6 @@ class Closure:
                 coefs.append(weight * values)
                 mags.append(weight * sizes)
                 errs.append(weight * errors)
-                parts.append(weight * absolute)
             if coefs:
                 transition.rows.append(np.full(sum(len(c) for c in coefs), self.index[alpha], dtype=np.int64))
                 transition.cols.append(np.concatenate(cols))
@@ -234,27 +231,25 @@ class Closure:
                 transition.coefs.append(np.concatenate(coefs))
                 transition.mags.append(np.concatenate(mags))
                 transition.errs.append(np.concatenate(errs))
-                transition.parts.append(np.concatenate(parts))
         return self.basis, self.features, transition.as_arrays()
 
-    def _increment_moment(self, gamma: Monomial) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _increment_moment(self, gamma: Monomial) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """E over the noise of d^gamma: (feature indices, coefficients, their |contributions|,
-        their noise moments' error bounds, the sums of |parts|)."""
+        their noise moments' error bounds)."""
         try:
             poly = self._power(gamma, self.increments, self.increment_memo)
         except OverflowError:
             raise self._no_closure() from None
-        exps, values, mags, errs, parts = self.expect_noise(poly)
+        exps, values, mags, errs = self.expect_noise(poly)
         known = exps[:, self.n_aug:]
         unique, inverse = unique_exponent_rows(known)
         values = np.bincount(inverse, weights=values, minlength=len(unique))
         mags = np.bincount(inverse, weights=mags, minlength=len(unique))
         errs = np.bincount(inverse, weights=errs, minlength=len(unique))
-        parts = np.bincount(inverse, weights=parts, minlength=len(unique))
         keep = np.abs(values) > 0
         features = np.array([self.features.setdefault(tuple(int(e) for e in row), len(self.features))
                              for row in unique[keep]], dtype=np.int64)
-        return features, values[keep], mags[keep], errs[keep], parts[keep]
+        return features, values[keep], mags[keep], errs[keep]
 
     def _expand(self, alpha: Monomial, transition: _Transition) -> None:
         """One row of the transition: E[alpha(next state)] in this step's moments and known inputs."""
@@ -262,15 +257,14 @@ class Closure:
             poly = self.product(alpha)
         except OverflowError:
             raise self._no_closure() from None
-        exps, values, mags, errs, parts = self.expect_noise(poly)
+        exps, values, mags, errs = self.expect_noise(poly)
         # terms that differed only in their noise factors now coincide: add them up
         combined, inverse = unique_exponent_rows(exps)
         values = np.bincount(inverse, weights=values, minlength=len(combined))
         mags = np.bincount(inverse, weights=mags, minlength=len(combined))
         errs = np.bincount(inverse, weights=errs, minlength=len(combined))
-        parts = np.bincount(inverse, weights=parts, minlength=len(combined))
         keep = np.abs(values) > 0
-        combined, values, mags, errs, parts = combined[keep], values[keep], mags[keep], errs[keep], parts[keep]
+        combined, values, mags, errs = combined[keep], values[keep], mags[keep], errs[keep]
         states_u, states_inv = unique_exponent_rows(combined[:, : self.n_aug])
         known_u, known_inv = unique_exponent_rows(combined[:, self.n_aug:])
         state_index = np.empty(len(states_u), dtype=np.int64)
@@ -288,7 +282,6 @@ class Closure:
         transition.coefs.append(values)
         transition.mags.append(mags)
         transition.errs.append(errs)
-        transition.parts.append(parts)
 
     def _no_closure(self) -> InputError:
         arr = np.array(self.basis)
