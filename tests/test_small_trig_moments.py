@@ -269,7 +269,6 @@ def test_the_absolute_moment_bound_bounds():
             assert absolute_moment_bound(dist, p) >= float(exact) * (1 - 1e-9), (dist.describe(), p)
 
 
-
 SMALL_ANGLE_NOISE = """
 name: small-angle-noise
 horizon: {steps: 3, dt: 0.1}
