@@ -92,3 +92,40 @@ def test_no_full_certificate_where_the_one_square_one_is_the_best():
     problem = load_problem(MOMENTS / "point_bimodal.yaml").with_bound("cantelli")
     result = solve(compile_problem(problem))
     assert result.full_certificate is None
+
+
+@pytest.mark.parametrize("over_as_computed, solves", [(True, 1), (False, 2)])
+def test_the_refined_plan_is_solved_again_only_where_its_errors_put_it_over(monkeypatch, over_as_computed, solves):
+    """A refined plan that converged but is not certified is solved once more with a margin
+    that covers its errors only where every bound as computed is within its risk; where a bound
+    is over as computed (aerial at order 8: its goal bounded with six moments only at the refined
+    plan, 0.122) a wider margin cannot help, and the second solve is not made."""
+    import dataclasses
+
+    from riskplan.solve import refine as refine_module
+    from riskplan.solve.ipopt import Attempt
+
+    problem = load_problem(MOMENTS / "point_bimodal.yaml")
+    solution = api.solve(problem)
+    system = compile_problem(problem)
+    controls = solution.controls
+    cert = certify(system, controls)
+    goal = len(cert.constraints) - 1
+    assert refine_module.short_constraints(cert) == frozenset({goal})
+    c = cert.constraints[goal]
+    over = dataclasses.replace(c, values=np.where(c.values == c.values.max(), 1.5 * c.risk if over_as_computed
+                                                  else 0.99 * c.risk, c.values),
+                               upper=np.full_like(c.upper, 1.2 * c.risk))
+    refused = dataclasses.replace(cert, constraints=[*cert.constraints[:goal], over])
+    assert not refused.certified
+    calls = []
+
+    def solved(system, transcription, controls, selected, verbose, max_iter, timings, widen=1.0):
+        calls.append(widen)
+        return Attempt(controls, 1.0, "Solve_Succeeded", 5, 0.1), (1, 1), refused
+
+    monkeypatch.setattr(refine_module, "_solved", solved)
+    attempt = Attempt(controls, float(solution.objective) + 1.0, "Solve_Succeeded", 5, 0.1)
+    _, _, _, summary = refine_module.refine(attempt, cert, "single", False, 100, {"nlp_build": 0.0, "solve": 0.0},
+                                            lambda _msg: None)
+    assert len(calls) == solves and not summary.used

@@ -69,3 +69,22 @@ def test_single_shooting_hessian_equals_automatic(case):
     program = build(system, "single", initial_guess(system), full=full)
     assert program.hess_lag is None and program.hessian_builder is not None  # built when first needed
     _equals_automatic(program)
+
+
+def test_each_steps_shift_is_the_one_of_its_own_reference():
+    """The re-centring matrices S_k are made once per set of shifts and step: a system
+    re-centred on other controls (sharing the built functions) gets its own, and going back
+    gives the first's again, each equal to the matrix of the binomial map made afresh."""
+    from riskplan.compile.centre import recentred
+    from riskplan.nlp.steps import shift_matrix
+
+    system, _ = compiled(riskplan.load_problem(PROBLEMS / "underwater_feasible.yaml"), True)
+    steps = np.arange(system.steps)[:, None]
+    a, b = recentred(system, 0.5 + 0.1 * np.hstack([steps, steps])), recentred(system, np.full((system.steps, 2), 0.8))
+    assert a.functions is b.functions and a.shifts is not None and b.shifts is not None
+    moments = np.linspace(0.5, 2.0, system.size)
+    for s in (a, b, a, b):
+        for k in (0, 4, system.steps - 1):
+            made = np.asarray(ca.mtimes(shift_matrix(s, k), ca.DM(moments))).ravel()
+            np.testing.assert_allclose(made, s.shift(k, moments), rtol=1e-13, atol=1e-13)
+    assert not np.allclose(np.asarray(shift_matrix(a, 4).nonzeros()), np.asarray(shift_matrix(b, 4).nonzeros()))

@@ -230,6 +230,37 @@ def test_the_exact_continuation_starts_cold_far_from_a_solution(monkeypatch, vio
     assert attempt.iterations == 37 and attempt.solver_status == "Solve_Succeeded"
 
 
+
+@pytest.mark.parametrize("continues, exact_first", [(True, True), (False, False)])
+def test_a_start_near_a_solution_takes_exact_hessians_from_its_first_iteration(monkeypatch, continues,
+                                                                               exact_first):
+    """A start near a solution (a lower order's or a coarse horizon's plan) runs IPOPT with
+    exact Hessians and the near start's barrier from its first iteration, with every iteration,
+    where the transcription continues with exact Hessians at all; elsewhere L-BFGS first."""
+    from types import SimpleNamespace
+
+    from riskplan.solve import ipopt
+
+    made = []
+
+    def fake_make_solver(program, verbose=False, max_iter=1000, hessian=None, warm=False, progress=None,
+                         near=False):
+        made.append({"hessian": hessian, "near": near, "max_iter": max_iter})
+        return len(made) - 1, 0.0
+
+    def fake_run_solver(solver, program, x0, lam_x0=None, lam_g0=None):
+        return ipopt.Attempt(np.zeros((1, 1)), 1.0, "Solve_Succeeded", 9, 0.1, x=np.zeros(1))
+
+    monkeypatch.setattr(ipopt, "make_solver", fake_make_solver)
+    monkeypatch.setattr(ipopt, "run_solver", fake_run_solver)
+    method = SimpleNamespace(continues_with_exact_hessian=lambda steps: continues)
+    program = SimpleNamespace(method=method, steps=10)
+    ipopt.Solvers(program, max_iter=300, near=True).solve(np.zeros(1))  # type: ignore[arg-type]
+    assert len(made) == 1 and made[0]["max_iter"] == 300
+    assert (made[0]["hessian"] == "exact") == exact_first
+    assert made[0]["hessian"] is None or made[0]["near"]   # L-BFGS (the method's own) or the near barrier
+
+
 def test_multiple_shooting_on_a_long_horizon():
     """Underwater at T = 40 (dt = 0.025): IPOPT converges on multiple shooting by its own
     test (no iteration limit, no polish) to a plan as good as single shooting's (the two

@@ -257,8 +257,10 @@ class Solvers:
         self.program, self.verbose, self.max_iter, self.progress = program, verbose, max_iter, progress
         self.near = near
         continues = program.method.continues_with_exact_hessian(program.steps)
-        #: exact Hessians from the first iteration (where the transcription continues with them)
-        self.exact_first = exact_first and continues
+        #: exact Hessians from the first iteration where the transcription continues with them
+        #: and the start is ``near`` a solution (a lower order's plan: L-BFGS first took 30 + 19
+        #: iterations on underwater_feasible at order 8, 3.3 + 3.6 s, exact Hessians 14, 2.9 s)
+        self.exact_first = (exact_first or near) and continues
         self.first_limit = min(max_iter, LBFGS_ITERATIONS) if continues and not self.exact_first else max_iter
         self._first: Any = None
         self._exact: Any = None

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from riskplan.solve.certify import Certification, certify
+from riskplan.solve.fromstart import missed_by_error
 from riskplan.solve.ipopt import STATUS_MAP, Attempt, make_solver, run_solver
 from riskplan.status import Status
 
@@ -88,8 +89,11 @@ def refine(attempt: Attempt, cert: Certification, transcription: str, verbose: b
     started = time.perf_counter()
     again, size, checked = _solved(system, transcription, attempt.controls, selected, verbose, max_iter, timings,
                                    widen=WIDEN)
-    if checked is not None and not checked.certified and STATUS_MAP.get(again.solver_status) is Status.SOLVED:
-        # a hair over a risk: once more about this plan with a margin that covers the errors
+    if (checked is not None and not checked.certified and STATUS_MAP.get(again.solver_status) is Status.SOLVED
+            and missed_by_error(checked)):
+        # a hair over a risk: once more about this plan with a margin that covers the errors (not
+        # where a bound is over as computed: aerial at order 8, whose goal the certification could
+        # bound with six moments only at the refined plan, 0.122, ran it again for 1.5-3 s)
         iterations = again.iterations
         again, size, checked = _solved(system, transcription, again.controls, selected, verbose, max_iter, timings,
                                        widen=checked.widen_to_cover())
