@@ -193,10 +193,10 @@ def _solved(problem: Problem, system: Any, options: SolveOptions, use_cache: boo
     from riskplan.solve.handover import hand_over
 
     def run(system: Any, guess: Any = None, transcription: str = options.transcription, label: str = "coarse plan",
-            max_iter: int = options.max_iter, going_on: bool = True):
+            max_iter: int = options.max_iter, going_on: bool = True, full: frozenset[int] = frozenset()):
         return solve(system, transcription, verbose=options.verbose, progress=progress, max_iter=max_iter,
                      starts=options.starts, seed=options.seed, jobs=options.jobs, guess=guess, label=label,
-                     going_on=going_on)
+                     going_on=going_on, full=full)
 
     def usual(system: Any):
         """From the usual starts; in multiple shooting, where it certifies none, single
@@ -229,12 +229,25 @@ def _with_lower_orders(problem: Problem, system: Any, options: SolveOptions, use
     :mod:`riskplan.solve.loworder`): solved first where the full orders are large
     (``lower_first``), else where a usual start failed, and one more start at the full orders.
     Returns (result, the lower orders' start or None)."""
-    from riskplan.solve.loworder import BESIDE_CERTIFIED, low_order_start, lower_first, lowered
+    from riskplan.solve.loworder import BESIDE_CERTIFIED, full_from_the_start, low_order_start, lower_first, lowered
     from riskplan.solve.planner import START_ITERATIONS
 
     def solve_low(lower: Problem, handed_over: bool) -> Any:
         return _solved(lower, _compiled(lower, options, use_cache)[0], options, use_cache, progress,
                        handed_over=handed_over)[0]
+
+    def from_plan(low: Any, max_iter: int, transcription: str = options.transcription) -> Any:
+        """The full orders from the lower orders' plan: with the full certificate from the start
+        where the one-square one would fall short (loworder.full_from_the_start), and where that
+        is not certified, once more with the one-square certificates alone."""
+        full = full_from_the_start(system, low.controls, low.order)
+        again = run(system, low.controls, label=low.label, max_iter=max_iter, transcription=transcription, full=full)
+        low.full = [system.constraints[ci].name for ci in sorted(full)]
+        if full and again.status is not Status.SOLVED:
+            say("the plan with full certificates from the start is not certified: once more with one-square ones")
+            low.full = []
+            again = run(system, low.controls, label=low.label, max_iter=max_iter, transcription=transcription)
+        return again
 
     capped = lowered(problem, system)
     low, again = None, None
@@ -243,7 +256,7 @@ def _with_lower_orders(problem: Problem, system: Any, options: SolveOptions, use
         if low.controls is not None:
             # a start's share, as where it is one more start (tests/assets/moments/tiny_risk_far:
             # with the whole 1000 multiple shooting converged elsewhere, to a plan it could not certify)
-            again = run(system, low.controls, label=low.label, max_iter=min(options.max_iter, START_ITERATIONS))
+            again = from_plan(low, min(options.max_iter, START_ITERATIONS))
             if again.status is Status.SOLVED:
                 low.used = True
                 return low.kept_as_is(system, again) or again, low
@@ -267,7 +280,7 @@ def _with_lower_orders(problem: Problem, system: Any, options: SolveOptions, use
             # after a handover in single shooting too (multiple shooting from a plan took 783 s
             # on scaled_thrust's 8,362 variables for single shooting's 9 s)
             within = "single" if handover is not None else options.transcription
-            again = run(system, low.controls, label=low.label, max_iter=share, transcription=within)
+            again = from_plan(low, share, within)
         result = low.combined(result, again)
         result = low.kept_as_is(system, result) or result
         result.handover = handover

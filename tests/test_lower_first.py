@@ -24,10 +24,11 @@ def lower_first_everywhere(monkeypatch):
     monkeypatch.setattr(loworder, "FIRST_LOWER_ABOVE", 0)
 
 
-def _counting(monkeypatch, fail_the_lower_plan: bool = False) -> list[str]:
+def _counting(monkeypatch, fail_the_lower_plan: bool = False, fail_with_full: bool = False) -> list[str]:
     """riskplan.solve.solve wrapped: the labels of the guesses it was given ("" for the
-    usual starts); with ``fail_the_lower_plan``, the order-4 plan's solve at the full orders
-    reports no certified plan."""
+    usual starts, "+full" appended where some constraint had the full certificate from the
+    start); with ``fail_the_lower_plan``, the order-4 plan's solve at the full orders reports
+    no certified plan, with ``fail_with_full`` only where it had full certificates."""
     planner = importlib.import_module("riskplan.solve")
     solve = planner.solve
     calls: list[str] = []
@@ -36,9 +37,9 @@ def _counting(monkeypatch, fail_the_lower_plan: bool = False) -> list[str]:
         full = max(c.order for c in system.constraints) > 4
         label = kwargs.get("label", "") if kwargs.get("guess") is not None else ""
         if full:
-            calls.append(label)
+            calls.append(label + ("+full" if kwargs.get("full") else ""))
         result = solve(system, *args, **kwargs)
-        if full and fail_the_lower_plan and label == "order-4 plan":
+        if full and label == "order-4 plan" and (fail_the_lower_plan or (fail_with_full and kwargs.get("full"))):
             result.status = Status.INFEASIBLE
         return result
 
@@ -53,7 +54,7 @@ def test_the_full_orders_start_from_the_order_4_plan_alone_where_it_is_certified
     solution = api.solve(problem, cache=False)
     low = solution.document["low_order"]
     assert solution.solved, solution.message
-    assert calls == ["order-4 plan"]          # no usual start at the full orders
+    assert [c.removesuffix("+full") for c in calls] == ["order-4 plan"]   # no usual start at the full orders
     assert low["first"] and low["used"] and low["order"] == 4
     assert [s["label"] for s in solution.starts] == ["order-4 plan"]
     assert solution.objective <= low["objective"] * (1 + 1e-9)
@@ -72,7 +73,8 @@ def test_where_the_order_4_plan_is_not_certified_at_the_full_orders_the_usual_st
     solution = api.solve(problem, cache=False)
     low = solution.document["low_order"]
     assert solution.solved, solution.message
-    assert calls == ["order-4 plan", ""]      # the lower plan's solve is not run twice
+    assert [c.removesuffix("+full") for c in calls][-2:] == ["order-4 plan", ""]
+    assert calls.count("order-4 plan") <= 1 and len(calls) <= 3   # the lower plan's solve is not run again after
     assert low["first"]
     labels = [s["label"] for s in solution.starts]
     assert labels[-1] == "order-4 plan" and len(labels) > 1
@@ -91,3 +93,34 @@ def test_small_full_orders_keep_the_usual_starts_first(monkeypatch):
     assert solution.solved
     assert calls and calls[0] == ""
     assert not (solution.document.get("low_order") or {}).get("first", False)
+
+
+def test_from_the_order_4_plan_the_full_certificate_goes_in_from_the_start(monkeypatch, lower_first_everywhere):
+    """point_bimodal's goal is binding at order 4, and at order 8 its best bound falls short of
+    the one-square one (riskplan.solve.refine): from the order-4 plan the full orders bound it
+    with the full certificate from the start, one solve where the usual route solves with the
+    one-square certificate and then again with the full one, to the same plan."""
+    problem = load_problem(ASSETS / "moments" / "point_bimodal.yaml")
+    calls = _counting(monkeypatch)
+    solution = api.solve(problem, cache=False)
+    low = solution.document["low_order"]
+    assert solution.solved, solution.message
+    assert calls == ["order-4 plan+full"] and low["full"] == ["goal"] and low["used"]
+    assert solution.document.get("full_certificate") is None        # nothing left to solve again
+    assert solution.document["bound_check"]["goal"]["upper"] <= 0.1
+    assert_confirmed(problem, solution.controls)
+    monkeypatch.undo()
+    usual = api.solve(problem)
+    assert usual.document["full_certificate"]["used"]
+    assert solution.objective == pytest.approx(usual.objective, rel=1e-4)
+
+
+def test_where_the_full_certificate_from_the_start_certifies_nothing_the_one_square_one_goes_once_more(
+        monkeypatch, lower_first_everywhere):
+    problem = load_problem(ASSETS / "moments" / "point_bimodal.yaml")
+    calls = _counting(monkeypatch, fail_with_full=True)
+    solution = api.solve(problem, cache=False)
+    assert solution.solved, solution.message
+    assert calls == ["order-4 plan+full", "order-4 plan"]
+    assert solution.document["low_order"]["full"] == [] and solution.document["low_order"]["used"]
+    assert solution.document["full_certificate"]["used"]   # the one-square plan, then the full certificate

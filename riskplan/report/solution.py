@@ -74,6 +74,9 @@ class LowOrderPlan(BaseModel):
                         "as it is: IPOPT converged there from no start, or only to costlier plans")
     first: bool = Field(False, description="whether it was solved before the full orders' usual starts (full orders "
                         "carrying more than 500 moments), which then ran only where its plan was not certified there")
+    full: list[str] = Field(default_factory=list, description="the constraints that the solve at the full orders "
+                            "from its plan bounded with the full certificate from its start: binding at this order, "
+                            "where at the full orders the best bound was below the one-square one")
 
 
 class MoreMoments(BaseModel):

@@ -90,7 +90,8 @@ def low_order_summary(low: dict[str, Any]) -> str:
         line = "first: " + line
     if low.get("as_is"):
         return line + "; its plan is the one kept, certified at the full orders as it is"
-    return line + ("; its plan, one more start, gave the plan kept" if low["used"] else "")
+    full = f" (full certificate for {', '.join(low['full'])} from the start)" if low.get("full") else ""
+    return line + (f"; its plan, one more start{full}, gave the plan kept" if low["used"] else "")
 
 
 def handover_summary(handover: dict[str, Any]) -> str:

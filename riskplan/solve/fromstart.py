@@ -42,7 +42,7 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
 
     def in_fallback() -> tuple[Attempt, Program, Certification | None]:
         return continued(system, controls, fallback_share, lambda s, g, n, r: (
-            main_solve(s, transcription, g, verbose, n, timings, variables=fallback, risks=r)))
+            main_solve(s, transcription, g, verbose, n, timings, variables=fallback, risks=r, full=program.full)))
 
     # the program as built with the solvers' iterations, the fallback (if any) with its share
     tries: list[tuple[Callable[[], Any], str | None]] = [(as_built, None)]
@@ -64,7 +64,8 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
     if short and (solved or orders):
         again, program_again, cert_again = main_solve(lowered(cert.system, orders) if orders else cert.system,
                                                       transcription, attempt.controls, verbose, max_iter, timings,
-                                                      widen=cert.widen_to_cover(), variables=variables, near=True)
+                                                      widen=cert.widen_to_cover(), variables=variables, near=True,
+                                                      full=program.full)
         again.iterations += attempt.iterations
         if cert_again is not None and cert_again.certified:
             return again, program_again.size, cert_again, timings
@@ -72,7 +73,7 @@ def solve_from(system: CompiledSystem, transcription: str, program: Program, sol
         # IPOPT could not make a step at a certified plan (often optimal to a hair): once more about
         # it (unicycle_two_posts: two of four starts stopped so at 24.079, converged from there)
         again, program_again, cert_again = main_solve(cert.system, transcription, attempt.controls, verbose,
-                                                      max_iter, timings, variables=variables)
+                                                      max_iter, timings, variables=variables, full=program.full)
         again.iterations += attempt.iterations
         if cert_again is not None and STATUS_MAP.get(again.solver_status) is Status.SOLVED:
             # a converged plan that misses by its error is widened as any (tiny_pole: from a plan
@@ -142,7 +143,7 @@ def widened_warm(system: CompiledSystem, transcription: str, program: Program, a
     for factor in WARM_WIDER:
         started = time.perf_counter()
         widen = factor * cert.widen_to_cover(WARM_FLOOR)
-        widened = build(system, transcription, program.guess, widen=widen, variables=variables)
+        widened = build(system, transcription, program.guess, widen=widen, variables=variables, full=program.full)
         if len(widened.x0) != len(attempt.x) or len(widened.lbg) != len(attempt.lam_g):
             return None, None
         solver, _ = make_solver(widened, verbose, WARM_ITERATIONS, hessian="exact", warm=True)
@@ -174,11 +175,12 @@ def certified(system: CompiledSystem, attempt: Attempt, timings: dict[str, float
 
 def main_solve(system: CompiledSystem, transcription: str, guess: np.ndarray, verbose: bool, max_iter: int,
                timings: dict[str, float], widen: float = 1.0, variables: str | None = None, risks: Any = None,
-               near: bool = False):
+               near: bool = False, full: frozenset[int] = frozenset()):
     """Build and solve the full NLP from ``guess`` (``near`` a solution) in ``variables`` and at
-    ``risks`` by constraint, if given; certify the result (None if not finite)."""
+    ``risks`` by constraint, if given, with full certificates on ``full``; certify the result
+    (None if not finite)."""
     started = time.perf_counter()
-    program = build(system, transcription, guess, widen=widen, variables=variables, risks=risks)
+    program = build(system, transcription, guess, widen=widen, variables=variables, risks=risks, full=full)
     timings["nlp_build"] += time.perf_counter() - started
     attempt, build_seconds = solve_program(program, verbose, max_iter, near)
     timings["nlp_build"] += build_seconds

@@ -80,6 +80,9 @@ class LowOrderStart:
     first: bool = False           # solved before the full orders' usual starts (``lower_first``)
     as_is: bool = False           # ... and is this plan itself, certified at the full orders
     solver_status: str = ""       # IPOPT's, of the solve that found this plan
+    #: the constraints the full orders' solve from this plan bounded with the full certificate
+    #: from its start (see :func:`full_from_the_start`)
+    full: list[str] = field(default_factory=list)
 
     @property
     def label(self) -> str:
@@ -135,7 +138,7 @@ class LowOrderStart:
         return {"order": self.order, "status": str(self.status),
                 "objective": float(self.objective) if np.isfinite(self.objective) else None,
                 "seconds": self.seconds, "starts": self.starts, "used": self.used, "as_is": self.as_is,
-                "first": self.first}
+                "first": self.first, "full": self.full}
 
 
 def lowered(problem: Any, system: Any) -> tuple[Any, int] | None:
@@ -151,6 +154,32 @@ def lowered(problem: Any, system: Any) -> tuple[Any, int] | None:
         return dataclasses.replace(c, order=min(orders[c.name], cap)) if c.name in orders else c
 
     return problem.with_constraints(capped), cap
+
+
+def full_from_the_start(system: Any, controls: np.ndarray, cap: int) -> frozenset[int]:
+    """The moments-bound constraints (indices) to bound with the full certificate from the
+    start of the solve at the full orders from the plan at ``cap`` moments (``controls``): those
+    binding there (the bound from ``cap`` moments at least NEAR_RISK of the risk at some step)
+    where at the full orders the best bound falls short of the one-square one
+    (:func:`riskplan.solve.refine.falls_short`: the test after a solve would give them the
+    full certificate and solve again). underwater_feasible at ``--order 8``: its goal, one
+    solve of 10 iterations to 19.2482 where the one-square solve took 14 and the full
+    certificate's after it 10 more."""
+    from riskplan.bounds import moments as mb
+    from riskplan.solve.certify import certify
+    from riskplan.solve.refine import NEAR_RISK, falls_short
+
+    out = set()
+    for ci, c in enumerate(certify(system, controls).constraints):
+        for r, certificate in enumerate(c.certificates or []):
+            if certificate is None or len(certificate.moments) <= cap + 1:
+                continue
+            capped = mb.best_bound(certificate.moments[: cap + 1])
+            one_square = mb.one_square_coefficients(mb.normalized(certificate.moments)[0])[1]
+            if capped >= NEAR_RISK * c.risk and falls_short(c, r, one_square):
+                out.add(ci)
+                break
+    return frozenset(out)
 
 
 def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],

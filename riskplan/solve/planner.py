@@ -65,14 +65,15 @@ class SolveResult:
 def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = False, max_iter: int = 1000,
           progress: Callable[[str], None] | None = None, starts: int | None = None, seed: int = 0,
           jobs: int | None = None, guess: np.ndarray | None = None, label: str = "coarse plan",
-          going_on: bool = True) -> SolveResult:
+          going_on: bool = True, full: frozenset[int] = frozenset()) -> SolveResult:
     """Plan: phase 1 on the goal, then the full problem from ``starts`` starting points (None:
     one per way round the obstacles the twin crosses, :mod:`~.starts`), in up to ``jobs``
     processes. A ``guess`` (a coarse horizon's or a lower order's plan: :mod:`~.coarse`,
     :mod:`~.loworder`) is the one start instead, named ``label``; ``auto`` then takes multiple
     shooting on a long horizon. Without ``going_on`` a start has at most ``START_ITERATIONS``
-    and none goes on (:mod:`~.handover` follows). Never raises for an infeasible or failed
-    solve: the result's status says what happened."""
+    and none goes on (:mod:`~.handover` follows). The moments-bound constraints in ``full``
+    (by index) are bounded with the full certificate from the start (:mod:`~.refine`). Never
+    raises for an infeasible or failed solve: the result's status says what happened."""
     say = progress or (lambda _msg: None)
     near = guess is not None
     if transcription == "auto":
@@ -94,7 +95,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
     say(f"solving ({transcription} shooting" + (f", {len(points)} starts)" if len(points) > 1 else ")"))
     system = recentred(system, guess)
     started = time.perf_counter()
-    program = build(system, transcription, guess)
+    program = build(system, transcription, guess, full=full)
     interrupts.check()  # Ctrl-C while CasADi built the program
 
     def iterating(iteration: int, objective: float, violation: float) -> None:
@@ -118,7 +119,7 @@ def solve(system: CompiledSystem, transcription: str = "auto", verbose: bool = F
         continue_unfinished(outcomes, go_on, f"no start certified within {per_start} iterations", say)
     add_timings(timings, outcomes)
     best = choose(outcomes)
-    attempt, size, cert, refinement = _refined(best, transcription, verbose, max_iter, timings, say)
+    attempt, size, cert, refinement = _refined(best, transcription, verbose, max_iter, timings, say, full)
     result = _judged(system, transcription, attempt, size, cert, best.start, verbose, timings, phase1, say)
     return _with_starts(result, outcomes, best.index, refinement)
 
@@ -135,12 +136,13 @@ def _with_starts(result: SolveResult, outcomes: list[Any], kept: int, refinement
 
 
 def _refined(best: Any, transcription: str, verbose: bool, max_iter: int, timings: dict[str, float],
-             say: Callable[[str], None]):
-    """The kept start's plan, or where a one-square certificate falls short of the best bound,
-    the plan solved with full certificates (:mod:`~.refine`) if certified and cheaper; and how."""
+             say: Callable[[str], None], full: frozenset[int]):
+    """The kept start's plan, or where a one-square certificate falls short of the best bound
+    (on a constraint not in ``full`` already), the plan solved with full certificates
+    (:mod:`~.refine`) if certified and cheaper; and how."""
     if not best.certified or best.cert is None:
         return best.attempt, best.size, best.cert, None
-    refined = refine(best.attempt, best.cert, transcription, verbose, max_iter, timings, say)
+    refined = refine(best.attempt, best.cert, transcription, verbose, max_iter, timings, say, full)
     if refined is None:
         return best.attempt, best.size, best.cert, None
     if refined[3].used:

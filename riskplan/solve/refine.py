@@ -69,20 +69,34 @@ def short_constraints(cert: Certification) -> frozenset[int]:
                 continue
             mu, _ = normalized(certificate.moments)
             one_square = one_square_coefficients(mu)[1]
-            if one_square >= NEAR_RISK * c.risk and c.values[r] <= SHORTFALL * one_square:
+            if one_square >= NEAR_RISK * c.risk and falls_short(c, r, one_square):
                 out.add(ci)
                 break
     return frozenset(out)
 
 
+def falls_short(c: Any, r: int, one_square: float) -> bool:
+    """At row ``r`` of the certified constraint ``c``: the best bound, from every moment of q of
+    its order, is below SHORTFALL of the one-square value. Where the certification could use
+    fewer moments there (their errors: see riskplan.solve.certify), the full certificate's rows
+    would aim at a bound it cannot give: aerial's goal at order 8, certified with six moments,
+    whose solve with the full certificate stalled at a dual infeasibility of 1e-4 and ended in
+    restoration (4.5-8 s; its plan was not certified, the goal bounded at 0.122 with six)."""
+    certificate = (c.certificates or [None] * len(c.steps))[r]
+    return (certificate is not None and len(certificate.moments) == c.order + 1
+            and bool(c.values[r] <= SHORTFALL * one_square))
+
+
 def refine(attempt: Attempt, cert: Certification, transcription: str, verbose: bool, max_iter: int,
-           timings: dict[str, float], say: Callable[[str], None]) -> tuple[Attempt, tuple[int, int],
-                                                                           Certification, Refinement] | None:
-    """The plan solved again with full certificates on :func:`short_constraints` (None when
-    there are none): its attempt, NLP size, certification and what happened."""
+           timings: dict[str, float], say: Callable[[str], None],
+           full: frozenset[int] = frozenset()) -> tuple[Attempt, tuple[int, int], Certification, Refinement] | None:
+    """The plan solved again with full certificates on :func:`short_constraints` (with those
+    the plan had them on already, ``full``), None when there are none beyond ``full``: its
+    attempt, NLP size, certification and what happened."""
     selected = short_constraints(cert)
-    if not selected:
+    if not selected - full:
         return None
+    selected = selected | full
     system = cert.system
     names = [system.constraints[ci].name for ci in sorted(selected)]
     say("the full certificate for " + ", ".join(names))
