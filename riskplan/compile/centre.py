@@ -76,7 +76,14 @@ def bind(system: Any, reference: np.ndarray) -> Any:
     shifts = None
     if len(columns) and np.any(steps):
         with np.errstate(over="ignore", invalid="ignore"):
-            shifts = pattern["coefs"][None, :] * np.prod(steps[:, None, :] ** pattern["exps"][None, :, :], axis=2)
+            # each power of each step once, then gathered (elementwise float ** int over the
+            # pattern's 135,751 rows took 0.07-0.3 s a binding at underwater_feasible's order 8)
+            exps = pattern["exps"]
+            table = steps[:, :, None] ** np.arange(int(exps.max(initial=0)) + 1)   # (T, n_shifted, powers)
+            gathered = np.ones((len(steps), len(exps)))
+            for j in range(len(columns)):
+                gathered *= table[:, j, exps[:, j]]
+            shifts = pattern["coefs"][None, :] * gathered
     evaluator = _Evaluator(system, reference)
     constraints = [
         dataclasses.replace(c, mean=rows[0], second=rows[1], mean_mag=rows[2], second_mag=rows[3],

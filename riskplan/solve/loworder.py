@@ -166,11 +166,14 @@ def full_from_the_start(system: Any, controls: np.ndarray, cap: int) -> frozense
     solve of 10 iterations to 19.2482 where the one-square solve took 14 and the full
     certificate's after it 10 more."""
     from riskplan.bounds import moments as mb
+    from riskplan.compile.centre import recentred
     from riskplan.solve.certify import certify
     from riskplan.solve.refine import NEAR_RISK, falls_short
 
     out = set()
-    for ci, c in enumerate(certify(system, controls).constraints):
+    # about the plan's own twin, where the solve from it is built (in the system's own
+    # coordinates first, certify judged them and went there: twice the work)
+    for ci, c in enumerate(certify(recentred(system, controls), controls).constraints):
         for r, certificate in enumerate(c.certificates or []):
             if certificate is None or len(certificate.moments) <= cap + 1:
                 continue
