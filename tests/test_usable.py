@@ -51,6 +51,31 @@ def test_a_bound_from_fewer_moments_says_so_at_its_worst_step():
     assert fewer_moments(_constraint(2, [None], [0.5]), [1]) is None
 
 
+
+def test_the_bound_check_says_how_many_moments_its_binding_step_used_and_the_table_shows_fewer():
+    """bound_check's ``moments_used``: the moments of q the binding step's certificate was
+    built from; where below the order, the solve table's row says so."""
+    from riskplan.report.tables import solve_table
+    from riskplan.solve.certify import ConstraintCertificate
+
+    def check(used: list[int]) -> dict:
+        return ConstraintCertificate("goal", "goal", "moments", 0.1, [8, 9, 10], np.array([0.02, 0.05, 0.09]),
+                                     np.array([0.02, 0.05, 0.09]), np.zeros(3), np.zeros(3), order=8,
+                                     certificates=[_certificate(u) for u in used]).to_json()
+
+    assert check([8, 8, 6])["moments_used"] == 6 and check([8, 8, 6])["step"] == 10
+    assert check([6, 8, 8])["moments_used"] == 8          # fewer only away from the binding step
+    problem = load_problem(ASSETS / "moments" / "point_bimodal.yaml")
+    solution = api.solve(problem)
+    doc = dict(solution.document)
+    assert {v["moments_used"] for v in doc["bound_check"].values()} == {8}
+    rendered = str(solve_table(doc, problem).columns[0]._cells)
+    assert "used at k=" not in rendered
+    doc["bound_check"] = {**doc["bound_check"], "goal": check([8, 8, 6])}
+    rendered = str(solve_table(doc, problem).columns[0]._cells)
+    assert "goal miss bound (moments, order 8, 6 used at k=10)" in rendered
+
+
 def test_the_lowered_system_cuts_the_rows_and_keeps_the_rest():
     problem = load_problem(ASSETS / "moments" / "point_bimodal.yaml")
     system = compile_problem(problem)

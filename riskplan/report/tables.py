@@ -33,7 +33,10 @@ def solve_table(doc: dict[str, Any], problem: Any) -> Table:
     def bound_of(c: Any) -> str:   # the moments bound with the order it took (2: Cantelli's rows)
         if c.bound != "moments" or c.name not in checks:
             return c.bound
-        return f"{c.bound}, order {checks[c.name].get('order', 2)}"
+        check = checks[c.name]
+        order, used = check.get("order", 2), check.get("moments_used")
+        return f"{c.bound}, order {order}" + (f", {used} used at k={check['step']}" if used is not None and used < order
+                                               else "")
 
     for o in problem.obstacles:
         values = rb["obstacles"].get(o.name)

@@ -79,6 +79,9 @@ class ConstraintCertificate:
         }
         if self.order > 2:
             out["order"] = self.order
+            certificate = (self.certificates or [None] * len(self.steps))[r]
+            if certificate is not None:   # fewer where the higher moments' errors were too large
+                out["moments_used"] = len(certificate.moments) - 1
         if self.reasons:
             out["not_certified"] = {str(step): why for step, why in sorted(self.reasons.items())}
         return out
