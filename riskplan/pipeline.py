@@ -78,8 +78,10 @@ def solve_problem(problem: Problem, options: SolveOptions | None = None,
             timings[stage] = result.timings[stage]
     warnings, unimodality = [], []
     if result.status is Status.SOLVED and result.bound_check:
+        from riskplan.verify.unimodality import binding_steps, dip_tests
+
         checked = time.perf_counter()
-        unimodality = check_unimodality(problem, result.controls, binding_steps(result.bound_check))
+        unimodality = dip_tests(problem, result.controls, binding_steps(result.bound_check))
         warnings = [r.warning() for r in unimodality if r.rejected]
         timings["unimodality"] = time.perf_counter() - checked
     if result.status is Status.SOLVED:
@@ -229,7 +231,7 @@ def _with_lower_orders(problem: Problem, system: Any, options: SolveOptions, use
     :mod:`riskplan.solve.loworder`): solved first where the full orders are large
     (``lower_first``), else where a usual start failed, and one more start at the full orders.
     Returns (result, the lower orders' start or None)."""
-    from riskplan.solve.loworder import BESIDE_CERTIFIED, full_from_the_start, low_order_start, lower_first, lowered
+    from riskplan.solve.loworder import BESIDE_CERTIFIED, full_orders_from, low_order_start, lower_first, lowered
     from riskplan.solve.planner import START_ITERATIONS
 
     def solve_low(lower: Problem, handed_over: bool) -> Any:
@@ -237,17 +239,9 @@ def _with_lower_orders(problem: Problem, system: Any, options: SolveOptions, use
                        handed_over=handed_over)[0]
 
     def from_plan(low: Any, max_iter: int, transcription: str = options.transcription) -> Any:
-        """The full orders from the lower orders' plan: with the full certificate from the start
-        where the one-square one would fall short (loworder.full_from_the_start), and where that
-        is not certified, once more with the one-square certificates alone."""
-        full = full_from_the_start(system, low.controls, low.order)
-        again = run(system, low.controls, label=low.label, max_iter=max_iter, transcription=transcription, full=full)
-        low.full = [system.constraints[ci].name for ci in sorted(full)]
-        if full and again.status is not Status.SOLVED:
-            say("the plan with full certificates from the start is not certified: once more with one-square ones")
-            low.full = []
-            again = run(system, low.controls, label=low.label, max_iter=max_iter, transcription=transcription)
-        return again
+        def again(**kw: Any) -> Any:
+            return run(system, low.controls, label=low.label, max_iter=max_iter, transcription=transcription, **kw)
+        return full_orders_from(system, low, again, say)
 
     capped = lowered(problem, system)
     low, again = None, None
@@ -292,18 +286,6 @@ def _coarse_solver(options: SolveOptions, use_cache: bool, progress: Callable[[s
     where a start fails), in the transcription auto picks for it."""
     auto = dataclasses.replace(options, transcription="auto")
     return lambda p: _solved(p, _compiled(p, auto, use_cache)[0], auto, use_cache, progress)[0]
-
-
-def binding_steps(bound_check: dict[str, Any]) -> dict[str, int]:
-    """Each constraint's binding step: where its bound is largest against its risk."""
-    return {name: int(entry["step"]) for name, entry in bound_check.items() if "step" in entry}
-
-
-def check_unimodality(problem: Problem, controls: Any, steps: dict[str, int], seed: int = 0) -> list[Any]:
-    """The dip test of q at the binding step of every VP-bounded constraint."""
-    from riskplan.verify.unimodality import dip_tests
-
-    return dip_tests(problem, controls, steps, seed=seed)
 
 
 def _as_planned(problem: Problem, solution: dict[str, Any]) -> Problem:
@@ -403,9 +385,11 @@ def verify_problem(problem: Problem, solution: Any, samples: int, seed: int, str
     warnings = report.setdefault("warnings", [])
     if solution.get("_sha_mismatch"):
         warnings.append("the solution was computed for a different version of this problem file")
+    from riskplan.verify.unimodality import binding_steps, dip_tests
+
     steps = (binding_steps(solution["bound_check"]) if isinstance(solution.get("bound_check"), dict)
              else _steps_from_bounds(problem, solution))
-    unimodality = check_unimodality(problem, controls, steps, seed=seed)
+    unimodality = dip_tests(problem, controls, steps, seed=seed)
     if unimodality:
         report["unimodality"] = [r.to_json() for r in unimodality]
         warnings += [r.warning() for r in unimodality if r.rejected]

@@ -325,11 +325,11 @@ def test_verify_judges_a_plan_by_the_bound_it_was_solved_with(cli, tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["underwater_feasible.yaml", "aerial.yaml", "ground_vehicle.yaml"])
 def test_shipped_vp_plans_pass_the_dip_test(name):
-    from riskplan.pipeline import binding_steps, check_unimodality
+    from riskplan.verify.unimodality import binding_steps, dip_tests
 
     problem = problem_from_text(_shipped(name), name)
     result = solve(compile_problem(problem))
-    tested = check_unimodality(problem, result.controls, binding_steps(result.bound_check))
+    tested = dip_tests(problem, result.controls, binding_steps(result.bound_check))
     assert tested and not any(r.rejected for r in tested)
 
 

@@ -185,6 +185,22 @@ def full_from_the_start(system: Any, controls: np.ndarray, cap: int) -> frozense
     return frozenset(out)
 
 
+def full_orders_from(system: Any, low: LowOrderStart, run: Callable[..., Any], say: Callable[[str], None]) -> Any:
+    """The full orders solved from the lower orders' plan (``run(full=...)`` -> the planner's
+    result): with the full certificate from the start where the one-square one would fall
+    short (:func:`full_from_the_start`), and where that is not certified, once more with the
+    one-square certificates alone."""
+    assert low.controls is not None, "a lower orders' plan"
+    full = full_from_the_start(system, low.controls, low.order)
+    again = run(full=full)
+    low.full = [system.constraints[ci].name for ci in sorted(full)]
+    if full and again.status is not Status.SOLVED:
+        say("the plan with full certificates from the start is not certified: once more with one-square ones")
+        low.full = []
+        again = run()
+    return again
+
+
 def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
                     say: Callable[[str], None], first: bool = False) -> LowOrderStart:
     """Solve the ``lowered`` problem with ``solve_low`` (problem -> planner result), ``first``

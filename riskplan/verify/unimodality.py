@@ -68,6 +68,12 @@ def sample_constraints(problem: Problem, controls: np.ndarray, wanted: dict[str,
     return out
 
 
+def binding_steps(bound_check: dict) -> dict[str, int]:
+    """Each constraint's binding step in a solution's ``bound_check``: where its bound is
+    largest against its risk."""
+    return {name: int(entry["step"]) for name, entry in bound_check.items() if "step" in entry}
+
+
 def dip_tests(problem: Problem, controls: np.ndarray, steps: dict[str, int], samples: int = SAMPLES,
               seed: int = 0) -> list[DipResult]:
     """The dip test of q at ``steps[name]`` for every VP-bounded constraint named there."""
