@@ -3,6 +3,8 @@ qualify, that their moments are the propagated ones, and that the plan is single
 
 from __future__ import annotations
 
+import json
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -150,7 +152,10 @@ def test_the_solve_table_names_the_order_auto_took(cli, tmp_path):
     path.write_text(BASE.format(x="x + dt*v", y="y + dt*(a + w)"))
     result = cli("solve", path, "-o", tmp_path / "p.json")
     assert result.code == 0
-    assert "goal miss bound (moments, order 8)" in result.stdout
+    goal = json.loads((tmp_path / "p.json").read_text())["bound_check"]["goal"]
+    # and how many of them the binding step's certificate used, where fewer (their errors)
+    used = "" if goal["moments_used"] == 8 else f", {goal['moments_used']} used at k={goal['step']}"
+    assert f"goal miss bound (moments, order 8{used})" in result.stdout
 
 
 @pytest.mark.parametrize("path, order", [(CORRIDOR, 4), (POST, 2)])
