@@ -46,6 +46,12 @@ def _stats(values: list[float]) -> dict[str, float]:
     return {"median": statistics.median(values), "min": min(values), "max": max(values)}
 
 
+def times(ratio: float) -> str:
+    """A speed-up as the table shows it: whole above 10, else two digits (a cold solve slower
+    than the paper's, aerial at order 8 with its 120 s compile, read "0x")."""
+    return f"{ratio:.0f}x" if ratio >= 10 else f"{ratio:.2g}x"
+
+
 def nlp_sizes(problem_path: str, bound: str | None = None, order: int | str | None = None) -> dict[str, Any]:
     """Variables, constraints and non-zeros of the constraint Jacobian and of the exact
     Hessian of the Lagrangian, for both transcriptions (with ``bound`` and ``order`` in place
@@ -234,7 +240,7 @@ def table(data: dict[str, Any]):
             f"{verify['simulate_s']['median']:.2f}" if verify else "-",
             f"{nlp['variables']} var, {nlp['constraints']} con, J {nlp['jacobian_nnz']}, H {nlp['hessian_nnz']}",
             str(r["iterations"]), f"{r['peak_memory_mib']:.0f}",
-            f"{r['speedup_vs_paper']['cold']:.0f}x" if "speedup_vs_paper" in r else "-",
+            times(r["speedup_vs_paper"]["cold"]) if "speedup_vs_paper" in r else "-",
         )
     return t
 

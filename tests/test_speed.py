@@ -112,3 +112,11 @@ def test_horizon_series_fits_an_exponent(tmp_path):
     assert all(r["status"] == "solved" and r["exit"] == 0 for r in series["runs"])
     assert series["exponent"]["single"] is not None
     assert [r["coarse_start"] for r in series["runs"] if r["transcription"] == "auto"] == [False, True]
+
+
+def test_a_speed_up_below_one_keeps_its_digits():
+    """The table's "vs paper": whole from 10 up, two digits below (aerial at order 8, cold with
+    its compile, 0.054 of the paper's speed, read "0x")."""
+    from riskplan.bench import times
+
+    assert [times(v) for v in (63.2, 9.96, 6.02, 0.054)] == ["63x", "10x", "6x", "0.054x"]
