@@ -196,8 +196,10 @@ def full_orders_from(system: Any, low: LowOrderStart, run: Callable[..., Any], s
     low.full = [system.constraints[ci].name for ci in sorted(full)]
     if full and again.status is not Status.SOLVED:
         say("the plan with full certificates from the start is not certified: once more with one-square ones")
-        low.full = []
+        low.full, first = [], again
         again = run()
+        again.timings = {key: again.timings.get(key, 0.0) + first.timings.get(key, 0.0)
+                         for key in {**again.timings, **first.timings}}   # both solves' time counted
     return again
 
 
