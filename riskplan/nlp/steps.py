@@ -138,7 +138,7 @@ def shift_matrix(system: CompiledSystem, k: int) -> ca.DM:
         made = system.functions["shift_sparsity"] = (p["rows"], ccs_sparsity(r, c, (n, n)), inverse.ravel())
     _, sparsity, inverse = made
     # and each step's matrix once per set of shifts (a build asks for each several times: 120
-    # matrices of 10,626 non-zeros, 0.8 s, on underwater_feasible at order 8)
+    # matrices of 135,751 non-zeros, 0.8 s, on underwater_feasible at order 8)
     cached: tuple[np.ndarray, dict[int, ca.DM]] | None = system.functions.get("shift_matrices")
     if cached is None or cached[0] is not shifts:
         cached = system.functions["shift_matrices"] = (shifts, {})

@@ -95,9 +95,7 @@ class LowOrderStart:
         self.used = again.status is Status.SOLVED and (usual.status is not Status.SOLVED
                                                        or again.objective < usual.objective)
         kept = again if self.used else usual
-        other = usual if kept is again else again
-        kept.timings = {key: kept.timings.get(key, 0.0) + other.timings.get(key, 0.0)
-                        for key in {**kept.timings, **other.timings}}
+        kept.timings = summed_timings(kept, usual if kept is again else again)
         index = kept.start if kept is usual else len(usual.starts)
         kept.starts = list(usual.starts) + [dict(s, index=len(usual.starts)) for s in again.starts[:1]]
         kept.start = index
@@ -175,8 +173,8 @@ def full_from_the_start(system: Any, controls: np.ndarray, cap: int) -> frozense
     # coordinates first, certify judged them and went there: twice the work)
     for ci, c in enumerate(certify(recentred(system, controls), controls).constraints):
         for r, certificate in enumerate(c.certificates or []):
-            if certificate is None or len(certificate.moments) <= cap + 1:
-                continue
+            if certificate is None or len(certificate.moments) != c.order + 1:
+                continue   # fewer moments used than the order: no full certificate (falls_short)
             capped = mb.best_bound(certificate.moments[: cap + 1])
             one_square = mb.one_square_coefficients(mb.normalized(certificate.moments)[0])[1]
             if capped >= NEAR_RISK * c.risk and falls_short(c, r, one_square):
@@ -198,9 +196,13 @@ def full_orders_from(system: Any, low: LowOrderStart, run: Callable[..., Any], s
         say("the plan with full certificates from the start is not certified: once more with one-square ones")
         low.full, first = [], again
         again = run()
-        again.timings = {key: again.timings.get(key, 0.0) + first.timings.get(key, 0.0)
-                         for key in {**again.timings, **first.timings}}   # both solves' time counted
+        again.timings = summed_timings(again, first)   # both solves' time counted
     return again
+
+
+def summed_timings(a: Any, b: Any) -> dict[str, float]:
+    """Two planner results' timings added stage by stage."""
+    return {key: a.timings.get(key, 0.0) + b.timings.get(key, 0.0) for key in {**a.timings, **b.timings}}
 
 
 def low_order_start(lower: tuple[Any, int], solve_low: Callable[[Any], Any],
